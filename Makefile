@@ -1,0 +1,49 @@
+# eyesim: every target installs what it needs first (the .venv stamp).
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+RUN     ?=
+ARGS    ?=
+
+.PHONY: setup train test lint bench sweep report replay optimal clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[test,bench]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+train: $(STAMP)
+	$(BIN)/python -m agents.train $(ARGS)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q $(ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check eyesim agents tests bench
+
+bench: $(STAMP)
+	$(BIN)/python -m bench.rollout
+	$(BIN)/python -m bench.sac
+	$(BIN)/python -m bench.recording
+
+sweep: $(STAMP)
+	$(BIN)/python -m agents.train --multirun reward=full,no_force,no_overshoot,no_energy seed=0,1,2 $(ARGS)
+
+report: $(STAMP)
+	@test -n "$(RUN)" || (echo "usage: make report RUN=path/to/run_dir" && exit 2)
+	$(BIN)/python -m eyesim.evaluate run_dir=$(RUN)
+
+replay: $(STAMP)
+	@test -n "$(RUN)" || (echo "usage: make replay RUN=path/to/run_dir" && exit 2)
+	$(BIN)/rerun $(RUN)/saccades.rrd
+
+optimal: $(STAMP)
+	@test -n "$(RUN)" || (echo "usage: make optimal RUN=path/to/run_dir" && exit 2)
+	$(BIN)/python -m eyesim.optimal run_dir=$(RUN)
+
+clean:
+	rm -rf $(VENV) outputs multirun .pytest_cache
