@@ -1,0 +1,160 @@
+"""Per-saccade measurements (REFERENCE.md "Conventions for the analysis"; paper eqs. 8-12).
+
+The functions work on plain arrays with any leading batch axes: vector traces are
+``(..., T, 3)`` (time second to last), scalar traces ``(..., T)`` (time last), and the
+time grid ``t`` is ``(T,)`` in s. Orientation traces ``v`` may be rotation vectors
+(axis * angle) or Euler-Rodrigues vectors, in any angle unit; results keep that unit.
+:func:`saccade_metrics` applies them to a :class:`~eyesim.trajectory.Trajectory`.
+
+Time derivatives use ``np.gradient`` (second-order accurate, also at the two ends), so
+traces need at least 3 samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eyesim import rotations
+from eyesim.trajectory import Trajectory
+
+
+def _d_dt(t: np.ndarray, x: np.ndarray, axis: int) -> np.ndarray:
+    """Time derivative of samples ``x`` on the grid ``t`` along ``axis``."""
+    return np.gradient(x, np.asarray(t, dtype=float), axis=axis, edge_order=2)
+
+
+def displacement(v: np.ndarray) -> np.ndarray:
+    """Displacement from the start, ``a(t) = |v(t) - v(0)|`` (eq. 12): (..., T, 3) -> (..., T).
+
+    ``v`` is any orientation vector trace (rotation vector or Euler-Rodrigues vector).
+    """
+    v = np.asarray(v, dtype=float)
+    return np.linalg.norm(v - v[..., :1, :], axis=-1)
+
+
+def amplitude(v: np.ndarray) -> np.ndarray:
+    """Final displacement ``a_f = a(t_end)`` (the last sample): ``(..., T, 3) -> (...)``."""
+    return displacement(v)[..., -1]
+
+
+def settling_time(t: np.ndarray, v: np.ndarray, band: float = 0.05, atol: float = 1e-9):
+    """Settling time (95% for ``band = 0.05``; paper eq. 10's ``t_d``).
+
+    The earliest sample time after which the displacement ``a(t)`` stays within
+    ``[(1 - band) a_f, (1 + band) a_f]``, ``a_f = a(t_end)``. As in the reference code, scan
+    backward for the last sample outside the band; the settling time is the time of the
+    sample after it, or ``t[0]`` (normally 0) if no sample is outside. Saccades with
+    ``a_f <= atol`` (the caller's unit; no movement) get ``t[0]``, non-finite traces NaN.
+    ``(..., T, 3) -> (...)``, s.
+    """
+    t = np.asarray(t, dtype=float)
+    a = displacement(v)
+    a_f = a[..., -1:]
+    outside = np.abs(a - a_f) > band * a_f
+    n = a.shape[-1]
+    last_out = n - 1 - np.argmax(outside[..., ::-1], axis=-1)
+    idx = np.where(outside.any(axis=-1), np.minimum(last_out + 1, n - 1), 0)
+    idx = np.where(a_f[..., 0] > atol, idx, 0)
+    return np.where(np.isnan(a_f[..., 0]), np.nan, t[idx])
+
+
+def overshoot(v: np.ndarray, atol: float = 1e-9) -> np.ndarray:
+    """Overshoot ``max_t a(t) / a_f - 1`` as a fraction (paper eq. 12): ``(..., T, 3) -> (...)``.
+
+    It is >= 0 and 0 when the trace never exceeds its final displacement. Saccades with
+    ``a_f <= atol`` (the caller's unit; no movement) get 0, non-finite traces NaN.
+    """
+    a = displacement(v)
+    a_f = a[..., -1]
+    ratio = a.max(axis=-1) / np.maximum(a_f, atol)
+    return np.where(a_f > atol, np.maximum(ratio - 1.0, 0.0), np.where(np.isnan(a_f), np.nan, 0.0))
+
+
+def overshoot_pct(v: np.ndarray, atol: float = 1e-9) -> np.ndarray:
+    """Overshoot in percent, ``100 (max_t a(t) / a_f - 1)`` (REFERENCE.md)."""
+    return 100.0 * overshoot(v, atol)
+
+
+def accuracy_error(v_final: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Final accuracy error in the yaw/pitch plane, torsion excluded (paper eq. 8).
+
+    ``sqrt((v_y - g_y)^2 + (v_z - g_z)^2)`` for final orientations ``v_final`` (..., 3) and
+    goals ``goal`` (..., 2) = ``(g_y, g_z)`` (a (..., 3) goal's x is ignored). Same unit as
+    the inputs (the paper reports degrees): ``-> (...)``.
+    """
+    v_final = np.asarray(v_final, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if goal.shape[-1] == 3:
+        goal = goal[..., 1:]
+    return np.linalg.norm(v_final[..., 1:] - goal, axis=-1)
+
+
+def peak_velocity(omega: np.ndarray) -> np.ndarray:
+    """Peak eye speed ``max_t |omega(t)|`` in the caller's unit: ``(..., T, 3) -> (...)``."""
+    return np.linalg.norm(np.asarray(omega, dtype=float), axis=-1).max(axis=-1)
+
+
+def track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Track speed ``|dg/dt|`` of the line of sight ``g = R(q) e_x`` (rad/s).
+
+    The speed of the 2-D gaze direction (REFERENCE.md; paper Fig. 9); torsion about the
+    line of sight does not move it. Quaternions ``(..., T, 4) -> (..., T)``.
+    """
+    g = rotations.gaze_direction(quat)
+    return np.linalg.norm(_d_dt(t, g, axis=-2), axis=-1)
+
+
+def peak_track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Peak track speed ``max_t |dg/dt|`` (rad/s): ``(..., T, 4) -> (...)``."""
+    return track_velocity(t, quat).max(axis=-1)
+
+
+def angular_velocity_from_er(t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Head-fixed angular velocity from Euler-Rodrigues vectors ``r = tan(theta/2) n``.
+
+    ``w = 2 (dr/dt + r x dr/dt) / (1 + |r|^2)`` (REFERENCE.md), ``dr/dt`` by finite
+    differences; rad/s for ``t`` in s. ``(..., T, 3) -> (..., T, 3)``.
+    """
+    r = np.asarray(r, dtype=float)
+    return rotations.er_angular_velocity(r, _d_dt(t, r, axis=-2))
+
+
+def torsion_during(v: np.ndarray, start_idx: int = 0) -> np.ndarray:
+    """Transient torsion: peak ``|v_x(t) - v_x(t_start)|`` over samples ``>= start_idx``.
+
+    ``v`` (..., T, 3) in any orientation unit (x = torsion about the primary line of
+    sight); ``-> (...)``.
+    """
+    vx = np.asarray(v, dtype=float)[..., start_idx:, 0]
+    return np.abs(vx - vx[..., :1]).max(axis=-1)
+
+
+def torsion_final(v: np.ndarray) -> np.ndarray:
+    """Final torsion ``v_x(t_end)`` (the last sample): ``(..., T, 3) -> (...)``."""
+    return np.asarray(v, dtype=float)[..., -1, 0]
+
+
+def saccade_metrics(
+    traj: Trajectory, goal_deg: np.ndarray, band: float = 0.05, atol_deg: float = 1e-9
+) -> dict[str, np.ndarray]:
+    """Per-saccade figures of a trajectory batch, each an array (N,).
+
+    Angles come from ``traj.rotvec_deg`` (axis * angle, degrees); ``goal_deg`` is (N, 2) =
+    (r_y, r_z) of the goals in degrees (axis * angle). ``band`` is the settling band
+    (0.05: 95% settling) and ``atol_deg`` the amplitude below which a saccade counts as
+    no movement (:func:`settling_time`, :func:`overshoot`). Keys: ``amplitude_deg``,
+    ``settling_time_s``, ``overshoot_pct``, ``accuracy_error_deg``, ``peak_velocity_deg_s``
+    (from ``traj.omega``), ``peak_track_velocity_deg_s``, ``torsion_transient_deg``,
+    ``torsion_final_deg``.
+    """
+    v = traj.rotvec_deg
+    return {
+        "amplitude_deg": amplitude(v),
+        "settling_time_s": settling_time(traj.t, v, band, atol_deg),
+        "overshoot_pct": overshoot_pct(v, atol_deg),
+        "accuracy_error_deg": accuracy_error(v[..., -1, :], goal_deg),
+        "peak_velocity_deg_s": np.degrees(peak_velocity(traj.omega)),
+        "peak_track_velocity_deg_s": np.degrees(peak_track_velocity(traj.t, traj.quat)),
+        "torsion_transient_deg": torsion_during(v),
+        "torsion_final_deg": torsion_final(v),
+    }

@@ -1,0 +1,162 @@
+"""The eye plant: load ``models/eye3.xml``, hold motor angles, simulate, read the eye.
+
+Physics only (dm_control's Physics/Task split): nothing here knows about rewards.
+Frame, units and figures: ``models/README.md`` and ``../shared/design/PLANT.md``.
+Motor angles are in radians, in the order :data:`eyesim.trajectory.MOTORS` = (H, R, L).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from eyesim import rotations
+from eyesim.trajectory import MOTORS, STRINGS
+
+MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "eye3.xml"
+
+#: Rotation axis of each motor's rod in the head frame (PLANT.md: H about +z, R and L about +y).
+MOTOR_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+class ModelLoadError(RuntimeError):
+    """The MJCF file is missing or MuJoCo rejected it; the message names the file."""
+
+
+def load_model(path: str | Path = MODEL_PATH) -> mujoco.MjModel:
+    """Load the MJCF eye model; errors name the file and MuJoCo's reason."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelLoadError(f"eye model not found: {path}")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with its parser's message
+        raise ModelLoadError(f"MuJoCo could not load {path}: {exc}") from exc
+    for name in ("eye",):
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+            raise ModelLoadError(f"{path} has no ball joint named {name!r}")
+    return model
+
+
+def motor_quat(u: np.ndarray) -> np.ndarray:
+    """Rod orientations (mocap quaternions) for motor angles ``u`` (..., 3) rad -> (..., 3, 4)."""
+    u = np.asarray(u, dtype=float)
+    return rotations.axis_angle_quat(MOTOR_AXES, u)
+
+
+class StringLaw:
+    """Tension-only string law T = k max(L - L0, 0), k and L0 read from the model."""
+
+    def __init__(self, model: mujoco.MjModel):
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, s) for s in STRINGS]
+        if min(ids) < 0:
+            raise ModelLoadError(f"model lacks one of the strings {STRINGS}")
+        self.ids = np.array(ids)
+        self.stiffness = model.tendon_stiffness[self.ids].copy()
+        self.rest_length = model.tendon_lengthspring[self.ids, 1].copy()
+
+    def tension(self, length: np.ndarray) -> np.ndarray:
+        """Tensions (N) of strings of path length ``length`` (..., 6) m."""
+        return self.stiffness * np.maximum(np.asarray(length) - self.rest_length, 0.0)
+
+
+class Plant:
+    """One simulated eye: set motors, step, read orientation, velocity and string forces."""
+
+    def __init__(self, model: mujoco.MjModel | str | Path | None = None):
+        if model is None or isinstance(model, (str, Path)):
+            model = load_model(model if model is not None else MODEL_PATH)
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.strings = StringLaw(model)
+        self.mocap_ids = np.array(
+            [model.body_mocapid[model.body(f"rod_{m}").id] for m in MOTORS]
+        )
+        if min(self.mocap_ids) < 0:
+            raise ModelLoadError("rods rod_H, rod_R, rod_L must be mocap bodies")
+        jnt = model.joint("eye")
+        self.qpos_adr = int(jnt.qposadr[0])
+        self.dof_adr = int(jnt.dofadr[0])
+        sensor_ids = [model.sensor(f"len_{s}").id for s in STRINGS]
+        self.sensor_adr = np.array([model.sensor_adr[i] for i in sensor_ids])
+        mujoco.mj_forward(model, self.data)
+
+    # ---------------------------------------------------------------- state
+    @property
+    def dt(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def reset(self, quat: np.ndarray | None = None, u: np.ndarray | None = None) -> None:
+        """Eye at ``quat`` (default primary) at rest, motors at ``u`` (default 0)."""
+        mujoco.mj_resetData(self.model, self.data)
+        if quat is not None:
+            self.data.qpos[self.qpos_adr : self.qpos_adr + 4] = np.asarray(quat, float)
+        self.set_motors(np.zeros(3) if u is None else u)
+
+    def set_motors(self, u: np.ndarray) -> None:
+        """Hold the motors at angles ``u`` (H, R, L) rad: the rods turn at once (ideal servo)."""
+        self.data.mocap_quat[self.mocap_ids] = motor_quat(u)
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def motors(self) -> np.ndarray:
+        """Current motor angles (H, R, L), rad, read back from the rods."""
+        q = self.data.mocap_quat[self.mocap_ids]
+        v = rotations.quat_to_rotvec(q)
+        return np.einsum("mi,mi->m", v, MOTOR_AXES)
+
+    def step(self, n: int = 1) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def settle(self, u: np.ndarray, duration: float = 5.0) -> np.ndarray:
+        """Hold motors at ``u`` for ``duration`` s of simulated time; return the final quaternion."""
+        self.set_motors(u)
+        self.step(int(round(duration / self.dt)))
+        mujoco.mj_forward(self.model, self.data)
+        return self.quat
+
+    # ------------------------------------------------------------- readings
+    @property
+    def quat(self) -> np.ndarray:
+        """Eye orientation from primary, quaternion (w, x, y, z)."""
+        return self.data.qpos[self.qpos_adr : self.qpos_adr + 4].copy()
+
+    @property
+    def er(self) -> np.ndarray:
+        """Euler-Rodrigues vector tan(theta/2) n (the paper's r)."""
+        return rotations.quat_to_er(self.quat)
+
+    @property
+    def rotvec(self) -> np.ndarray:
+        """Rotation vector theta n (axis * angle), rad."""
+        return rotations.quat_to_rotvec(self.quat)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular velocity in the head frame, rad/s (MuJoCo's ball-joint qvel is body-local)."""
+        local = self.data.qvel[self.dof_adr : self.dof_adr + 3]
+        return rotations.quat_rotate(self.quat, local)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """String path lengths (MR, LR, SO, IR, SR, IO), m."""
+        return self.data.ten_length[self.strings.ids].copy()
+
+    @property
+    def tensions(self) -> np.ndarray:
+        """String tensions, N (tension-only law)."""
+        return self.strings.tension(self.lengths)
+
+    def spring_torque(self) -> np.ndarray:
+        """Net torque of the strings on the eye in the head frame, N m (velocity ignored).
+
+        MuJoCo's passive force minus the joint damping term, mapped from the ball joint's
+        local generalised coordinates to a head-frame torque.
+        """
+        mujoco.mj_forward(self.model, self.data)
+        local = self.data.qfrc_passive[self.dof_adr : self.dof_adr + 3].copy()
+        damping = self.model.dof_damping[self.dof_adr : self.dof_adr + 3]
+        local += damping * self.data.qvel[self.dof_adr : self.dof_adr + 3]
+        return rotations.quat_rotate(self.quat, local)

@@ -1,0 +1,101 @@
+"""Pulse-step motor commands (paper eqs. 2-6).
+
+Each motor ``m`` gets a pulse ``p(t) = A t^2 exp(-B t)`` (eq. 3) that is passed
+directly and through an integrator of gain ``k`` (eq. 2)::
+
+    u(t) = p(t) + k int_0^t p(x) dx + u0,
+
+and the agent sets ``(B, D, k)`` with ``D = u(inf)`` instead of ``A`` (eqs. 5-6).
+
+Units: ``u0``, ``D`` and every returned angle are in the caller's angle unit (rad or
+deg; velocities in that unit per second, energies in that unit squared per second);
+time ``t`` in s (``t >= 0``, time since saccade onset); ``B`` and ``k`` in 1/s, both > 0.
+
+Shapes: the parameters ``u0, B, D, k`` broadcast together to ``(..., M)`` (a batch of
+saccades by motors). With a time array ``t`` of shape ``(T,)`` the time functions return
+``(..., T, M)``: time before the motor axis, as in ``Trajectory.u`` ``(N, T+1, 3)``.
+With all parameters scalar they return ``t``'s shape; with a scalar ``t`` they return
+the parameters' shape ``(..., M)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import gammainc
+
+
+def pulse_amplitude(u0, B, D, k) -> np.ndarray:
+    """Pulse amplitude ``A = (D - u0) B^3 / (2 k)`` that makes ``u(inf) = D`` (eq. 5)."""
+    u0, B, D, k = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (u0, B, D, k)))
+    return (D - u0) * B**3 / (2.0 * k)
+
+
+def _time_and_params(t, *params):
+    """Broadcast parameters to ``(..., M)`` and place time as ``(..., T, M)`` (module doc)."""
+    params = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in params))
+    t = np.asarray(t, dtype=float)
+    if params[0].ndim == 0 or t.ndim == 0:
+        return (t, *params)
+    t_axes = t.ndim
+    # parameters (..., M) -> (..., 1 x t.ndim, M); time (T,) -> (T, 1)
+    params = [np.expand_dims(p, tuple(range(-1 - t_axes, -1))) for p in params]
+    return (t[..., None], *params)
+
+
+def pulse(t, u0, B, D, k) -> np.ndarray:
+    """Pulse ``p(t) = A t^2 exp(-B t)`` (eq. 3) with ``A`` from eq. 5 (see module doc)."""
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    return pulse_amplitude(u0, B, D, k) * t**2 * np.exp(-B * t)
+
+
+def pulse_step(t, u0, B, D, k) -> np.ndarray:
+    """Motor command ``u(t)`` of eq. 4, the closed form of eq. 2 with the pulse of eq. 3.
+
+    ``u(t) = u0 + 2 (A/B)(k/B^2)(1 - e^{-Bt}) - 2 (A/B)((k/B) t + ((k - B)/2) t^2) e^{-Bt}``;
+    with eq. 5 substituted this is
+    ``u0 + (D - u0) [1 - e^{-Bt} (1 + B t + (B^2/2)(1 - B/k) t^2)]``, so ``u(0) = u0`` and
+    ``u(inf) = D``. Shapes and units: module doc.
+    """
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    bt = B * t
+    shape = 1.0 + bt + 0.5 * bt**2 * (1.0 - B / k)
+    return u0 + (D - u0) * (1.0 - np.exp(-bt) * shape)
+
+
+def pulse_step_velocity(t, u0, B, D, k) -> np.ndarray:
+    """Motor velocity ``du/dt = p'(t) + k p(t) = A (2 t + (k - B) t^2) e^{-Bt}`` (eqs. 2-5).
+
+    Shapes and units (angle unit per second): module doc.
+    """
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    return pulse_amplitude(u0, B, D, k) * (2.0 * t + (k - B) * t**2) * np.exp(-B * t)
+
+
+def _moment(n: int, B: np.ndarray, t_end: np.ndarray) -> np.ndarray:
+    """``int_0^T t^n e^{-2Bt} dt = n!/(2B)^{n+1} (1 - e^{-2BT} sum_{j<=n} (2BT)^j/j!)``.
+
+    The bracket is the regularised lower incomplete gamma function ``P(n+1, 2BT)``, which
+    is exact for ``T = inf`` and free of cancellation for small ``BT``.
+    """
+    return math.factorial(n) / (2.0 * B) ** (n + 1) * gammainc(n + 1, 2.0 * B * t_end)
+
+
+def pulse_step_energy(u0, B, D, k, t_end=np.inf) -> np.ndarray:
+    """Integrated squared motor velocity ``int_0^t_end (du/dt)^2 dt`` of one motor (eq. 9).
+
+    With ``du/dt = A (2t + c t^2) e^{-Bt}``, ``c = k - B``, the integral is
+    ``A^2 (4 I_2 + 4 c I_3 + c^2 I_4)``, ``I_n = int_0^t_end t^n e^{-2Bt} dt`` (closed form,
+    also for ``t_end = inf``). ``t_end`` (s) broadcasts against the parameters: pass shape
+    ``(..., 1)`` for one duration per saccade. Returns the parameters' shape ``(..., M)``
+    in (angle unit)^2 / s; summing over motors is the caller's.
+    """
+    u0, B, D, k, t_end = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (u0, B, D, k, t_end))
+    )
+    A = pulse_amplitude(u0, B, D, k)
+    c = k - B
+    return A**2 * (
+        4.0 * _moment(2, B, t_end) + 4.0 * c * _moment(2, B, t_end) + c**2 * _moment(4, B, t_end)
+    )

@@ -1,0 +1,130 @@
+"""Batched open-loop saccades through ``mujoco.rollout`` (persistent thread pool).
+
+A saccade is open loop, so its whole motor command u(t) is known before it is simulated:
+the batch's commands become one ``mjSTATE_MOCAP_QUAT`` control array and MuJoCo steps all
+saccades in C on ``nthread`` threads, one ``MjData`` per thread.
+
+Time alignment (MuJoCo's rollout): ``state[:, k]`` is the state *after* step k and
+``sensordata[:, k]`` is computed from the state *before* it with control k applied. We run
+``T + 1`` steps with control k = u(k dt), so sample k of the returned
+:class:`~eyesim.trajectory.Trajectory` is the state at ``t_k = k dt`` with the rods at u(t_k);
+the extra last step is simulated but not returned.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from eyesim.plant import Plant, load_model, motor_quat
+from eyesim.rotations import quat_rotate
+from eyesim.trajectory import Trajectory
+
+#: A state with eye speed above this (rad/s, ~570,000 deg/s) is taken as diverged.
+DIVERGENCE_SPEED = 1e4
+
+
+class BatchRollout:
+    """Simulate many saccades at once. Reuse one instance: its thread pool persists."""
+
+    def __init__(self, model=None, nthread: int | None = None):
+        self.plant = Plant(model if model is not None else load_model())
+        self.model = self.plant.model
+        self.nthread = int(nthread) if nthread is not None else (os.cpu_count() or 1)
+        if self.nthread < 1:
+            raise ValueError(f"nthread must be >= 1, got {nthread}")
+        self._pool = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self._nstate = mujoco.mj_stateSize(self.model, self._spec)
+        self._ctrl_spec = int(mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+        self._qpos = slice(1 + self.plant.qpos_adr, 1 + self.plant.qpos_adr + 4)
+        nq = self.model.nq
+        self._qvel = slice(1 + nq + self.plant.dof_adr, 1 + nq + self.plant.dof_adr + 3)
+        self._sensor = self.plant.sensor_adr
+
+    @property
+    def dt(self) -> float:
+        return self.plant.dt
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+
+    def __del__(self):  # pragma: no cover - interpreter shutdown order varies
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def initial_state(self, quat0: np.ndarray, omega0: np.ndarray | None = None) -> np.ndarray:
+        """Full-physics start states (N, nstate): time 0, eye at ``quat0``, body-frame velocity."""
+        quat0 = np.atleast_2d(np.asarray(quat0, dtype=float))
+        n = quat0.shape[0]
+        state = np.zeros((n, self._nstate))
+        state[:, self._qpos] = quat0 / np.linalg.norm(quat0, axis=1, keepdims=True)
+        if omega0 is not None:
+            # head-frame -> body-frame velocity: rotate by the inverse orientation
+            inv = quat0 * np.array([1.0, -1.0, -1.0, -1.0])
+            state[:, self._qvel] = quat_rotate(inv, np.atleast_2d(omega0))
+        return state
+
+    def simulate(
+        self,
+        u: np.ndarray,
+        quat0: np.ndarray,
+        omega0: np.ndarray | None = None,
+    ) -> Trajectory:
+        """Simulate saccades driven by motor commands ``u`` (N, T+1, 3) rad from ``quat0`` (N, 4).
+
+        ``u[:, k]`` is the command at ``t_k = k dt``. Returns a :class:`Trajectory` on that grid.
+        """
+        u = np.asarray(u, dtype=float)
+        if u.ndim != 3 or u.shape[2] != 3:
+            raise ValueError(f"u must have shape (N, T+1, 3), got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            bad = np.argwhere(~np.isfinite(u))[:5].tolist()
+            raise ValueError(f"non-finite motor command at (saccade, step, motor) {bad}")
+        n, steps, _ = u.shape
+        state0 = self.initial_state(quat0, omega0)
+        if state0.shape[0] != n:
+            raise ValueError(f"{n} commands but {state0.shape[0]} start orientations")
+        control = motor_quat(u).reshape(n, steps, 12)
+        state, sensordata = self._pool.rollout(
+            self.model,
+            self._datas,
+            state0,
+            control,
+            control_spec=self._ctrl_spec,
+            nstep=steps,
+            initial_warmstart=np.zeros((n, self.model.nv)),
+        )
+        quat = np.concatenate([state0[:, None, self._qpos], state[:, : steps - 1, self._qpos]], 1)
+        w_body = np.concatenate(
+            [state0[:, None, self._qvel], state[:, : steps - 1, self._qvel]], axis=1
+        )
+        length = sensordata[:, :, self._sensor]
+        time = state[:, :, 0]
+        diverged = ~np.all(np.isfinite(state), axis=(1, 2))
+        # rollout pads a diverged run with its last state: time stops increasing
+        diverged |= np.any(np.diff(time, axis=1) <= 0, axis=1)
+        diverged |= np.any(np.abs(w_body) > DIVERGENCE_SPEED, axis=(1, 2))
+        quat = np.where(np.isfinite(quat), quat, 0.0)
+        quat[diverged] = np.where(np.linalg.norm(quat[diverged], axis=-1, keepdims=True) > 0,
+                                  quat[diverged], [1.0, 0.0, 0.0, 0.0])
+        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+        omega = quat_rotate(quat, np.nan_to_num(w_body))
+        length = np.nan_to_num(length)
+        return Trajectory(
+            t=np.arange(steps) * self.dt,
+            quat=quat,
+            omega=omega,
+            u=u,
+            length=length,
+            tension=self.plant.strings.tension(length),
+            diverged=diverged,
+        )
