@@ -432,9 +432,7 @@ def fit_duration(
     }
 
 
-def skewness(
-    t: np.ndarray, speed_deg_s: np.ndarray, threshold_deg_s: float = 30.0
-) -> np.ndarray:
+def skewness(t: np.ndarray, speed_deg_s: np.ndarray, threshold_deg_s: float = 30.0) -> np.ndarray:
     """Skewness = acceleration time / duration per saccade (Collewijn 1988), (N,).
 
     Acceleration time: from the threshold onset to the peak speed between onset and offset

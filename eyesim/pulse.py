@@ -97,5 +97,5 @@ def pulse_step_energy(u0, B, D, k, t_end=np.inf) -> np.ndarray:
     A = pulse_amplitude(u0, B, D, k)
     c = k - B
     return A**2 * (
-        4.0 * _moment(2, B, t_end) + 4.0 * c * _moment(2, B, t_end) + c**2 * _moment(4, B, t_end)
+        4.0 * _moment(2, B, t_end) + 4.0 * c * _moment(3, B, t_end) + c**2 * _moment(4, B, t_end)
     )

@@ -16,13 +16,14 @@ tension  (N, T+1, 6)    string tensions k max(L - L0, 0), N
 diverged (N,)           the simulation went non-finite or MuJoCo warned
 ======== ============== ===========================================================
 
-Derived views (properties) give the Euler-Rodrigues vector ``er`` (tan(theta/2) n) and
+Derived views (cached properties: treat a Trajectory as read-only) give the Euler-Rodrigues vector ``er`` (tan(theta/2) n) and
 the rotation vector ``rotvec`` (axis * angle, rad), both (N, T+1, 3), and degrees helpers.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -57,12 +58,12 @@ class Trajectory:
     def dt(self) -> float:
         return float(self.t[1] - self.t[0])
 
-    @property
+    @cached_property
     def er(self) -> np.ndarray:
         """Euler-Rodrigues vector tan(theta/2) n, (N, T+1, 3), dimensionless."""
         return rotations.quat_to_er(self.quat)
 
-    @property
+    @cached_property
     def rotvec(self) -> np.ndarray:
         """Rotation vector theta n (axis * angle), (N, T+1, 3), rad."""
         return rotations.quat_to_rotvec(self.quat)

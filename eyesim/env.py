@@ -1,0 +1,428 @@
+"""The saccade task as Gymnasium environments: one step is one whole open-loop saccade.
+
+* **State** (eq. 1): ``s = (r_x^0, r_y^0, r_z^0, u_L^0, u_H^0, u_R^0, r_y^D, r_z^D)``: the start
+  orientation (rotation vector, axis * angle), the start motor angles and the 2-D goal, all in
+  degrees and divided by the scales of :class:`SaccadeConfig` so that they lie in about [-1, 1].
+* **Action** (eq. 6): ``a = (B_L, D_L, k_L, B_H, D_H, k_H, B_R, D_R, k_R)`` in [-1, 1], mapped
+  linearly to the bounds of PLANT.md (B in 1/s, D in deg, k in 1/s).
+* **Step**: the pulse-step commands of eqs. 2-5 drive the plant for ``horizon_s`` (0.8 s by
+  default: a matched pulse-step is within 0.03 deg of its 3 s final position after 0.8 s,
+  PLANT.md), the reward is eq. 7, and the episode ends (``terminated=True``).
+* **Chaining** (REFERENCE.md): each saccade starts where the last ended (orientation, velocity
+  and motors); the eye returns to primary position when it leaves +-40 deg or the simulation
+  diverged. Goals: yaw and pitch uniform in +-40 deg, redrawn until 3-60 deg from the start.
+
+:class:`SaccadeEnv` is the single environment; :class:`SaccadeVectorEnv` steps ``num_envs``
+saccades in one batched rollout. Both run the same :class:`SaccadeBatch` code, so sub-env
+``i`` of a vector env seeded ``s`` equals a single env seeded ``s + i``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from eyesim import metrics, pulse, reward, rotations
+from eyesim.plant import Plant
+from eyesim.rollout import BatchRollout
+from eyesim.trajectory import MOTORS, Trajectory
+
+#: Motor order of the state (eq. 1) and of the action (eq. 6) in the paper: L, H, R.
+PAPER_MOTOR_ORDER = ("L", "H", "R")
+#: Index into MOTORS (H, R, L) of each motor of PAPER_MOTOR_ORDER.
+_PAPER_TO_INTERNAL = np.array([MOTORS.index(m) for m in PAPER_MOTOR_ORDER])  # [2, 0, 1]
+#: Index into PAPER_MOTOR_ORDER of each motor of MOTORS.
+_INTERNAL_TO_PAPER = np.argsort(_PAPER_TO_INTERNAL)
+
+OBS_DIM = 8
+ACT_DIM = 9
+
+
+@dataclass
+class SaccadeConfig:
+    """Every number of the task a user may change, with its unit."""
+
+    horizon_s: float = 0.8  # simulated time per saccade, s
+    B_range: tuple[float, float] = (1.0, 150.0)  # pulse decay rate, 1/s
+    D_range_deg: tuple[float, float] = (-30.0, 30.0)  # final motor angle, deg
+    k_range: tuple[float, float] = (1.0, 25.0)  # integrator gain, 1/s
+    goal_range_deg: float = 40.0  # goals' yaw and pitch uniform in +-this, deg
+    min_amplitude_deg: float = 3.0  # goal at least this far from the start, deg
+    max_amplitude_deg: float = 60.0  # and at most this far, deg
+    reset_limit_deg: float = 40.0  # back to primary when |r_y| or |r_z| exceeds this, deg
+    obs_scale_rot_deg: float = 40.0  # orientation scale of the state, deg
+    obs_scale_motor_deg: float = 30.0  # motor-angle scale of the state, deg
+    obs_scale_goal_deg: float = 40.0  # goal scale of the state, deg
+    divergence_penalty: float = 100.0  # reward of a diverged saccade is minus this
+    weights: reward.RewardWeights = field(default_factory=reward.RewardWeights)
+    nthread: int | None = None  # rollout threads (None: one per core)
+    model_path: str | None = None  # MJCF file (None: models/eye3.xml)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.weights, dict):
+            self.weights = reward.RewardWeights(**self.weights)
+        for name in ("B_range", "D_range_deg", "k_range"):
+            lo, hi = getattr(self, name)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise ValueError(f"{name} must be an increasing (low, high) pair, got {(lo, hi)}")
+            setattr(self, name, (float(lo), float(hi)))
+        if self.B_range[0] <= 0 or self.k_range[0] <= 0:
+            raise ValueError("B_range and k_range must be positive (1/s)")
+        if self.horizon_s <= 0:
+            raise ValueError(f"horizon_s must be > 0, got {self.horizon_s}")
+        if not 0 <= self.min_amplitude_deg < self.max_amplitude_deg:
+            raise ValueError("need 0 <= min_amplitude_deg < max_amplitude_deg")
+        for f in fields(self):
+            if f.name.startswith("obs_scale") and getattr(self, f.name) <= 0:
+                raise ValueError(f"{f.name} must be > 0")
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> SaccadeConfig:
+        """Build from a plain mapping (e.g. a Hydra node); unknown keys are an error."""
+        d = dict(d or {})
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown saccade-env config key(s): {unknown}; known: {sorted(known)}")
+        for key in ("B_range", "D_range_deg", "k_range"):
+            if key in d:
+                d[key] = tuple(d[key])
+        return cls(**d)
+
+
+@dataclass
+class SaccadeResult:
+    """Everything one batched step produced (arrays over the batch)."""
+
+    trajectory: Trajectory
+    reward: np.ndarray
+    costs: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    params: dict[str, np.ndarray]  # B (1/s), D (deg), k (1/s), (N, 3) motors H, R, L
+    goal_deg: np.ndarray
+    n_clipped: np.ndarray
+    diverged: np.ndarray
+
+
+class SaccadeTask:
+    """Action -> pulse-step commands -> batched simulation -> metrics and reward (no state)."""
+
+    def __init__(self, config: SaccadeConfig | None = None, rollout: BatchRollout | None = None):
+        self.config = config or SaccadeConfig()
+        self.rollout = rollout or BatchRollout(
+            model=self.config.model_path, nthread=self.config.nthread
+        )
+        self.dt = self.rollout.dt
+        self.steps = int(round(self.config.horizon_s / self.dt))
+        self.t = np.arange(self.steps + 1) * self.dt
+        cfg = self.config
+        lo = np.array([cfg.B_range[0], cfg.D_range_deg[0], cfg.k_range[0]])
+        hi = np.array([cfg.B_range[1], cfg.D_range_deg[1], cfg.k_range[1]])
+        self._lo = np.tile(lo, 3)  # paper action layout (B, D, k) x (L, H, R)
+        self._hi = np.tile(hi, 3)
+
+    # -------------------------------------------------------------- action
+    def action_to_params(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Map eq. 6 actions (N, 9) in [-1, 1] to (B, D_deg, k), each (N, 3) in MOTORS order.
+
+        Non-finite entries raise ``ValueError`` naming them; entries outside [-1, 1] are clipped
+        and counted (second return value, per saccade).
+        """
+        action = np.asarray(action, dtype=float)
+        if action.ndim != 2 or action.shape[1] != ACT_DIM:
+            raise ValueError(f"action must have shape (N, {ACT_DIM}), got {action.shape}")
+        bad = ~np.isfinite(action)
+        if bad.any():
+            names = [f"{'BDk'[j % 3]}_{PAPER_MOTOR_ORDER[j // 3]}" for j in range(ACT_DIM)]
+            where = [(int(i), names[j]) for i, j in np.argwhere(bad)[:10]]
+            raise ValueError(f"non-finite action entries (saccade, parameter): {where}")
+        n_clipped = np.sum(np.abs(action) > 1.0, axis=1)
+        a = np.clip(action, -1.0, 1.0)
+        x = self._lo + 0.5 * (a + 1.0) * (self._hi - self._lo)
+        x = x.reshape(-1, 3, 3)[:, _INTERNAL_TO_PAPER]  # (N, motor H R L, (B, D, k))
+        params = {"B": x[..., 0], "D": x[..., 1], "k": x[..., 2]}
+        return params, n_clipped
+
+    def params_to_action(self, B, D_deg, k) -> np.ndarray:
+        """Inverse of :meth:`action_to_params` (parameters (N, 3) in MOTORS order)."""
+        x = np.stack(np.broadcast_arrays(B, D_deg, k), axis=-1)[:, _PAPER_TO_INTERNAL]
+        x = x.reshape(-1, ACT_DIM)
+        return 2.0 * (x - self._lo) / (self._hi - self._lo) - 1.0
+
+    def commands(self, u0_deg, B, D_deg, k) -> np.ndarray:
+        """Motor commands u(t) (N, T+1, 3) in rad from pulse-step parameters (eq. 4)."""
+        return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
+
+    # ------------------------------------------------------------- simulate
+    def run(
+        self,
+        params: dict[str, np.ndarray],
+        quat0: np.ndarray,
+        omega0: np.ndarray,
+        u0_deg: np.ndarray,
+        goal_deg: np.ndarray,
+        n_clipped: np.ndarray | None = None,
+    ) -> SaccadeResult:
+        """Simulate saccades from the given starts and score them (eqs. 7-12)."""
+        B, D, k = params["B"], params["D"], params["k"]
+        u = self.commands(u0_deg, B, D, k)
+        traj = self.rollout.simulate(u, quat0, omega0)
+        met = metrics.saccade_metrics(traj, goal_deg)
+        costs = reward.saccade_costs(
+            traj, np.radians(goal_deg), u0_deg, B, D, k, beta=self.config.weights.beta,
+            t_d=met["settling_time_s"],
+        )
+        r = reward.total_reward(costs, self.config.weights)
+        diverged = traj.diverged | ~np.isfinite(r)
+        r = np.where(diverged, -self.config.divergence_penalty, r)
+        return SaccadeResult(
+            trajectory=traj,
+            reward=r,
+            costs=costs,
+            metrics=met,
+            params={"B": B, "D": D, "k": k},
+            goal_deg=np.asarray(goal_deg, dtype=float),
+            n_clipped=np.zeros(len(r), int) if n_clipped is None else n_clipped,
+            diverged=diverged,
+        )
+
+    def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
+        params, n_clipped = self.action_to_params(action)
+        return self.run(params, quat0, omega0, u0_deg, goal_deg, n_clipped)
+
+    # ---------------------------------------------------------------- state
+    def observation(self, quat0, u0_deg, goal_deg) -> np.ndarray:
+        """State of eq. 1, scaled: (N, 8) float32."""
+        cfg = self.config
+        rot = np.degrees(rotations.quat_to_rotvec(quat0)) / cfg.obs_scale_rot_deg
+        mot = np.asarray(u0_deg)[:, _PAPER_TO_INTERNAL] / cfg.obs_scale_motor_deg
+        goal = np.asarray(goal_deg) / cfg.obs_scale_goal_deg
+        return np.concatenate([rot, mot, goal], axis=1).astype(np.float32)
+
+
+def equilibrium_quat(u_deg: np.ndarray, duration: float = 4.0, model=None) -> np.ndarray:
+    """Settled eye orientations (N, 4) for motors held at ``u_deg`` (N, 3) deg (H, R, L)."""
+    u_deg = np.atleast_2d(u_deg)
+    br = BatchRollout(model=model, nthread=1)
+    steps = int(round(duration / br.dt))
+    u = np.repeat(np.radians(u_deg)[:, None], steps + 1, axis=1)
+    traj = br.simulate(u, np.tile([1.0, 0, 0, 0], (len(u_deg), 1)))
+    br.close()
+    return traj.quat[:, -1]
+
+
+class SaccadeBatch:
+    """The chain state of ``n`` independent saccade sequences, each with its own RNG."""
+
+    def __init__(self, task: SaccadeTask, n: int):
+        self.task = task
+        self.n = n
+        self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.omega = np.zeros((n, 3))
+        self.u_deg = np.zeros((n, 3))
+        self.goal_deg = np.zeros((n, 2))
+        self.rngs = [np.random.default_rng() for _ in range(n)]
+
+    def seed(self, seed: int | None) -> None:
+        base = np.random.SeedSequence(seed) if seed is None else None
+        for i in range(self.n):
+            self.rngs[i] = np.random.default_rng(
+                base.spawn(1)[0] if base is not None else seed + i
+            )
+
+    def to_primary(self, mask: np.ndarray) -> None:
+        self.quat[mask] = [1.0, 0.0, 0.0, 0.0]
+        self.omega[mask] = 0.0
+        self.u_deg[mask] = 0.0
+
+    def draw_goals(self, idx) -> None:
+        """REFERENCE.md: yaw, pitch uniform in +-range, redrawn until 3-60 deg from the start."""
+        cfg = self.task.config
+        start = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
+        for i in np.atleast_1d(idx):
+            rng = self.rngs[i]
+            for _ in range(10_000):
+                g = rng.uniform(-cfg.goal_range_deg, cfg.goal_range_deg, size=2)
+                dist = np.hypot(*(g - start[i]))
+                if cfg.min_amplitude_deg <= dist <= cfg.max_amplitude_deg:
+                    break
+            self.goal_deg[i] = g
+
+    def apply_options(self, i: int, options: dict | None) -> bool:
+        """Fix the start and/or goal of sequence ``i``; return True when the goal was given.
+
+        Options: ``goal`` (r_y, r_z) deg; ``start`` either ``"primary"`` or a dict with
+        ``u_deg`` (H, R, L) and optionally ``rotvec_deg`` (if absent, the eye starts settled at
+        the equilibrium of those motor angles).
+        """
+        if not options:
+            return False
+        unknown = set(options) - {"goal", "start"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; use 'goal', 'start'")
+        start = options.get("start")
+        if start is not None:
+            if isinstance(start, str):
+                if start != "primary":
+                    raise ValueError(f"start must be 'primary' or a dict, got {start!r}")
+                self.to_primary(np.arange(self.n) == i)
+            else:
+                u = np.asarray(start["u_deg"], dtype=float)
+                if "rotvec_deg" in start:
+                    q = rotations.rotvec_to_quat(np.radians(start["rotvec_deg"]))
+                else:
+                    q = equilibrium_quat(u[None], model=self.task.config.model_path)[0]
+                self.quat[i], self.omega[i], self.u_deg[i] = q, 0.0, u
+        goal = options.get("goal")
+        if goal is not None:
+            g = np.asarray(goal, dtype=float)
+            if g.shape != (2,) or not np.all(np.isfinite(g)):
+                raise ValueError(f"goal must be two finite numbers (r_y, r_z) deg, got {goal!r}")
+            self.goal_deg[i] = g
+            return True
+        return False
+
+    def observe(self) -> np.ndarray:
+        return self.task.observation(self.quat, self.u_deg, self.goal_deg)
+
+    def step(self, action: np.ndarray) -> SaccadeResult:
+        """Run one saccade per sequence and chain: the next start is this end."""
+        res = self.task.step(action, self.quat, self.omega, self.u_deg, self.goal_deg)
+        traj = res.trajectory
+        self.quat = traj.quat[:, -1].copy()
+        self.omega = traj.omega[:, -1].copy()
+        self.u_deg = np.degrees(traj.u[:, -1])
+        lim = self.task.config.reset_limit_deg
+        end = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
+        self.to_primary(res.diverged | np.any(np.abs(end) > lim, axis=1))
+        return res
+
+
+def _info(res: SaccadeResult, i: int) -> dict:
+    """The info dict of saccade ``i`` of a batch result (plain floats / small arrays)."""
+    traj = res.trajectory
+    info = {f"cost_{k}": float(v[i]) for k, v in res.costs.items()}
+    info.update({k: float(v[i]) for k, v in res.metrics.items()})
+    info.update(
+        {
+            "final_rotvec_deg": np.degrees(traj.rotvec[i, -1]),
+            "final_er": traj.er[i, -1],
+            "final_quat": traj.quat[i, -1],
+            "final_u_deg": np.degrees(traj.u[i, -1]),
+            "goal_deg": res.goal_deg[i].copy(),
+            "B": res.params["B"][i],
+            "D_deg": res.params["D"][i],
+            "k": res.params["k"][i],
+            "n_clipped": int(res.n_clipped[i]),
+            "diverged": bool(res.diverged[i]),
+        }
+    )
+    return info
+
+
+def _spaces(cfg: SaccadeConfig) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-2.0, 2.0, shape=(OBS_DIM,), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(ACT_DIM,), dtype=np.float32)
+    return obs, act
+
+
+class SaccadeEnv(gym.Env):
+    """One saccade per episode (``terminated=True`` after every step); see the module doc."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: SaccadeConfig | dict | None = None, **overrides):
+        if isinstance(config, dict) or config is None:
+            config = SaccadeConfig.from_dict({**(config or {}), **overrides})
+        elif overrides:
+            config = SaccadeConfig.from_dict({**asdict(config), **overrides})
+        if config.nthread is None:
+            config.nthread = 1  # one saccade per call: threads would only cost
+        self.config = config
+        self.task = SaccadeTask(config)
+        self.batch = SaccadeBatch(self.task, 1)
+        self.observation_space, self.action_space = _spaces(config)
+        self.last_result: SaccadeResult | None = None
+        self._goal_fixed = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.batch.seed(seed)
+            self.batch.to_primary(np.array([True]))
+        if not self.apply_options(options):
+            self.batch.draw_goals(0)
+        return self.batch.observe()[0], {}
+
+    def apply_options(self, options) -> bool:
+        return self.batch.apply_options(0, options)
+
+    def step(self, action):
+        res = self.batch.step(np.asarray(action, dtype=float).reshape(1, ACT_DIM))
+        self.last_result = res
+        return self.batch.observe()[0], float(res.reward[0]), True, False, _info(res, 0)
+
+    def close(self):
+        self.task.rollout.close()
+
+
+class SaccadeVectorEnv(VectorEnv):
+    """``num_envs`` saccade sequences stepped in one batched rollout (same-step autoreset).
+
+    Every episode is one step, so each ``step`` returns the reward of the saccades just made
+    and, as observation, the start state of the next saccade with its new goal (autoreset in
+    the same step; ``info["final_obs"]`` is the state after the saccade).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, config: SaccadeConfig | dict | None = None,
+                 **overrides):
+        if isinstance(config, dict) or config is None:
+            config = SaccadeConfig.from_dict({**(config or {}), **overrides})
+        self.config = config
+        self.num_envs = int(num_envs)
+        self.task = SaccadeTask(config)
+        self.batch = SaccadeBatch(self.task, self.num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(config)
+        self.observation_space = gym.vector.utils.batch_space(
+            self.single_observation_space, self.num_envs
+        )
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.last_result: SaccadeResult | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.batch.seed(seed)
+            self.batch.to_primary(np.ones(self.num_envs, bool))
+            self.action_space.seed(seed)
+            self.observation_space.seed(seed)
+        fixed = [self.batch.apply_options(i, options) for i in range(self.num_envs)]
+        self.batch.draw_goals([i for i in range(self.num_envs) if not fixed[i]])
+        return self.batch.observe(), {}
+
+    def step(self, actions):
+        res = self.batch.step(np.asarray(actions, dtype=float).reshape(self.num_envs, ACT_DIM))
+        self.last_result = res
+        final_obs = self.batch.observe()
+        self.batch.draw_goals(range(self.num_envs))
+        obs = self.batch.observe()
+        n = self.num_envs
+        info = {f"cost_{k}": v for k, v in res.costs.items()}
+        info.update(res.metrics)
+        info.update(n_clipped=res.n_clipped, diverged=res.diverged, final_obs=final_obs)
+        info.update({f"_{k}": np.ones(n, bool) for k in list(info)})
+        return (
+            obs,
+            res.reward.astype(np.float64),
+            np.ones(n, bool),
+            np.zeros(n, bool),
+            info,
+        )
+
+    def close_extras(self, **kwargs):
+        self.task.rollout.close()

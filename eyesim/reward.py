@@ -1,0 +1,115 @@
+"""The five costs of the paper (eqs. 8-12) and their weighted sum, the reward (eq. 7).
+
+Units (PLANT.md; the reference code's, which give the paper's weights their balance):
+
+========== ===================================================== ============
+cost       definition                                            unit
+========== ===================================================== ============
+accuracy   (r_y^D - r_y^f)^2 + (r_z^D - r_z^f)^2, eq. 8           rad^2
+energy     int_0^t_d sum_m (du_m/dt)^2 dt, eq. 9                  deg^2 / s
+duration   1 - 1 / (1 + beta t_d), eq. 10, t_d = 95% settling     1
+force      sum_m (T_m,a - T_m,b)^2 at the final orientation, 11   N^2
+overshoot  |r|^max / |r|^f - 1 (eye displacement), eq. 12         1
+========== ===================================================== ============
+
+``r`` here is the rotation vector (axis * angle) of the eye, ``r^f`` its final sample.
+The reward is ``R = -sum_i lambda_i C_i`` (eq. 7 with R_i = -C_i).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from eyesim import metrics, pulse
+from eyesim.trajectory import ANTAGONISTS, Trajectory
+
+COST_NAMES = ("accuracy", "energy", "duration", "force", "overshoot")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of eq. 7 (paper's values by default) with the unit each multiplies."""
+
+    lambda_a: float = 100.0  # accuracy, per rad^2
+    lambda_e: float = 1e-6  # energy, per deg^2/s
+    lambda_d: float = 1.0  # duration, dimensionless
+    lambda_f: float = 2.0  # force, per N^2
+    lambda_o: float = 1.0  # overshoot, dimensionless
+    beta: float = 0.6  # temporal discount rate of eq. 10, 1/s
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"reward weight {name} must be finite and >= 0, got {value}")
+
+    def as_array(self) -> np.ndarray:
+        """Weights in the order of :data:`COST_NAMES`."""
+        return np.array([self.lambda_a, self.lambda_e, self.lambda_d, self.lambda_f,
+                         self.lambda_o])
+
+
+def accuracy_cost(rotvec_final: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Eq. 8: squared yaw/pitch error (rad^2) of the final rotation vector; torsion excluded.
+
+    ``rotvec_final`` (..., 3) rad; ``goal`` (..., 2) = (r_y^D, r_z^D) rad.
+    """
+    d = np.asarray(rotvec_final)[..., 1:3] - np.asarray(goal)
+    return np.sum(d * d, axis=-1)
+
+
+def energy_cost(u0_deg, B, D_deg, k, t_d) -> np.ndarray:
+    """Eq. 9: integral to the settling time ``t_d`` of the summed squared motor velocities.
+
+    Closed form of the pulse-step command (eq. 4); motors on the last axis of the parameters,
+    angles in degrees, so the result is in deg^2/s.
+    """
+    t_end = np.asarray(t_d, dtype=float)[..., None]
+    return np.sum(pulse.pulse_step_energy(u0_deg, B, D_deg, k, t_end=t_end), axis=-1)
+
+
+def duration_cost(t_d, beta: float = 0.6) -> np.ndarray:
+    """Eq. 10: hyperbolic discount of the 95% settling time ``t_d`` (s), ``beta`` in 1/s."""
+    t_d = np.asarray(t_d, dtype=float)
+    return 1.0 - 1.0 / (1.0 + beta * t_d)
+
+
+def force_cost(tension_final: np.ndarray) -> np.ndarray:
+    """Eq. 11: sum over the three motors of (T_a - T_b)^2 of its antagonist strings, N^2."""
+    tension_final = np.asarray(tension_final)
+    return sum(
+        (tension_final[..., a] - tension_final[..., b]) ** 2 for a, b in ANTAGONISTS
+    )
+
+
+def overshoot_cost(rotvec: np.ndarray) -> np.ndarray:
+    """Eq. 12: max vectorial displacement over the final one, minus 1 (0 if none)."""
+    return metrics.overshoot(rotvec)
+
+
+def saccade_costs(
+    traj: Trajectory, goal: np.ndarray, u0_deg, B, D_deg, k, beta: float = 0.6, t_d=None
+) -> dict[str, np.ndarray]:
+    """All five costs (N,) of a batch of simulated saccades (see the module table for units).
+
+    ``goal`` (N, 2) rad; pulse-step parameters (N, 3) per motor in the order of ``traj.u``;
+    ``t_d`` the 95% settling times (s) when the caller has them already.
+    """
+    rotvec = traj.rotvec
+    if t_d is None:
+        t_d = metrics.settling_time(traj.t, rotvec)
+    return {
+        "accuracy": accuracy_cost(rotvec[:, -1], goal),
+        "energy": energy_cost(u0_deg, B, D_deg, k, t_d),
+        "duration": duration_cost(t_d, beta),
+        "force": force_cost(traj.tension[:, -1]),
+        "overshoot": overshoot_cost(rotvec),
+    }
+
+
+def total_reward(costs: dict[str, np.ndarray], weights: RewardWeights) -> np.ndarray:
+    """Eq. 7: R = -(lambda_a C_acc + lambda_e C_en + lambda_d C_dur + lambda_f C_for
+    + lambda_o C_over)."""
+    w = weights.as_array()
+    return -sum(w[i] * np.asarray(costs[name]) for i, name in enumerate(COST_NAMES))
