@@ -27,7 +27,6 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from eyesim import metrics, pulse, reward, rotations
-from eyesim.plant import Plant
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import MOTORS, Trajectory
 
@@ -216,10 +215,15 @@ def equilibrium_quat(u_deg: np.ndarray, duration: float = 4.0, model=None) -> np
 
 
 class SaccadeBatch:
-    """The chain state of ``n`` independent saccade sequences, each with its own RNG."""
+    """The chain state of ``n`` independent saccade sequences, each with its own RNG.
 
-    def __init__(self, task: SaccadeTask, n: int):
+    ``config`` (default: the task's) sets how goals are drawn and when the eye returns to
+    primary; a test set may use other limits than training on the same task.
+    """
+
+    def __init__(self, task: SaccadeTask, n: int, config: SaccadeConfig | None = None):
         self.task = task
+        self.config = config or task.config
         self.n = n
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.omega = np.zeros((n, 3))
@@ -241,7 +245,7 @@ class SaccadeBatch:
 
     def draw_goals(self, idx) -> None:
         """REFERENCE.md: yaw, pitch uniform in +-range, redrawn until 3-60 deg from the start."""
-        cfg = self.task.config
+        cfg = self.config
         start = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
         for i in np.atleast_1d(idx):
             rng = self.rngs[i]
@@ -296,7 +300,7 @@ class SaccadeBatch:
         self.quat = traj.quat[:, -1].copy()
         self.omega = traj.omega[:, -1].copy()
         self.u_deg = np.degrees(traj.u[:, -1])
-        lim = self.task.config.reset_limit_deg
+        lim = self.config.reset_limit_deg
         end = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
         self.to_primary(res.diverged | np.any(np.abs(end) > lim, axis=1))
         return res

@@ -19,7 +19,7 @@ from eyesim.plant import MODEL_PATH, ModelLoadError, Plant, load_model
 from eyesim.rollout import BatchRollout
 
 # ----------------------------------------------------------------------------------------------
-# Figures typed in from PLANT.md ("Motors and rods", "Strings"). Order of strings: MR LR SO IR SR IO.
+# Figures typed in from PLANT.md ("Motors and rods", "Strings"); strings MR LR SO IR SR IO.
 PIVOT = {"H": (-0.323, 0.0, 0.0), "R": (-0.436, -0.0835, 0.0), "L": (-0.436, 0.0835, 0.0)}
 AXIS = {"H": (0.0, 0.0, 1.0), "R": (0.0, 1.0, 0.0), "L": (0.0, 1.0, 0.0)}
 PULLEY_UPPER = (-0.2055, 0.0, 0.0525)
@@ -335,7 +335,11 @@ def test_batch_rollout_matches_python_stepping(rollout):
 
 
 def test_omega_is_head_frame_derivative_of_quat(rollout):
-    """omega ~ rotvec(R(t+dt) R(t-dt)^-1) / (2 dt) (head frame) after the onset transient."""
+    """omega ~ rotvec(R(t+dt) R(t-dt)^-1) / (2 dt), the head-frame velocity, after the onset.
+
+    MuJoCo's Euler-type integrators move the position with the new velocity, so the central
+    difference is off by about |d omega/dt| dt / 2: the tolerance is |d omega/dt| dt.
+    """
     steps = 600
     # start eccentric (20 deg left) and step vertically + horizontally: the rotation axis
     # turns, so head-frame and eye-frame velocities differ
@@ -343,12 +347,20 @@ def test_omega_is_head_frame_derivative_of_quat(rollout):
     u = hold(u_hrl(6.0, 5.0, 6.0), steps)
     traj = rollout.simulate(u, q0[None])
     rot = Rotation.from_quat(traj.quat[0][:, [1, 2, 3, 0]])
-    fd = (rot[2:] * rot[:-2].inv()).as_rotvec() / (2 * rollout.dt)
+    dt = rollout.dt
+    fd = (rot[2:] * rot[:-2].inv()).as_rotvec() / (2 * dt)
     omega = traj.omega[0, 1:-1]
+    alpha = np.linalg.norm(traj.omega[0, 2:] - traj.omega[0, :-2], axis=-1) / (2 * dt)
     after = traj.t[1:-1] > 0.02
     peak = np.linalg.norm(omega, axis=-1).max()
-    err = np.linalg.norm(fd - omega, axis=-1)[after]
-    assert err.max() < 2e-3 * peak
+    assert peak > 1.0  # rad/s: a real movement
+    err = np.linalg.norm(fd - omega, axis=-1)
+    tol = alpha * dt + 1e-6 * peak
+    assert np.all(err[after] < tol[after])
+    # sharper: the backward difference is exactly omega_k (position moved by the new velocity),
+    # which also pins the sample alignment: omega[k] carried the eye from sample k-1 to k
+    bd = (rot[1:] * rot[:-1].inv()).as_rotvec() / dt
+    np.testing.assert_allclose(bd, traj.omega[0, 1:], rtol=0, atol=1e-9)
     # the same comparison in the eye frame fails: the check can tell the frames apart
     body = rot[1:-1].inv().apply(omega)
-    assert np.linalg.norm(fd - body, axis=-1)[after].max() > 20 * err.max()
+    assert np.linalg.norm(fd - body, axis=-1)[after].max() > 0.05 * peak

@@ -1,0 +1,16 @@
+# Twin-Q SAC (agents/sac.py). Networks are the paper's (Section III-B).
+gamma: 0.0              # one saccade = one episode: the critics regress the immediate reward
+tau: 0.005              # Polyak rate (used only with target networks, gamma > 0)
+actor_lr: 3.0e-4        # Adam, 1/update
+critic_lr: 1.0e-3
+alpha_lr: 1.0e-3
+batch_size: 256         # minibatch, transitions
+init_alpha: 0.01        # entropy temperature at start (small: one-step task, rewards ~0.1-1)
+autotune: true          # tune alpha toward target_entropy
+target_entropy: null    # nats; null = -act_dim
+actor_hidden: [32, 32, 32]
+critic1_hidden: [128, 64, 32]
+critic2_hidden: [128, 128, 16]
+log_std_min: -5.0
+log_std_max: 2.0
+use_target_networks: null   # null = only when gamma > 0

@@ -1,0 +1,48 @@
+# eyesim training: `python -m agents.train` (or `make train`). Every number with its unit.
+defaults:
+  - agent: sac
+  - env: saccade
+  - reward: full
+  - _self_
+
+seed: 0                 # seeds the env chains, the agent and the test sets' policy noise
+resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
+
+train:
+  episodes: 20000       # training budget, saccades (one saccade = one episode)
+  batch_envs: 128       # saccades simulated per batch (vector env size)
+  updates_per_saccade: 0.25   # gradient updates per collected saccade
+  random_episodes: 2048 # first saccades use uniform random actions (exploration)
+  learning_starts: 1024 # no updates before the buffer holds this many saccades
+  buffer_size: 300000   # replay capacity, saccades
+  reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)
+  reward_eps: 0.01      # offset of the log transform (cost units of eq. 7)
+  eval_every: 2000      # saccades between evaluations (metrics.csv rows, checkpoint)
+  eval_chains: 8        # quick evaluation: parallel chains ...
+  eval_saccades: 32     # ... of this many chained saccades each (fixed seed)
+  snapshot_fractions: [0.0, 0.1, 0.25, 0.5, 1.0]  # keep actor snapshots (Fig. 7) at these
+  torch_threads: 1      # torch intra-op threads (the paper's nets are tiny)
+  progress: true        # tqdm progress bar
+
+eval:
+  enabled: true         # run the final evaluation (table1.json, figures, report.md)
+  n_chained: 1000       # the standard chained test set of REFERENCE.md
+  n_mild: 300           # the milder set: 5-30 deg saccades within +-30 deg
+  seed: 2024            # seed of the test sets' goals (fixed: same test set for every run)
+
+record:
+  enabled: true         # write training.rrd (Fig. 7 goals per evaluation) and saccades.rrd
+  every: 2              # log every k-th simulation step
+  max_saccades: 200     # saccades of the test sets written to saccades.rrd
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume]

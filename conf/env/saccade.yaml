@@ -1,0 +1,15 @@
+# The saccade task (eyesim/env.py, SaccadeConfig). Angles in degrees, rates in 1/s.
+horizon_s: 0.8              # simulated time per saccade, s (plant settled to 0.03 deg)
+B_range: [1.0, 150.0]       # pulse decay rate B, 1/s (eq. 3)
+D_range_deg: [-30.0, 30.0]  # final motor angle D, deg (eq. 5)
+k_range: [1.0, 25.0]        # integrator gain k, 1/s (eq. 2)
+goal_range_deg: 40.0        # goal yaw and pitch uniform in +-this, deg
+min_amplitude_deg: 3.0      # goals 3-60 deg from the start (REFERENCE.md)
+max_amplitude_deg: 60.0
+reset_limit_deg: 40.0       # back to primary when the eye leaves +-40 deg
+obs_scale_rot_deg: 40.0     # state scaling (eq. 1 -> about [-1, 1])
+obs_scale_motor_deg: 30.0
+obs_scale_goal_deg: 40.0
+divergence_penalty: 100.0   # reward of a diverged simulation: minus this
+nthread: null               # rollout threads; null = one per core
+model_path: null            # MJCF file; null = models/eye3.xml
