@@ -28,6 +28,7 @@ from __future__ import annotations
 import tempfile
 import uuid
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -208,7 +209,9 @@ class SceneGeometry:
 
         globe = model.geom("globe")
         gaze = model.geom("line_of_sight")
-        gaze_half = rotations.quat_rotate(gaze.quat, [0.0, 0.0, gaze.size[1] + gaze.size[0]])
+        gaze_half = rotations.quat_rotate(gaze.quat, [0.0, 0.0, gaze.size[1]])
+        gaze_ends = np.array([gaze.pos - gaze_half, gaze.pos + gaze_half])
+        gaze_ends = gaze_ends[np.argsort(np.linalg.norm(gaze_ends, axis=1))]  # centre side first
         return cls(
             names=tuple(names),
             frame=frames,
@@ -220,41 +223,57 @@ class SceneGeometry:
             pulleys=pulleys,
             insertions=insertions,
             globe_radius=float(globe.size[0]),
-            line_of_sight=np.array([gaze.pos - gaze_half, gaze.pos + gaze_half]),
+            line_of_sight=gaze_ends,
         )
 
     def world_points(self, quat: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Head-frame positions (..., P, 3) of all points for eye ``quat`` (..., 4), motors ``u``.
 
         Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (both
-        after the bodies' rest orientations), world points stay.
+        after the bodies' rest orientations), world points stay. A turned point is linear in
+        its frame's rotation matrix, so all points come from one matrix product.
         """
         quat = np.asarray(quat, dtype=float)
-        q = np.concatenate([quat[..., None, :], motor_quat(u)], axis=-2)  # (..., 4, 4)
-        q = rotations.quat_mul(self.frame_quat, q)
-        rot = _quat_matrix(q)  # (..., 4, 3, 3)
-        out = np.empty(quat.shape[:-1] + (len(self.names), 3))
-        world = self.frame == -1
-        out[..., world, :] = self.offset[world]
-        for f in range(len(self.frame_pos)):
-            sel = self.frame == f
-            out[..., sel, :] = self.frame_pos[f] + np.einsum(
-                "...ij,pj->...pi", rot[..., f, :, :], self.offset[sel]
-            )
-        return out
+        lead = quat.shape[:-1]
+        q = np.concatenate([quat[..., None, :], motor_quat(u)], axis=-2)  # (..., F, 4)
+        if np.any(self.frame_quat != [1.0, 0.0, 0.0, 0.0]):
+            q = rotations.quat_mul(self.frame_quat, q)
+        rot = quat_matrix(q).reshape(-1, 9 * len(self.frame_pos))
+        weight, const = self._linear_map
+        out = rot @ weight + const
+        return out.reshape(lead + (len(self.names), 3))
+
+    @cached_property
+    def _linear_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """``W`` (F 3 3, P 3) and ``c`` (P 3) with points = vec(R_frames) W + c."""
+        n_frames, n_points = len(self.frame_pos), len(self.names)
+        weight = np.zeros((n_frames, 3, 3, n_points, 3))
+        const = np.where(self.frame[:, None] == -1, self.offset, 0.0)
+        for p, f in enumerate(self.frame):
+            if f >= 0:
+                for i in range(3):
+                    weight[f, i, :, p, i] = self.offset[p]
+                const[p] += self.frame_pos[f]
+        return weight.reshape(n_frames * 9, n_points * 3), const.reshape(-1)
 
 
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
+def quat_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (w, x, y, z)."""
+    q = np.asarray(q, dtype=float)
     w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    m = np.empty(q.shape[:-1] + (3, 3))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    m[..., 0, 0] = 1 - 2 * (yy + zz)
+    m[..., 0, 1] = 2 * (xy - wz)
+    m[..., 0, 2] = 2 * (xz + wy)
+    m[..., 1, 0] = 2 * (xy + wz)
+    m[..., 1, 1] = 1 - 2 * (xx + zz)
+    m[..., 1, 2] = 2 * (yz - wx)
+    m[..., 2, 0] = 2 * (xz - wy)
+    m[..., 2, 1] = 2 * (yz + wx)
+    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    return m
 
 
 def goal_direction(goals_deg: np.ndarray) -> np.ndarray:
@@ -270,17 +289,21 @@ def _pack_rgba(rgba: np.ndarray) -> np.ndarray:
     return (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | c[..., 3]
 
 
-def tension_colors(
-    tension: np.ndarray, tension_range: tuple[float, float], colormap: str = "viridis",
-    levels: int = 256,
-) -> np.ndarray:
-    """Packed colours of tensions through a Matplotlib colormap over ``tension_range`` (N)."""
+def colormap_lut(colormap: str = "viridis", levels: int = 256) -> np.ndarray:
+    """Packed colours (levels,) of a Matplotlib colormap, low to high."""
     import matplotlib
 
-    lut = _pack_rgba(matplotlib.colormaps[colormap](np.linspace(0, 1, levels), bytes=True))
+    return _pack_rgba(matplotlib.colormaps[colormap](np.linspace(0, 1, levels), bytes=True))
+
+
+def tension_colors(
+    tension: np.ndarray, tension_range: tuple[float, float], lut: np.ndarray
+) -> np.ndarray:
+    """Packed colours of tensions: ``tension_range`` (N) spans the colour table ``lut``."""
     lo, hi = tension_range
-    x = (np.asarray(tension) - lo) / max(hi - lo, np.finfo(float).tiny)
-    return lut[np.clip((x * (levels - 1) + 0.5).astype(np.int64), 0, levels - 1)]
+    levels = len(lut)
+    x = (np.asarray(tension) - lo) * ((levels - 1) / max(hi - lo, np.finfo(float).tiny))
+    return lut[np.clip(np.rint(x), 0, levels - 1).astype(np.intp)]
 
 
 # ----------------------------------------------------------------------------- arrow helpers
@@ -323,7 +346,9 @@ class Recorder:
     this stream instead of a new one (then ``path`` may be ``None`` and the caller keeps its
     sinks). ``tension_range``: tensions (N) spanning the string colormap; ``None`` takes
     ``(0, max)`` of the first batch and keeps it, so later batches are comparable.
-    ``timeline``: the time panel's timeline in the default blueprint.
+    ``timeline``: the time panel's timeline in the default blueprint. ``goal_length``: how far
+    (m) from the centre goal arrows reach (default: the model's line of sight). ``block_rows``:
+    steps whose scene geometry is computed at once (memory vs. speed).
     """
 
     def __init__(
@@ -339,6 +364,7 @@ class Recorder:
         goal_length: float | None = None,
         line_radius: float = 0.0015,
         series_width: float = 1.0,
+        block_rows: int = 1 << 17,
     ):
         if path is None and recording is None:
             raise ValueError("give a path to write or a recording stream to log into")
@@ -346,8 +372,10 @@ class Recorder:
         self.geometry = SceneGeometry.from_model(model if model is not None else load_model())
         self.tension_range = tension_range
         self.colormap = colormap
+        self._lut = colormap_lut(colormap)
         self.line_radius = float(line_radius)
         self.series_width = float(series_width)
+        self.block_rows = int(block_rows)
         self.goal_length = (
             float(goal_length) if goal_length is not None
             else float(np.linalg.norm(self.geometry.line_of_sight[1]))
@@ -459,44 +487,50 @@ class Recorder:
         return label
 
     def _log_scene(self, traj, k, time_col, extra, first) -> None:
+        """Eye transform, strings and rods: geometry per block of saccades, one chunk each."""
         g, rec = self.geometry, self.rec
         rows = len(k)
         string_idx = np.concatenate(g.string_points)
         string_len = np.array([len(s) for s in g.string_points])
         rod_idx = np.concatenate(g.rod_points)
         rod_len = np.array([len(r) for r in g.rod_points])
-        eye_moves = np.any(g.frame_pos[0] != 0)
-        for i in range(traj.n):
-            idx = [
-                time_col,
-                rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
-                rr.TimeColumn(STEP, sequence=self.n_steps + i * rows + np.arange(rows)),
-                *extra,
-            ]
-            quat = traj.quat[i, k]
-            eye_q = rotations.quat_mul(g.frame_quat[0], quat)
-            rec.send_columns(
-                EYE, indexes=idx,
-                columns=rr.Transform3D.columns(
-                    quaternion=eye_q[:, [1, 2, 3, 0]].astype(np.float32),
-                    translation=np.broadcast_to(g.frame_pos[0], (rows, 3)) if eye_moves else None,
-                ),
-            )
-            pts = g.world_points(quat, traj.u[i, k])
-            colors = tension_colors(traj.tension[i, k], self.tension_range, self.colormap)
-            rec.send_columns(
-                STRINGS_PATH, indexes=idx,
-                columns=rr.LineStrips3D.columns(
-                    strips=_strips(pts[:, string_idx], string_len),
-                    colors=colors.reshape(-1).astype(np.uint32),
-                ).partition(np.full(rows, len(string_len))),
-            )
-            rec.send_columns(
-                RODS, indexes=idx,
-                columns=rr.LineStrips3D.columns(
-                    strips=_strips(pts[:, rod_idx], rod_len),
-                ).partition(np.full(rows, len(rod_len))),
-            )
+        eye_moves = bool(np.any(g.frame_pos[0] != 0))
+        block = max(1, self.block_rows // max(rows, 1))
+        for b0 in range(0, traj.n, block):
+            sl = slice(b0, min(b0 + block, traj.n))
+            quat = traj.quat[sl][:, k]
+            pts = g.world_points(quat, traj.u[sl][:, k]).astype(np.float32)
+            strings = np.take(pts, string_idx, axis=2)  # C-contiguous, unlike pts[:, :, idx]
+            rods = np.take(pts, rod_idx, axis=2)
+            colors = tension_colors(traj.tension[sl][:, k], self.tension_range, self._lut)
+            eye_q = rotations.quat_mul(g.frame_quat[0], quat)[..., [1, 2, 3, 0]]
+            eye_q = eye_q.astype(np.float32)
+            for j in range(quat.shape[0]):
+                i = b0 + j
+                idx = [
+                    time_col,
+                    rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
+                    rr.TimeColumn(STEP, sequence=self.n_steps + i * rows + np.arange(rows)),
+                    *extra,
+                ]
+                translation = np.broadcast_to(g.frame_pos[0], (rows, 3)) if eye_moves else None
+                rec.send_columns(
+                    EYE, indexes=idx,
+                    columns=rr.Transform3D.columns(quaternion=eye_q[j], translation=translation),
+                )
+                rec.send_columns(
+                    STRINGS_PATH, indexes=idx,
+                    columns=rr.LineStrips3D.columns(
+                        strips=_strips(strings[j], string_len),
+                        colors=pa.array(colors[j].reshape(-1).astype(np.uint32)),
+                    ).partition(np.full(rows, len(string_len))),
+                )
+                rec.send_columns(
+                    RODS, indexes=idx,
+                    columns=rr.LineStrips3D.columns(strips=_strips(rods[j], rod_len)).partition(
+                        np.full(rows, len(rod_len))
+                    ),
+                )
 
     def _log_goals(self, goals_deg, t0, rows, episode, first) -> None:
         """One arrow per saccade, at its first logged step, along the goal's line of sight."""
@@ -559,7 +593,7 @@ class Recorder:
         values = np.ascontiguousarray(values, dtype=float)
         self.rec.send_columns(
             path, indexes=idx,
-            columns=rr.Scalars.columns(scalars=values.reshape(-1)).partition(
+            columns=rr.Scalars.columns(scalars=pa.array(values.reshape(-1))).partition(
                 np.full(values.shape[0], n)
             ),
         )
@@ -615,8 +649,10 @@ __all__ = [
     "Recorder",
     "SceneGeometry",
     "check_writable",
+    "colormap_lut",
     "default_blueprint",
     "goal_direction",
+    "quat_matrix",
     "record_saccades",
     "tension_colors",
 ]

@@ -72,7 +72,7 @@ def test_energy_matches_quadrature_of_numerical_derivative():
 
 
 def test_energy_zero_duration_and_unit():
-    u0, B, D, k = np.zeros((1, 3)), np.full((1, 3), 100.0), [[10.0, 5.0, -5.0]], np.full((1, 3), 10.0)
+    u0, B, D, k = np.zeros((1, 3)), np.full((1, 3), 100.0), [[10.0, 5.0, -5.0]], [[10.0] * 3]
     np.testing.assert_allclose(reward.energy_cost(u0, B, D, k, [0.0]), 0.0, atol=1e-12)
     # deg in -> deg^2/s out: the same command in rad costs (pi/180)^2 as much
     e_deg = reward.energy_cost(u0, B, D, k, [0.3])
@@ -105,20 +105,21 @@ def test_force_on_hand_made_tensions():
     rest = np.array([2.4, 2.4, 1.8, 1.8, 1.8, 1.8])
     swapped = np.array([tension[s] for s in ("LR", "MR", "IR", "SO", "IO", "SR")])
     across = np.array([tension[s] for s in ("MR", "SO", "LR", "IR", "SR", "IO")])
-    expected_across = sum(
-        (dict(zip(STRINGS, across, strict=True))[a] - dict(zip(STRINGS, across, strict=True))[b]) ** 2
-        for a, b in PAIRS
-    )
+    by_name = dict(zip(STRINGS, across, strict=True))
+    expected_across = sum((by_name[a] - by_name[b]) ** 2 for a, b in PAIRS)
     got = reward.force_cost(np.stack([vec, rest, swapped, across]))
     np.testing.assert_allclose(got, [13.25, 0.0, 13.25, expected_across], atol=1e-12)
     assert expected_across != pytest.approx(13.25)
 
 
 # ----------------------------------------------------------------------------- overshoot (12)
-def _trace(v0, waypoints, n=201):
-    """Piecewise-linear rotation-vector trace from v0 through v0 + waypoints (T, 3)."""
+def _trace(v0, waypoints, per_segment=50):
+    """Piecewise-linear rotation-vector trace from v0 through v0 + waypoints (T, 3).
+
+    Every waypoint is a sample (``per_segment`` samples per segment).
+    """
     pts = np.vstack([np.zeros(3), waypoints]) + np.asarray(v0)
-    s = np.linspace(0.0, len(pts) - 1, n)
+    s = np.linspace(0.0, len(pts) - 1, per_segment * (len(pts) - 1) + 1)
     return np.stack([np.interp(s, np.arange(len(pts)), pts[:, j]) for j in range(3)], axis=-1)
 
 
@@ -126,17 +127,19 @@ def test_overshoot_on_constructed_traces():
     v0 = np.array([0.01, 0.10, -0.05])  # the displacement is measured from the start
     d = np.array([0.0, 0.6, 0.8])  # unit direction in the y-z plane
     a = 0.2
-    traces = np.stack(
-        [
-            _trace(v0, [1.2 * a * d, 1.0 * a * d]),  # 20% past the target, then back
-            _trace(v0, [0.5 * a * d, 1.0 * a * d]),  # monotone: no overshoot
-            # sideways excursion: |(1, 0.5)| a at the corner against a final of a
-            _trace(v0, [a * d + 0.5 * a * np.array([0.0, -0.8, 0.6]), a * d]),
-            _trace(v0, [1.05 * a * d, 0.9 * a * d, 1.0 * a * d]),  # peak 1.05, dip, back
-        ]
-    )
-    expected = np.array([0.2, 0.0, math.hypot(1.0, 0.5) - 1.0, 0.05])
-    np.testing.assert_allclose(reward.overshoot_cost(traces), expected, rtol=1e-9, atol=1e-12)
+    traces = [
+        _trace(v0, [1.2 * a * d, 1.0 * a * d]),  # 20% past the target, then back
+        _trace(v0, [0.5 * a * d, 1.0 * a * d]),  # monotone: no overshoot
+        # sideways excursion: |(1, 0.5)| a at the corner against a final of a
+        _trace(v0, [a * d + 0.5 * a * np.array([0.0, -0.8, 0.6]), a * d]),
+        _trace(v0, [1.05 * a * d, 0.9 * a * d, 1.0 * a * d]),  # peak 1.05, dip, back
+    ]
+    expected = [0.2, 0.0, math.hypot(1.0, 0.5) - 1.0, 0.05]
+    got = [float(reward.overshoot_cost(tr)) for tr in traces]
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    # batched (N, T, 3) gives the same per trace
+    batch = np.stack([traces[0], traces[1], traces[2]])
+    np.testing.assert_allclose(reward.overshoot_cost(batch), expected[:3], rtol=1e-9, atol=1e-12)
 
 
 def test_overshoot_of_no_movement_is_zero():

@@ -1,0 +1,163 @@
+"""The training program: config validation, checkpoint/resume, reproducibility, learning."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from agents import train as train_mod
+from agents.sac import SAC
+from eyesim import testsets
+from eyesim.env import ACT_DIM, OBS_DIM, SaccadeTask
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
+TINY = [
+    "train.episodes=512",
+    "train.batch_envs=64",
+    "train.eval_every=256",
+    "train.eval_chains=4",
+    "train.eval_saccades=4",
+    "train.learning_starts=128",
+    "train.random_episodes=128",
+    "eval.enabled=false",
+    "record.enabled=false",
+    "train.progress=false",
+]
+
+
+def make_cfg(overrides=()):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+@pytest.mark.parametrize(
+    "override, needle",
+    [
+        ("reward.lambda_f=-1", "lambda_f"),
+        ("agent.critic_lr=-0.1", "critic_lr"),
+        ("+train.bogus=3", "bogus"),
+        ("+reward.lambda_z=1", "lambda_z"),
+        ("+env.horizon=1", "horizon"),
+        ("train.episodes=0", "episodes"),
+    ],
+)
+def test_bad_config_stops_before_training(tmp_path, override, needle):
+    cfg = make_cfg([*TINY, override])
+    with pytest.raises(train_mod.ConfigError, match=needle):
+        train_mod.train(cfg, tmp_path)
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_unknown_key_without_plus_is_rejected_by_hydra():
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException, match="bogus"):
+        make_cfg(["train.bogus=3"])
+
+
+def test_resume_without_checkpoint_names_path(tmp_path):
+    cfg = make_cfg([*TINY, "resume=true"])
+    with pytest.raises(train_mod.ConfigError, match=str(tmp_path / "checkpoint.pt")):
+        train_mod.train(cfg, tmp_path)
+
+
+def test_same_seed_same_results(tmp_path):
+    cfg = make_cfg(TINY)
+    a = train_mod.train(cfg, tmp_path / "a")
+    b = train_mod.train(cfg, tmp_path / "b")
+    assert a == {**b, "wall_s": a["wall_s"]}
+    sa = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["agent"]
+    sb = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["agent"]
+    for k, v in sa["actor"].items():
+        assert torch.equal(v, sb["actor"][k]), k
+    c = train_mod.train(make_cfg([*TINY, "seed=1"]), tmp_path / "c")
+    assert c["reward"] != a["reward"]
+
+
+def test_checkpoint_resume_continues(tmp_path):
+    """A run stopped at 256 saccades and resumed equals one that ran straight to 512."""
+    straight = train_mod.train(make_cfg(TINY), tmp_path / "straight")
+    half = [o for o in TINY if not o.startswith("train.episodes")] + ["train.episodes=256"]
+    run = tmp_path / "resumed"
+    train_mod.train(make_cfg(half), run)
+    ck = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert ck["state"]["episodes"] == 256
+    assert ck["buffer"]["size"] == 256
+    resumed = train_mod.train(make_cfg([*TINY, "resume=true"]), run)
+    ck2 = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert ck2["state"]["episodes"] == 512
+    assert ck2["buffer"]["size"] == 512
+    assert resumed == {**straight, "wall_s": resumed["wall_s"]}
+    rows = (run / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 2  # header + one row per evaluation, none duplicated
+
+
+def test_checkpoint_is_atomic(tmp_path, monkeypatch):
+    """A crash while writing leaves the previous checkpoint intact."""
+    path = tmp_path / "checkpoint.pt"
+    train_mod.save_atomic({"v": 1}, path)
+
+    def boom(obj, f, *a, **k):
+        Path(f).write_bytes(b"partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_mod.torch, "save", boom)
+    with pytest.raises(KeyboardInterrupt):
+        train_mod.save_atomic({"v": 2}, path)
+    monkeypatch.undo()
+    assert torch.load(path, weights_only=False) == {"v": 1}
+
+
+def test_nan_loss_stops_with_last_checkpoint(tmp_path, monkeypatch):
+    cfg = make_cfg(TINY)
+    real = SAC.update
+    calls = {"n": 0}
+
+    def poisoned(self, batch, return_info=True):
+        calls["n"] += 1
+        if calls["n"] > 56:  # 48 updates precede the first checkpoint (256 saccades)
+            batch = batch._replace(rew=batch.rew * float("nan"))
+        return real(self, batch, return_info)
+
+    monkeypatch.setattr(SAC, "update", poisoned)
+    with pytest.raises(FloatingPointError, match="update"):
+        train_mod.train(cfg, tmp_path)
+    ck = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert ck["state"]["episodes"] == 256
+    for v in ck["agent"]["actor"].values():
+        assert torch.isfinite(v).all()
+
+
+def test_short_training_halves_accuracy_error(tmp_path):
+    """A few thousand saccades at least halve the untrained policy's error on a fixed test set."""
+    cfg = make_cfg(
+        [
+            "train.episodes=3072",
+            "train.eval_every=3072",
+            "train.eval_chains=4",
+            "train.eval_saccades=4",
+            "eval.enabled=false",
+            "record.enabled=false",
+            "train.progress=false",
+        ]
+    )
+    train_mod.train(cfg, tmp_path)
+    env_cfg, sac_cfg, _ = train_mod.build_configs(cfg)
+    task = SaccadeTask(env_cfg)
+    trained = SAC.from_state_dict(
+        torch.load(tmp_path / "checkpoint.pt", weights_only=False)["agent"]
+    )
+    untrained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
+
+    def error(agent):
+        res, _ = testsets.chained(
+            lambda o: agent.act(o, deterministic=True), task, n_saccades=64, seed=99, n_chains=8
+        )
+        return float(np.mean(res.metrics["accuracy_error_deg"]))
+
+    e0, e1 = error(untrained), error(trained)
+    assert e1 <= 0.5 * e0, (e0, e1)
