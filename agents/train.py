@@ -41,7 +41,7 @@ from eyesim.reward import RewardWeights
 TRAIN_KEYS = {
     "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
     "buffer_size", "reward_transform", "reward_eps", "eval_every", "eval_chains",
-    "eval_saccades", "snapshot_fractions", "torch_threads", "progress",
+    "eval_saccades", "snapshot_fractions", "torch_threads", "progress", "lr_final_fraction",
 }
 METRIC_FIELDS = [
     "episodes", "updates", "wall_s", "reward", "cost_accuracy", "cost_energy", "cost_duration",
@@ -88,6 +88,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
                 "eval_saccades"):
         if int(train[key]) < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {train[key]}")
+    if not 0.0 < float(train["lr_final_fraction"]) <= 1.0:
+        raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got "
+                          f"{train['lr_final_fraction']}")
     for key in ("updates_per_saccade", "random_episodes", "learning_starts", "reward_eps"):
         if not math.isfinite(float(train[key])) or float(train[key]) < 0:
             raise ConfigError(f"train.{key} must be finite and >= 0, got {train[key]}")
@@ -97,6 +100,17 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     if train["reward_transform"] == "log" and float(train["reward_eps"]) <= 0:
         raise ConfigError("train.reward_eps must be > 0 with reward_transform=log")
     return env_cfg, sac_cfg, train
+
+
+def set_lr_scale(agent: SAC, scale: float) -> None:
+    """Scale every learning rate of the agent to ``scale`` times its configured value."""
+    cfg = agent.config
+    for g in agent.critic_opt.param_groups:
+        g["lr"] = cfg.critic_lr * scale
+    groups = agent.actor_opt.param_groups
+    groups[0]["lr"] = cfg.actor_lr * scale
+    if len(groups) > 1:
+        groups[1]["lr"] = cfg.alpha_lr * scale
 
 
 def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
@@ -220,6 +234,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
             debt += env.num_envs * float(tr["updates_per_saccade"])
             n_up = int(debt)
             debt -= n_up
+            progress = min(state["episodes"] / total, 1.0)
+            set_lr_scale(agent, 1.0 - (1.0 - float(tr["lr_final_fraction"])) * progress)
             for j in range(n_up):
                 batch = buffer.sample(sac_cfg.batch_size, agent.generator)
                 try:

@@ -10,7 +10,8 @@ One saccade is the env's: ``horizon_s = 0.8`` at 1 ms, 800 steps on 801 samples.
 (d) raw: ``mujoco.rollout`` of the same model, same batch and step count, constant mocap
     controls, nothing else (the limit; steps/s over 801 steps per saccade), at 1 and all threads.
 
-Each figure is the best of ``--repeats`` after one warm-up run. Ratios printed: batched/raw at
+Each figure is the best of ``--repeats`` after one warm-up run (batched and raw runs
+interleaved). Ratios printed: batched/raw at
 the same thread count (target >= 0.8) and batched/naive (target >= 10).
 
     python -m bench.rollout [--batch 256] [--naive 4] [--repeats 3]
@@ -34,15 +35,21 @@ TARGET_RAW = 0.8  # batched / raw
 TARGET_NAIVE = 10.0  # batched / naive
 
 
-def best_rate(fn, n_items: int, repeats: int) -> tuple[float, float]:
-    """(best, worst) items per second of ``fn()`` over ``repeats`` timed runs after a warm-up."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
+def best_rates(fns: dict, n_items: int, repeats: int) -> dict[str, tuple[float, float]]:
+    """(best, worst) items per second of each ``fn()`` over ``repeats`` timed runs.
+
+    Each function is warmed up once; the timed runs are interleaved (a, b, c, a, b, c, ...) so
+    that load from other jobs on a shared machine hits the compared figures alike.
+    """
+    for fn in fns.values():
         fn()
-        times.append(time.perf_counter() - t0)
-    return n_items / min(times), n_items / max(times)
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: (n_items / min(ts), n_items / max(ts)) for name, ts in times.items()}
 
 
 def workload(task: SaccadeTask, n: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -115,7 +122,8 @@ def main(argv=None) -> None:
     params, _ = task1.action_to_params(work["action"][: args.naive])
     u_naive = task1.commands(work["u0_deg"][: args.naive], params["B"], params["D"], params["k"])
     plant = Plant(model)
-    naive, naive_lo = best_rate(lambda: naive_loop(plant, u_naive), args.naive, args.repeats)
+    naive, naive_lo = best_rates({"naive": lambda: naive_loop(plant, u_naive)}, args.naive,
+                                 args.repeats)["naive"]
 
     # (b), (c) batched task step; and its simulate-only part
     def batched(task):
@@ -131,11 +139,13 @@ def main(argv=None) -> None:
     rows = []
     ratios = []
     for label, nthread, task in (("1 thread", 1, task1), (f"{n_all} threads", n_all, task_all)):
-        b, b_lo = best_rate(batched(task), args.batch, args.repeats)
-        s, s_lo = best_rate(simulate_only(task), args.batch, args.repeats)
         run, pool = raw_rollout(model, nthread, args.batch, samples)
-        r, r_lo = best_rate(run, args.batch, args.repeats)
+        rates = best_rates(
+            {"batched": batched(task), "simulate": simulate_only(task), "raw": run},
+            args.batch, args.repeats,
+        )
         pool.close()
+        (b, b_lo), (s, s_lo), (r, r_lo) = rates["batched"], rates["simulate"], rates["raw"]
         rows += [
             (f"(b/c) batched step, {label}", b, b_lo),
             (f"      simulate only, {label}", s, s_lo),

@@ -3,6 +3,7 @@ defaults:
   - agent: sac
   - env: saccade
   - reward: full
+  - override hydra/launcher: local   # --multirun: joblib, one job per core (conf/hydra/launcher)
   - _self_
 
 seed: 0                 # seeds the env chains, the agent and the test sets' policy noise
@@ -12,6 +13,7 @@ train:
   episodes: 20000       # training budget, saccades (one saccade = one episode)
   batch_envs: 128       # saccades simulated per batch (vector env size)
   updates_per_saccade: 0.25   # gradient updates per collected saccade
+  lr_final_fraction: 1.0      # learning rates decay linearly to this fraction at the end
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
   learning_starts: 1024 # no updates before the buffer holds this many saccades
   buffer_size: 300000   # replay capacity, saccades
@@ -46,3 +48,8 @@ hydra:
     config:
       override_dirname:
         exclude_keys: [resume]
+  callbacks:
+    sweep_checks:         # --multirun only: validate every job first, write ablation.md at the end
+      _target_: agents.sweep_checks.SweepChecks
+      job_nthread: auto   # env.nthread per job unless given: the launcher's cpus_per_task, else 1
+      ablation: true      # write <sweep dir>/ablation.md and ablation.csv (eyesim.ablation)

@@ -19,7 +19,7 @@ saccades in one batched rollout. Both run the same :class:`SaccadeBatch` code, s
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import gymnasium as gym
 import numpy as np
@@ -39,6 +39,8 @@ _INTERNAL_TO_PAPER = np.argsort(_PAPER_TO_INTERNAL)
 
 OBS_DIM = 8
 ACT_DIM = 9
+#: The scaled state lies in [-OBS_BOUND, OBS_BOUND] (it is about [-1, 1]; clipped for safety).
+OBS_BOUND = 2.0
 
 
 @dataclass
@@ -53,6 +55,7 @@ class SaccadeConfig:
     min_amplitude_deg: float = 3.0  # goal at least this far from the start, deg
     max_amplitude_deg: float = 60.0  # and at most this far, deg
     reset_limit_deg: float = 40.0  # back to primary when |r_y| or |r_z| exceeds this, deg
+    motor_reset_limit_deg: float = 45.0  # ... or when a motor ends beyond this angle, deg
     obs_scale_rot_deg: float = 40.0  # orientation scale of the state, deg
     obs_scale_motor_deg: float = 30.0  # motor-angle scale of the state, deg
     obs_scale_goal_deg: float = 40.0  # goal scale of the state, deg
@@ -173,7 +176,7 @@ class SaccadeTask:
         met = metrics.saccade_metrics(traj, goal_deg)
         costs = reward.saccade_costs(
             traj, np.radians(goal_deg), u0_deg, B, D, k, beta=self.config.weights.beta,
-            t_d=met["settling_time_s"],
+            t_d=met["settling_time_s"], overshoot=met["overshoot_pct"] / 100.0,
         )
         r = reward.total_reward(costs, self.config.weights)
         diverged = traj.diverged | ~np.isfinite(r)
@@ -184,7 +187,7 @@ class SaccadeTask:
             costs=costs,
             metrics=met,
             params={"B": B, "D": D, "k": k},
-            goal_deg=np.asarray(goal_deg, dtype=float),
+            goal_deg=np.array(goal_deg, dtype=float),  # a copy: the chain state changes
             n_clipped=np.zeros(len(r), int) if n_clipped is None else n_clipped,
             diverged=diverged,
         )
@@ -200,7 +203,8 @@ class SaccadeTask:
         rot = np.degrees(rotations.quat_to_rotvec(quat0)) / cfg.obs_scale_rot_deg
         mot = np.asarray(u0_deg)[:, _PAPER_TO_INTERNAL] / cfg.obs_scale_motor_deg
         goal = np.asarray(goal_deg) / cfg.obs_scale_goal_deg
-        return np.concatenate([rot, mot, goal], axis=1).astype(np.float32)
+        obs = np.concatenate([rot, mot, goal], axis=1)
+        return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
 
 def equilibrium_quat(u_deg: np.ndarray, duration: float = 4.0, model=None) -> np.ndarray:
@@ -302,7 +306,11 @@ class SaccadeBatch:
         self.u_deg = np.degrees(traj.u[:, -1])
         lim = self.config.reset_limit_deg
         end = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
-        self.to_primary(res.diverged | np.any(np.abs(end) > lim, axis=1))
+        away = np.any(np.abs(end) > lim, axis=1)
+        # a slow pulse-step may leave a motor far beyond D (e.g. opposed vertical motors,
+        # which only twist the eye): keep motor states, and so the observation, bounded
+        away |= np.any(np.abs(self.u_deg) > self.config.motor_reset_limit_deg, axis=1)
+        self.to_primary(res.diverged | away)
         return res
 
 
@@ -329,7 +337,7 @@ def _info(res: SaccadeResult, i: int) -> dict:
 
 
 def _spaces(cfg: SaccadeConfig) -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-2.0, 2.0, shape=(OBS_DIM,), dtype=np.float32)
+    obs = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(ACT_DIM,), dtype=np.float32)
     return obs, act
 
@@ -344,8 +352,8 @@ class SaccadeEnv(gym.Env):
             config = SaccadeConfig.from_dict({**(config or {}), **overrides})
         elif overrides:
             config = SaccadeConfig.from_dict({**asdict(config), **overrides})
-        if config.nthread is None:
-            config.nthread = 1  # one saccade per call: threads would only cost
+        if config.nthread is None:  # one saccade per call: threads would only cost
+            config = replace(config, nthread=1)
         self.config = config
         self.task = SaccadeTask(config)
         self.batch = SaccadeBatch(self.task, 1)
@@ -379,7 +387,9 @@ class SaccadeVectorEnv(VectorEnv):
 
     Every episode is one step, so each ``step`` returns the reward of the saccades just made
     and, as observation, the start state of the next saccade with its new goal (autoreset in
-    the same step; ``info["final_obs"]`` is the state after the saccade).
+    the same step). ``info["final_obs"]`` is the chain state after the saccade with the old
+    goal (after a return to primary, if the eye left the range); the true end orientation is
+    in the trajectory (``last_result``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}

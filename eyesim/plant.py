@@ -81,6 +81,8 @@ class Plant:
         self.dof_adr = int(jnt.dofadr[0])
         sensor_ids = [model.sensor(f"len_{s}").id for s in STRINGS]
         self.sensor_adr = np.array([model.sensor_adr[i] for i in sensor_ids])
+        self.quat_sensor_adr = int(model.sensor_adr[model.sensor("eye_quat").id])
+        self.angvel_sensor_adr = int(model.sensor_adr[model.sensor("eye_angvel").id])
         mujoco.mj_forward(model, self.data)
 
     # ---------------------------------------------------------------- state

@@ -226,42 +226,59 @@ class SceneGeometry:
             line_of_sight=gaze_ends,
         )
 
-    def world_points(self, quat: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def world_points(self, quat: np.ndarray, u: np.ndarray, dtype=np.float64) -> np.ndarray:
         """Head-frame positions (..., P, 3) of all points for eye ``quat`` (..., 4), motors ``u``.
 
         Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (both
-        after the bodies' rest orientations), world points stay. A turned point is linear in
-        its frame's rotation matrix, so all points come from one matrix product.
+        after the bodies' rest orientations), world points stay. Coordinate ``i`` of point
+        ``p`` is ``sum_j R_f[i, j] offset_p[j] + origin_f`` for its frame ``f``: three gathers
+        of rotation-matrix entries (no BLAS: its threads would compete with Rerun's), computed
+        in ``dtype``.
         """
         quat = np.asarray(quat, dtype=float)
         lead = quat.shape[:-1]
         q = np.concatenate([quat[..., None, :], motor_quat(u)], axis=-2)  # (..., F, 4)
         if np.any(self.frame_quat != [1.0, 0.0, 0.0, 0.0]):
             q = rotations.quat_mul(self.frame_quat, q)
-        rot = quat_matrix(q).reshape(-1, 9 * len(self.frame_pos))
-        weight, const = self._linear_map
-        out = rot @ weight + const
+        rot = quat_matrix(q.astype(dtype)).reshape(-1, 9 * len(self.frame_pos))
+        entry, weight, const = self._linear_map
+        weight, const = weight.astype(dtype), const.astype(dtype)
+        out = np.take(rot, entry[0], axis=1)
+        out *= weight[0]
+        for j in (1, 2):
+            term = np.take(rot, entry[j], axis=1)
+            term *= weight[j]
+            out += term
+        out += const
         return out.reshape(lead + (len(self.names), 3))
 
     @cached_property
-    def _linear_map(self) -> tuple[np.ndarray, np.ndarray]:
-        """``W`` (F 3 3, P 3) and ``c`` (P 3) with points = vec(R_frames) W + c."""
-        n_frames, n_points = len(self.frame_pos), len(self.names)
-        weight = np.zeros((n_frames, 3, 3, n_points, 3))
+    def _linear_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Entries ``e[j]`` of vec(R_frames), weights ``w[j]`` and ``c``, all (3, P 3) / (P 3).
+
+        Point coordinates are ``sum_j vec(R)[e[j]] * w[j] + c``.
+        """
+        n_points = len(self.names)
+        entry = np.zeros((3, n_points, 3), dtype=np.intp)
+        weight = np.zeros((3, n_points, 3))
         const = np.where(self.frame[:, None] == -1, self.offset, 0.0)
         for p, f in enumerate(self.frame):
-            if f >= 0:
-                for i in range(3):
-                    weight[f, i, :, p, i] = self.offset[p]
-                const[p] += self.frame_pos[f]
-        return weight.reshape(n_frames * 9, n_points * 3), const.reshape(-1)
+            if f < 0:
+                continue
+            const[p] += self.frame_pos[f]
+            for i in range(3):
+                for j in range(3):
+                    entry[j, p, i] = 9 * f + 3 * i + j
+                    weight[j, p, i] = self.offset[p, j]
+        return entry.reshape(3, -1), weight.reshape(3, -1), const.reshape(-1)
 
 
 def quat_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (w, x, y, z)."""
-    q = np.asarray(q, dtype=float)
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (w, x, y, z), in q's precision."""
+    q = np.asarray(q)
+    q = q if np.issubdtype(q.dtype, np.floating) else q.astype(float)
     w, x, y, z = np.moveaxis(q, -1, 0)
-    m = np.empty(q.shape[:-1] + (3, 3))
+    m = np.empty(q.shape[:-1] + (3, 3), dtype=q.dtype)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
     m[..., 0, 0] = 1 - 2 * (yy + zz)
@@ -310,15 +327,23 @@ def tension_colors(
 _STRIP_TYPE = rr.components.LineStrip3DBatch._ARROW_DATATYPE
 
 
-def _strips(points: np.ndarray, lengths: np.ndarray) -> pa.Array:
-    """Line strips as one Arrow array: ``points`` (rows, P, 3), each row cut into ``lengths``."""
+def _strips(points: np.ndarray, lengths: np.ndarray) -> rr.components.LineStrip3DBatch:
+    """Line strips of all rows: ``points`` (rows, P, 3), each row cut into strips of ``lengths``."""
     rows, p = points.shape[:2]
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     offsets = (np.arange(rows)[:, None] * p + starts).ravel()
     offsets = np.append(offsets, rows * p).astype(np.int32)
     flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
     inner = pa.FixedSizeListArray.from_arrays(flat, type=_STRIP_TYPE.value_type)
-    return pa.ListArray.from_arrays(pa.array(offsets), inner, type=_STRIP_TYPE)
+    return rr.components.LineStrip3DBatch(
+        pa.ListArray.from_arrays(pa.array(offsets), inner, type=_STRIP_TYPE)
+    )
+
+
+def _column(descriptor, batch, per_row: int, rows: int) -> rr.ComponentColumn:
+    """A component column of ``rows`` rows holding ``per_row`` instances of ``batch`` each."""
+    offsets = np.arange(0, (rows + 1) * per_row, per_row, dtype=np.int32)
+    return rr.ComponentColumn(descriptor, batch, offsets=offsets)
 
 
 def default_blueprint(timeline: str = TIME) -> rrb.Blueprint:
@@ -347,8 +372,7 @@ class Recorder:
     sinks). ``tension_range``: tensions (N) spanning the string colormap; ``None`` takes
     ``(0, max)`` of the first batch and keeps it, so later batches are comparable.
     ``timeline``: the time panel's timeline in the default blueprint. ``goal_length``: how far
-    (m) from the centre goal arrows reach (default: the model's line of sight). ``block_rows``:
-    steps whose scene geometry is computed at once (memory vs. speed).
+    (m) from the centre goal arrows reach (default: the model's line of sight).
     """
 
     def __init__(
@@ -364,7 +388,6 @@ class Recorder:
         goal_length: float | None = None,
         line_radius: float = 0.0015,
         series_width: float = 1.0,
-        block_rows: int = 1 << 17,
     ):
         if path is None and recording is None:
             raise ValueError("give a path to write or a recording stream to log into")
@@ -375,7 +398,6 @@ class Recorder:
         self._lut = colormap_lut(colormap)
         self.line_radius = float(line_radius)
         self.series_width = float(series_width)
-        self.block_rows = int(block_rows)
         self.goal_length = (
             float(goal_length) if goal_length is not None
             else float(np.linalg.norm(self.geometry.line_of_sight[1]))
@@ -464,8 +486,8 @@ class Recorder:
             top = float(np.max(traj.tension)) if traj.tension.size else 0.0
             self.tension_range = (0.0, top if top > 0 else 1.0)
 
-        k = np.arange(0, steps_total, every)
-        rows = len(k)
+        k = slice(0, steps_total, every)  # basic slicing: views, no copies
+        rows = len(range(0, steps_total, every))
         t = np.asarray(traj.t, dtype=float)[k]
         if label is None:
             label = f"episode_{episode}" if episode is not None else f"batch_{self.n_batches}"
@@ -473,130 +495,122 @@ class Recorder:
             label = f"{label}_{self.n_batches}"
         self._labels.add(label)
         first = self.n_saccades
+        ep = [] if episode is None else [rr.TimeColumn(EPISODE, sequence=np.full(rows, episode))]
 
-        time_col = rr.TimeColumn(TIME, duration=t)
-        extra = [] if episode is None else [rr.TimeColumn(EPISODE, sequence=np.full(rows, episode))]
-        self._log_scene(traj, k, time_col, extra, first)
+        series = self._log_scene(traj, k, rr.TimeColumn(TIME, duration=t), ep, first)
+        if pulses is not None:
+            for m, name in enumerate(MOTORS):
+                series[f"p_{name}"] = np.degrees(pulses[:, k, m].T)
+        index = [rr.TimeColumn(TIME, duration=t), *ep]
+        for group, names in PLOT_GROUPS.items():
+            for name in names:
+                if name in series:
+                    self._send_series(f"{PLOTS}/{group}/{label}/{name}", series[name], index,
+                                      first)
         if goals_deg is not None:
-            self._log_goals(goals_deg, t[0], rows, episode, first)
-        self._log_series(traj, goals_deg, pulses, k, t, label, episode, first)
+            self._log_goals(goals_deg, t, rows, episode, label, first)
 
         self.n_saccades += n
         self.n_steps += n * rows
         self.n_batches += 1
         return label
 
-    def _log_scene(self, traj, k, time_col, extra, first) -> None:
-        """Eye transform, strings and rods: geometry per block of saccades, one chunk each."""
+    def _log_scene(self, traj, k, time_col, ep, first) -> dict[str, np.ndarray]:
+        """Eye transform, strings and rods, one chunk per saccade and entity.
+
+        Works a saccade at a time (its arrays stay in cache, which beats whole-batch numpy
+        here) and returns the time series (rows, N) it derives on the way.
+        """
         g, rec = self.geometry, self.rec
-        rows = len(k)
+        n = traj.n
+        rows = len(np.asarray(traj.t)[k])
         string_idx = np.concatenate(g.string_points)
         string_len = np.array([len(s) for s in g.string_points])
         rod_idx = np.concatenate(g.rod_points)
         rod_len = np.array([len(r) for r in g.rod_points])
-        eye_moves = bool(np.any(g.frame_pos[0] != 0))
-        block = max(1, self.block_rows // max(rows, 1))
-        for b0 in range(0, traj.n, block):
-            sl = slice(b0, min(b0 + block, traj.n))
-            quat = traj.quat[sl][:, k]
-            pts = g.world_points(quat, traj.u[sl][:, k]).astype(np.float32)
-            strings = np.take(pts, string_idx, axis=2)  # C-contiguous, unlike pts[:, :, idx]
-            rods = np.take(pts, rod_idx, axis=2)
-            colors = tension_colors(traj.tension[sl][:, k], self.tension_range, self._lut)
-            eye_q = rotations.quat_mul(g.frame_quat[0], quat)[..., [1, 2, 3, 0]]
-            eye_q = eye_q.astype(np.float32)
-            for j in range(quat.shape[0]):
-                i = b0 + j
-                idx = [
-                    time_col,
-                    rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
-                    rr.TimeColumn(STEP, sequence=self.n_steps + i * rows + np.arange(rows)),
-                    *extra,
-                ]
-                translation = np.broadcast_to(g.frame_pos[0], (rows, 3)) if eye_moves else None
-                rec.send_columns(
-                    EYE, indexes=idx,
-                    columns=rr.Transform3D.columns(quaternion=eye_q[j], translation=translation),
-                )
-                rec.send_columns(
-                    STRINGS_PATH, indexes=idx,
-                    columns=rr.LineStrips3D.columns(
-                        strips=_strips(strings[j], string_len),
-                        colors=pa.array(colors[j].reshape(-1).astype(np.uint32)),
-                    ).partition(np.full(rows, len(string_len))),
-                )
-                rec.send_columns(
-                    RODS, indexes=idx,
-                    columns=rr.LineStrips3D.columns(strips=_strips(rods[j], rod_len)).partition(
-                        np.full(rows, len(rod_len))
-                    ),
-                )
+        eye_rest = g.frame_quat[0]
+        turned = np.any(eye_rest != [1.0, 0.0, 0.0, 0.0])
+        moved = np.any(g.frame_pos[0] != 0.0)
+        d_quat = rr.Transform3D.descriptor_quaternion()
+        d_strips = rr.LineStrips3D.descriptor_strips()
+        d_colors = rr.LineStrips3D.descriptor_colors()
+        rotvec = np.empty((n, rows, 3))
+        speed = np.empty((n, rows))
+        for i in range(n):
+            index = [
+                time_col,
+                rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
+                rr.TimeColumn(STEP, sequence=self.n_steps + i * rows + np.arange(rows)),
+                *ep,
+            ]
+            quat = traj.quat[i, k]
+            rotvec[i] = rotations.quat_to_rotvec(quat)
+            speed[i] = np.linalg.norm(traj.omega[i, k], axis=-1)
+            eye_q = rotations.quat_mul(eye_rest, quat) if turned else quat
+            columns = [_column(d_quat, rr.components.RotationQuatBatch(
+                eye_q[:, [1, 2, 3, 0]].astype(np.float32)), 1, rows)]
+            if moved:
+                columns += rr.Transform3D.columns(translation=np.tile(g.frame_pos[0], (rows, 1)))
+            rec.send_columns(EYE, indexes=index, columns=columns)
 
-    def _log_goals(self, goals_deg, t0, rows, episode, first) -> None:
-        """One arrow per saccade, at its first logged step, along the goal's line of sight."""
+            pts = g.world_points(quat, traj.u[i, k], dtype=np.float32)
+            colors = tension_colors(traj.tension[i, k], self.tension_range, self._lut)
+            rec.send_columns(STRINGS_PATH, indexes=index, columns=[
+                _column(d_strips, _strips(np.take(pts, string_idx, axis=1), string_len),
+                        len(string_len), rows),
+                _column(d_colors, rr.components.ColorBatch(pa.array(colors.reshape(-1))),
+                        len(string_len), rows),
+            ])
+            rec.send_columns(RODS, indexes=index, columns=[
+                _column(d_strips, _strips(np.take(pts, rod_idx, axis=1), rod_len),
+                        len(rod_len), rows),
+            ])
+
+        series = {f"r_{a}": np.degrees(rotvec[..., c].T) for c, a in enumerate("xyz")}
+        series["speed"] = np.degrees(speed.T)
+        for m, name in enumerate(MOTORS):
+            series[f"u_{name}"] = np.degrees(traj.u[:, k, m].T)
+        for s, name in enumerate(STRINGS):
+            series[name] = np.ascontiguousarray(traj.tension[:, k, s].T)
+        return series
+
+    def _log_goals(self, goals_deg, t, rows, episode, label, first) -> None:
+        """Goal arrows (one per saccade, at its first step) and goal lines in the rotation plot."""
         n = goals_deg.shape[0]
         d = goal_direction(goals_deg)
         r = self.geometry.globe_radius
-        idx = [
-            rr.TimeColumn(TIME, duration=np.full(n, t0)),
+        index = [
+            rr.TimeColumn(TIME, duration=np.full(n, t[0])),
             rr.TimeColumn(SACCADE, sequence=first + np.arange(n)),
             rr.TimeColumn(STEP, sequence=self.n_steps + np.arange(n) * rows),
         ]
         if episode is not None:
-            idx.append(rr.TimeColumn(EPISODE, sequence=np.full(n, episode)))
+            index.append(rr.TimeColumn(EPISODE, sequence=np.full(n, episode)))
         self.rec.send_columns(
-            GOAL, indexes=idx,
+            GOAL, indexes=index,
             columns=rr.Arrows3D.columns(origins=r * d, vectors=(self.goal_length - r) * d),
         )
+        ends = [rr.TimeColumn(TIME, duration=[t[0], t[-1]])]
+        if episode is not None:
+            ends.append(rr.TimeColumn(EPISODE, sequence=[episode, episode]))
+        for c, name in enumerate(("goal_y", "goal_z")):
+            self._send_series(f"{PLOTS}/rotation/{label}/{name}",
+                              np.tile(goals_deg[:, c], (2, 1)), ends, first)
 
-    def _log_series(self, traj, goals_deg, pulses, k, t, label, episode, first) -> None:
-        n = traj.n
-        series: dict[str, np.ndarray] = {}
-        rv = np.degrees(rotations.quat_to_rotvec(traj.quat[:, k]))
-        for c, name in enumerate(("r_x", "r_y", "r_z")):
-            series[name] = rv[..., c]
-        series["speed"] = np.degrees(np.linalg.norm(traj.omega[:, k], axis=-1))
-        u = np.degrees(traj.u[:, k])
-        for m, name in enumerate(MOTORS):
-            series[f"u_{name}"] = u[..., m]
-        if pulses is not None:
-            p = np.degrees(pulses[:, k])
-            for m, name in enumerate(MOTORS):
-                series[f"p_{name}"] = p[..., m]
-        for s, name in enumerate(STRINGS):
-            series[name] = traj.tension[:, k, s]
-
-        rows = len(k)
-        ep = [] if episode is None else [rr.TimeColumn(EPISODE, sequence=np.full(rows, episode))]
-        idx = [rr.TimeColumn(TIME, duration=t), *ep]
-        for group, names in PLOT_GROUPS.items():
-            for name in names:
-                if name in series:
-                    self._send_series(group, label, name, series[name].T, idx, first, n)
-        if goals_deg is not None:
-            ends = np.array([t[0], t[-1]])
-            ep2 = [] if episode is None else [rr.TimeColumn(EPISODE, sequence=[episode] * 2)]
-            idx2 = [rr.TimeColumn(TIME, duration=ends), *ep2]
-            for c, name in enumerate(("goal_y", "goal_z")):
-                values = np.broadcast_to(goals_deg[:, c], (2, n))
-                self._send_series("rotation", label, name, values, idx2, first, n)
-
-    def _send_series(self, group, label, name, values, idx, first, n) -> None:
-        """One entity: rows of ``values`` (rows, n) are steps, columns are saccades."""
-        path = f"{PLOTS}/{group}/{label}/{name}"
+    def _send_series(self, path, values, index, first) -> None:
+        """One entity: row ``k`` of ``values`` (rows, N) holds step k of every saccade."""
+        rows, n = values.shape
+        name = path.rsplit("/", 1)[-1]
         self.rec.log(
             path,
             rr.SeriesLines(colors=[SERIES_COLORS[name]], widths=self.series_width,
                            names=[f"{name} #{first + i}" for i in range(n)]),
             static=True,
         )
-        values = np.ascontiguousarray(values, dtype=float)
-        self.rec.send_columns(
-            path, indexes=idx,
-            columns=rr.Scalars.columns(scalars=pa.array(values.reshape(-1))).partition(
-                np.full(values.shape[0], n)
-            ),
-        )
+        flat = pa.array(np.ascontiguousarray(values, dtype=float).reshape(-1))
+        self.rec.send_columns(path, indexes=index, columns=[
+            _column(rr.Scalars.descriptor_scalars(), rr.components.ScalarBatch(flat), n, rows)
+        ])
 
     # ------------------------------------------------------------------ closing
     def flush(self) -> None:

@@ -89,12 +89,14 @@ def overshoot_cost(rotvec: np.ndarray) -> np.ndarray:
 
 
 def saccade_costs(
-    traj: Trajectory, goal: np.ndarray, u0_deg, B, D_deg, k, beta: float = 0.6, t_d=None
+    traj: Trajectory, goal: np.ndarray, u0_deg, B, D_deg, k, beta: float = 0.6, t_d=None,
+    overshoot=None,
 ) -> dict[str, np.ndarray]:
     """All five costs (N,) of a batch of simulated saccades (see the module table for units).
 
     ``goal`` (N, 2) rad; pulse-step parameters (N, 3) per motor in the order of ``traj.u``;
-    ``t_d`` the 95% settling times (s) when the caller has them already.
+    ``t_d`` the 95% settling times (s) and ``overshoot`` (fraction) when the caller has
+    them already (from :func:`eyesim.metrics.saccade_metrics`).
     """
     rotvec = traj.rotvec
     if t_d is None:
@@ -104,7 +106,7 @@ def saccade_costs(
         "energy": energy_cost(u0_deg, B, D_deg, k, t_d),
         "duration": duration_cost(t_d, beta),
         "force": force_cost(traj.tension[:, -1]),
-        "overshoot": overshoot_cost(rotvec),
+        "overshoot": overshoot_cost(rotvec) if overshoot is None else np.asarray(overshoot),
     }
 
 

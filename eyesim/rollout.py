@@ -6,7 +6,8 @@ saccades in C on ``nthread`` threads, one ``MjData`` per thread.
 
 Time alignment (MuJoCo's rollout): ``state[:, k]`` is the state *after* step k and
 ``sensordata[:, k]`` is computed from the state *before* it with control k applied. We run
-``T + 1`` steps with control k = u(k dt), so sample k of the returned
+``T + 1`` steps with control k = u(k dt) and read the trajectory from the model's sensors
+(``eye_quat``, ``eye_angvel``, ``len_*``), so sample k of the returned
 :class:`~eyesim.trajectory.Trajectory` is the state at ``t_k = k dt`` with the rods at u(t_k);
 the extra last step is simulated but not returned.
 """
@@ -103,22 +104,26 @@ class BatchRollout:
             nstep=steps,
             initial_warmstart=np.zeros((n, self.model.nv)),
         )
-        quat = np.concatenate([state0[:, None, self._qpos], state[:, : steps - 1, self._qpos]], 1)
-        w_body = np.concatenate(
-            [state0[:, None, self._qvel], state[:, : steps - 1, self._qvel]], axis=1
-        )
+        # sensordata[:, k] is computed from the state at t_k (before step k): orientation,
+        # head-frame angular velocity and string lengths all come from MuJoCo's sensors
+        q_adr, w_adr = self.plant.quat_sensor_adr, self.plant.angvel_sensor_adr
+        quat = sensordata[:, :, q_adr : q_adr + 4]
+        omega = sensordata[:, :, w_adr : w_adr + 3]
         length = sensordata[:, :, self._sensor]
         time = state[:, :, 0]
-        diverged = ~np.all(np.isfinite(state), axis=(1, 2))
+        diverged = ~np.all(np.isfinite(sensordata), axis=(1, 2))
         # rollout pads a diverged run with its last state: time stops increasing
         diverged |= np.any(np.diff(time, axis=1) <= 0, axis=1)
-        diverged |= np.any(np.abs(w_body) > DIVERGENCE_SPEED, axis=(1, 2))
-        quat = np.where(np.isfinite(quat), quat, 0.0)
-        quat[diverged] = np.where(np.linalg.norm(quat[diverged], axis=-1, keepdims=True) > 0,
-                                  quat[diverged], [1.0, 0.0, 0.0, 0.0])
-        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
-        omega = quat_rotate(quat, np.nan_to_num(w_body))
-        length = np.nan_to_num(length)
+        diverged |= np.any(np.abs(omega) > DIVERGENCE_SPEED, axis=(1, 2))
+        if diverged.any():  # keep the arrays finite and the quaternions unit for the caller
+            quat, omega, length = quat.copy(), omega.copy(), length.copy()
+            bad = diverged
+            quat[bad] = np.nan_to_num(quat[bad])
+            norm = np.linalg.norm(quat[bad], axis=-1, keepdims=True)
+            quat[bad] = np.where(norm > 1e-9, quat[bad] / np.maximum(norm, 1e-9),
+                                 [1.0, 0.0, 0.0, 0.0])
+            omega[bad] = np.nan_to_num(omega[bad], posinf=0.0, neginf=0.0)
+            length[bad] = np.nan_to_num(length[bad], posinf=0.0, neginf=0.0)
         return Trajectory(
             t=np.arange(steps) * self.dt,
             quat=quat,

@@ -83,20 +83,37 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors ``v`` by unit quaternions ``q`` (``R(q) v``)."""
+    """Rotate vectors ``v`` by unit quaternions ``q`` (``R(q) v``).
+
+    ``v + 2 w (u x v) + 2 u x (u x v)`` with ``q = (w, u)``, written out per component
+    (no ``np.cross``: this runs on every sample of every saccade).
+    """
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
-    w = q[..., :1]
-    u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    shape = np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (3,)
+    out = np.empty(shape)
+    out[..., 0] = vx + w * tx + (y * tz - z * ty)
+    out[..., 1] = vy + w * ty + (z * tx - x * tz)
+    out[..., 2] = vz + w * tz + (x * ty - y * tx)
+    return out
 
 
 def axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Quaternions of rotations by ``angle`` (rad, any shape) about a fixed unit ``axis``."""
-    angle = np.asarray(angle, dtype=float)[..., None]
+    """Quaternions of rotations by ``angle`` (rad, shape ``S``) about unit ``axis`` -> S + (4,).
+
+    ``axis`` (3,) or broadcastable to ``S + (3,)`` (e.g. one axis per motor, (3, 3)).
+    """
+    half = 0.5 * np.asarray(angle, dtype=float)
     axis = np.asarray(axis, dtype=float)
-    return np.concatenate([np.cos(0.5 * angle), np.sin(0.5 * angle) * axis], axis=-1)
+    out = np.empty(half.shape + (4,))
+    out[..., 0] = np.cos(half)
+    np.multiply(np.sin(half)[..., None], axis, out=out[..., 1:])
+    return out
 
 
 def er_angular_velocity(r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
@@ -110,8 +127,15 @@ def er_angular_velocity(r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
 
 
 def gaze_direction(q: np.ndarray) -> np.ndarray:
-    """Unit line of sight: the primary direction ``+x`` turned by ``q``."""
+    """Unit line of sight: the primary direction ``+x`` turned by ``q``.
+
+    The first column of the rotation matrix of ``q = (w, x, y, z)``:
+    ``(w^2 + x^2 - y^2 - z^2, 2 (x y + w z), 2 (x z - w y))``.
+    """
     q = np.asarray(q, dtype=float)
-    ex = np.zeros(q.shape[:-1] + (3,))
-    ex[..., 0] = 1.0
-    return quat_rotate(q, ex)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (3,))
+    out[..., 0] = w * w + x * x - y * y - z * z
+    out[..., 1] = 2.0 * (x * y + w * z)
+    out[..., 2] = 2.0 * (x * z - w * y)
+    return out

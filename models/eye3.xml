@@ -136,5 +136,8 @@
     <tendonpos name="len_IR" tendon="IR"/>
     <tendonpos name="len_SR" tendon="SR"/>
     <tendonpos name="len_IO" tendon="IO"/>
+    <!-- the eye's orientation and head-frame angular velocity, sampled by mujoco.rollout -->
+    <framequat name="eye_quat" objtype="body" objname="eyeball"/>
+    <frameangvel name="eye_angvel" objtype="body" objname="eyeball"/>
   </sensor>
 </mujoco>

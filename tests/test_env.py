@@ -162,7 +162,7 @@ def test_chaining_and_return_to_primary():
     # the next saccade starts exactly where the last ended (orientation, velocity, motors)
     _, _, _, _, info = env.step(matched_action(env.task, D_H=30.0))
     now = env.last_result.trajectory
-    np.testing.assert_array_equal(now.quat[0, 0], prev.quat[0, -1])
+    np.testing.assert_allclose(now.quat[0, 0], prev.quat[0, -1], rtol=0, atol=1e-15)
     np.testing.assert_allclose(now.omega[0, 0], prev.omega[0, -1], atol=1e-12)
     np.testing.assert_allclose(now.u[0, 0], prev.u[0, -1], atol=1e-12)
     # 30 deg of u_H drives the eye beyond 40 deg: the next saccade starts at primary
@@ -263,7 +263,8 @@ def _diverging_model(tmp_path: Path) -> Path:
     return path
 
 
-def test_diverging_simulation_is_reported_and_penalised(tmp_path):
+def test_diverging_simulation_is_reported_and_penalised(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     path = _diverging_model(tmp_path)
     # plain MuJoCo agrees that this model blows up once the H rod turns
     model = mujoco.MjModel.from_xml_path(str(path))

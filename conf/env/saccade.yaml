@@ -7,6 +7,7 @@ goal_range_deg: 40.0        # goal yaw and pitch uniform in +-this, deg
 min_amplitude_deg: 3.0      # goals 3-60 deg from the start (REFERENCE.md)
 max_amplitude_deg: 60.0
 reset_limit_deg: 40.0       # back to primary when the eye leaves +-40 deg
+motor_reset_limit_deg: 45.0 # ... or a motor ends beyond +-45 deg (keeps the state bounded)
 obs_scale_rot_deg: 40.0     # state scaling (eq. 1 -> about [-1, 1])
 obs_scale_motor_deg: 30.0
 obs_scale_goal_deg: 40.0

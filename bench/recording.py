@@ -1,0 +1,153 @@
+"""Time to write a batch of saccades to a Rerun ``.rrd`` file (target: 1000 x 1000 in < 2 s).
+
+Timed on synthetic trajectories of the right shapes (no simulation): ``--saccades`` saccades
+of ``--steps`` steps, with goals and pulses, written by :func:`eyesim.recording.record_saccades`
+(column-wise ``send_columns``; scene geometry computed with numpy). Baselines, same run:
+
+(a) naive: the same entities logged with one ``rr.log`` per step and entity (``set_time``
+    per step), on ``--naive`` saccades, extrapolated linearly to the full batch;
+(b) raw: ``np.save`` of the trajectory's arrays (the I/O floor for the same data).
+
+Figures are the best of ``--repeats`` timed runs after one warm-up.
+
+    python -m bench.recording [--saccades 1000] [--steps 1000] [--naive 2] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from eyesim import recording, rotations
+from eyesim.plant import load_model
+from eyesim.trajectory import MOTORS, STRINGS, Trajectory
+
+TARGET_S = 2.0
+
+
+def synthetic(n: int, steps: int, dt: float = 1e-3, seed: int = 0):
+    """Saccade-like trajectories: exponential approach to random goals, shapes of a rollout."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(steps + 1) * dt
+    goals = rng.uniform(-30.0, 30.0, (n, 2))
+    shape = 1.0 - np.exp(-t / 0.02)
+    rotvec = np.zeros((n, steps + 1, 3))
+    rotvec[..., 1:] = np.radians(goals)[:, None, :] * shape[None, :, None]
+    quat = rotations.rotvec_to_quat(rotvec)
+    omega = np.gradient(rotvec, dt, axis=1)
+    u = rng.uniform(-0.3, 0.3, (n, 1, 3)) * shape[None, :, None]
+    length = 0.3 + 0.01 * rng.standard_normal((n, steps + 1, 6))
+    tension = np.maximum(length - 0.28, 0.0) * 20.0
+    traj = Trajectory(t=t, quat=quat, omega=omega, u=u, length=length, tension=tension)
+    pulses = np.gradient(u, dt, axis=1) * 0.01
+    return traj, goals, pulses
+
+
+def naive_log(path: Path, traj: Trajectory, goals: np.ndarray, model) -> None:
+    """Per-step ``rr.log`` of the same scene and series (the baseline)."""
+    geo = recording.SceneGeometry.from_model(model)
+    rec = rr.RecordingStream("eyesim-bench-naive", recording_id=uuid.uuid4())
+    rec.save(path)
+    strings = [list(s) for s in geo.string_points]
+    rods = [list(r) for r in geo.rod_points]
+    rotvec = np.degrees(traj.rotvec)
+    speed = traj.speed_deg
+    u = traj.u_deg
+    for i in range(traj.n):
+        rec.set_time(recording.SACCADE, sequence=i)
+        d = recording.goal_direction(goals[i])
+        reach = np.linalg.norm(geo.line_of_sight[1]) - geo.globe_radius
+        rec.log(recording.GOAL, rr.Arrows3D(origins=[geo.globe_radius * d], vectors=[reach * d]))
+        for k, t in enumerate(traj.t):
+            rec.set_time(recording.TIME, duration=float(t))
+            q = traj.quat[i, k]
+            rec.log(recording.EYE, rr.Transform3D(quaternion=rr.Quaternion(xyzw=q[[1, 2, 3, 0]])))
+            pts = geo.world_points(q, traj.u[i, k])
+            rec.log(recording.STRINGS_PATH, rr.LineStrips3D([pts[s] for s in strings]))
+            rec.log(recording.RODS, rr.LineStrips3D([pts[r] for r in rods]))
+            for c, name in enumerate(("r_x", "r_y", "r_z")):
+                rec.log(f"plots/rotation/{name}", rr.Scalars(rotvec[i, k, c]))
+            rec.log("plots/speed", rr.Scalars(speed[i, k]))
+            for m, name in enumerate(MOTORS):
+                rec.log(f"plots/motors/u_{name}", rr.Scalars(u[i, k, m]))
+            for s, name in enumerate(STRINGS):
+                rec.log(f"plots/tension/{name}", rr.Scalars(traj.tension[i, k, s]))
+    rec.flush()
+    rec.disconnect()
+
+
+def raw_save(folder: Path, traj: Trajectory, goals: np.ndarray, pulses: np.ndarray) -> None:
+    np.savez(folder / "raw.npz", t=traj.t, quat=traj.quat, omega=traj.omega, u=traj.u,
+             length=traj.length, tension=traj.tension, goals=goals, pulses=pulses)
+
+
+def best_times(fns: dict, repeats: int) -> dict[str, tuple[float, float]]:
+    """Best (wall, CPU) seconds of each ``fn()`` over ``repeats`` interleaved runs.
+
+    One warm-up each first. CPU is this process's time over all its threads (Rerun encodes
+    and writes on its own threads), which other jobs on a shared machine disturb less.
+    """
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            times[name].append((time.perf_counter() - t0, time.process_time() - c0))
+    return {name: (min(w for w, _ in ts), min(c for _, c in ts)) for name, ts in times.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--saccades", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--naive", type=int, default=2, help="saccades in the per-step baseline")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--every", type=int, default=1)
+    ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temp dir)")
+    args = ap.parse_args(argv)
+
+    model = load_model()
+    traj, goals, pulses = synthetic(args.saccades, args.steps)
+    small = traj[: args.naive]
+    with tempfile.TemporaryDirectory(dir=args.dir) as tmp:
+        folder = Path(tmp)
+        out = folder / "bench.rrd"
+        fns = {
+            "columns": lambda: recording.record_saccades(
+                out, traj, goals, pulses, model=model, every=args.every),
+            "naive": lambda: naive_log(folder / "naive.rrd", small, goals, model),
+            "np.savez": lambda: raw_save(folder, traj, goals, pulses),
+        }
+        best = best_times(fns, args.repeats)
+        size = os.path.getsize(out) / 1e6
+        raw = os.path.getsize(folder / "raw.npz") / 1e6
+
+    wall, cpu = best["columns"]
+    naive_wall = best["naive"][0] * args.saccades / args.naive
+    raw_wall = best["np.savez"][0]
+    logged = len(range(0, args.steps + 1, args.every))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"rerun-sdk {rr.__version__}, {os.cpu_count()} CPUs (load average {load:.1f}); "
+          f"{args.saccades} saccades x {args.steps + 1} samples, every {args.every} "
+          f"({args.saccades * logged:,} logged steps), best of {args.repeats}")
+    print(f"  record_saccades (send_columns): {wall:7.2f} s wall, {cpu:.2f} s CPU   "
+          f"{size:7.1f} MB ({size / wall:.0f} MB/s)   target < {TARGET_S:.1f} s: "
+          f"{'met' if wall < TARGET_S else 'NOT met'}")
+    print(f"  naive rr.log per step:          {naive_wall:7.2f} s wall   "
+          f"(measured {best['naive'][0]:.2f} s on {args.naive} saccades, extrapolated)")
+    print(f"  np.savez of the same arrays:    {raw_wall:7.2f} s wall   {raw:7.1f} MB")
+    print(f"  ratios: naive / columns = {naive_wall / wall:.0f}x, "
+          f"columns / np.savez = {wall / raw_wall:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

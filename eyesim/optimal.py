@@ -1,0 +1,783 @@
+"""The best pulse-step of each saccade that the reward allows, found directly by CMA-ES.
+
+The paper's reference [1] optimised each saccade's commands for the costs of eq. 7; the paper
+learns a policy instead. This module measures how far a learned policy is from that optimum
+on the same plant and the same reward:
+
+* :func:`optimise`: for one start state and goal, maximise the reward of eq. 7 over the nine
+  pulse-step parameters of eq. 6 (the env's normalised action in [-1, 1]^9) with CMA-ES
+  (Hansen's ``cma`` package), each generation evaluated as ONE batched rollout
+  (``SaccadeTask.step`` with N = population size). Restarts (IPOP: the same start with a
+  larger population; or a new uniformly drawn start) share one fixed evaluation budget.
+* :func:`test_set` / :func:`compare`: a fixed test set (Figs. 7 and 8 goals from primary
+  position, plus chained saccades of REFERENCE.md), the policy, a freshly initialised
+  (untrained) policy and the optimum on the very same start states; the gap is
+  ``R_optimum - R_policy`` and its fraction of the untrained policy's gap.
+* :func:`saccade_properties` / :func:`coupling`: whether saccades (optimal or learned) show
+  the main sequence, component cross-coupling (Fig. 11) and Listing's law, which puts the
+  reward itself to the test, not only the learner.
+* ``python -m eyesim.optimal run_dir=PATH [key=value ...]`` (``make optimal RUN=PATH``):
+  writes ``optimal.json`` and the section of ``report.md`` between
+  ``<!-- optimal:begin -->`` and ``<!-- optimal:end -->``.
+
+A negative gap (the policy beats the optimiser) means the optimiser did not converge; it is
+counted and listed in the report, never clipped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import cma
+import numpy as np
+
+from eyesim import analysis, testsets
+from eyesim.env import ACT_DIM, OBS_DIM, SaccadeResult, SaccadeTask
+from eyesim.reward import COST_NAMES
+from eyesim.trajectory import Trajectory
+
+START_MODES = ("zero", "policy", "random")
+RESTART_MODES = ("ipop", "random")
+REPORT_BEGIN = "<!-- optimal:begin -->"
+REPORT_END = "<!-- optimal:end -->"
+
+
+# ---------------------------------------------------------------------------------------
+# One saccade
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class CMAConfig:
+    """Settings of the CMA-ES search in the normalised action space [-1, 1]^9 (eq. 6)."""
+
+    budget: int = 2000  # reward evaluations per saccade, all restarts together
+    popsize: int = 12  # population of the first run (one batched rollout per generation)
+    sigma0: float = 0.4  # initial step size, in action units (the box is 2 wide)
+    restarts: int = 2  # further runs after the first while budget is left
+    restart_mode: str = "ipop"  # "ipop": same start, popsize * popsize_factor; "random": new x0
+    popsize_factor: float = 2.0  # IPOP population growth per restart
+    tolfun: float = 1e-6  # a run stops when recent rewards span less than this (reward units)
+    tolx: float = 1e-5  # ... or when its steps shrink below this (action units)
+    seed: int = 0  # seeds every run (cma seeds are drawn from it; cma's seed 0 is "random")
+
+    def __post_init__(self) -> None:
+        if self.popsize < 2:
+            raise ValueError(f"popsize must be >= 2, got {self.popsize}")
+        if self.budget < self.popsize:
+            raise ValueError(f"budget ({self.budget}) must hold one generation ({self.popsize})")
+        if not 0 < self.sigma0 <= 2:
+            raise ValueError(f"sigma0 must be in (0, 2] (action units), got {self.sigma0}")
+        if self.restarts < 0:
+            raise ValueError(f"restarts must be >= 0, got {self.restarts}")
+        if self.restart_mode not in RESTART_MODES:
+            raise ValueError(f"restart_mode must be one of {RESTART_MODES}, "
+                             f"got {self.restart_mode!r}")
+        if self.popsize_factor < 1:
+            raise ValueError(f"popsize_factor must be >= 1, got {self.popsize_factor}")
+        if self.tolfun < 0 or self.tolx < 0:
+            raise ValueError("tolfun and tolx must be >= 0")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+
+
+@dataclass
+class Optimum:
+    """The best saccade CMA-ES found for one start state and goal."""
+
+    action: np.ndarray  # (9,) normalised action of eq. 6 (paper order L, H, R)
+    params: dict[str, np.ndarray]  # B (1/s), D (deg), k (1/s), each (3,) motors H, R, L
+    reward: float  # eq. 7
+    costs: dict[str, float]  # the five unweighted costs (reward.py units)
+    metrics: dict[str, float]  # metrics.saccade_metrics of the best saccade
+    result: SaccadeResult  # the best saccade's batch result (N = 1), trajectory included
+    first_generation_best: float  # best reward of the first generation of the first run
+    n_evaluations: int
+    history: dict[str, np.ndarray]  # per generation: run, evaluations, best, ... (see optimise)
+    runs: list[dict]  # per run: popsize, evaluations, best_reward, stop
+    eval_time_s: float  # time spent in the batched rollouts (task.step)
+    wall_s: float  # total time
+
+
+def _tile(x, n: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    return np.repeat(x.reshape(1, -1), n, axis=0)
+
+
+def _select(res: SaccadeResult, i: int) -> SaccadeResult:
+    """Saccade ``i`` of a batch result as a batch of one."""
+    sl = slice(i, i + 1)
+    return SaccadeResult(
+        trajectory=res.trajectory[sl], reward=res.reward[sl],
+        costs={k: v[sl] for k, v in res.costs.items()},
+        metrics={k: v[sl] for k, v in res.metrics.items()},
+        params={k: v[sl] for k, v in res.params.items()}, goal_deg=res.goal_deg[sl],
+        n_clipped=res.n_clipped[sl], diverged=res.diverged[sl],
+    )
+
+
+def optimise(
+    task: SaccadeTask,
+    quat0,
+    omega0,
+    u0_deg,
+    goal_deg,
+    config: CMAConfig | None = None,
+    x0=None,
+    seed=None,
+) -> Optimum:
+    """Maximise the reward of eq. 7 of one saccade over the pulse-step action (eq. 6).
+
+    The start state is ``quat0`` (4,), ``omega0`` (3,) rad/s head frame, ``u0_deg`` (3,) motors
+    H, R, L; ``goal_deg`` is (r_y, r_z). CMA-ES minimises ``-R`` in [-1, 1]^9 (``cma``'s bound
+    transform keeps every candidate feasible). ``x0`` (9,) starts the first run (default: the
+    centre, 0) and is injected into its first generation, so the result is never worse than
+    ``x0``. IPOP restarts begin at ``x0`` again with a larger population; random restarts at
+    a uniform draw. Every run stops by cma's criteria (``tolfun``, ``tolx``, flat fitness ...)
+    or when the next generation no longer fits the budget. ``seed`` (int or sequence of
+    ints; default ``config.seed``) fixes everything: the same seed gives the same optimum.
+
+    ``history`` holds one entry per generation: ``run``, ``evaluations`` (cumulative),
+    ``best`` (best reward so far, all runs), ``generation_best``, ``generation_median`` and
+    ``sigma`` (step size after the update).
+    """
+    cfg = config or CMAConfig()
+    rng = np.random.default_rng(cfg.seed if seed is None else seed)
+    x_start = np.zeros(ACT_DIM) if x0 is None else np.clip(np.asarray(x0, float), -1, 1)
+    if x_start.shape != (ACT_DIM,):
+        raise ValueError(f"x0 must have shape ({ACT_DIM},), got {x_start.shape}")
+    t_wall = time.perf_counter()
+    eval_time = 0.0
+    used = 0
+    best_reward, best_action, best_res = -math.inf, None, None
+    first_gen_best = None
+    hist = {k: [] for k in ("run", "evaluations", "best", "generation_best",
+                            "generation_median", "sigma")}
+    runs = []
+    for run in range(cfg.restarts + 1):
+        if cfg.restart_mode == "ipop":
+            popsize = int(round(cfg.popsize * cfg.popsize_factor**run))
+            mean0 = x_start
+        else:
+            popsize = cfg.popsize
+            mean0 = x_start if run == 0 else rng.uniform(-1.0, 1.0, ACT_DIM)
+        if cfg.budget - used < popsize:
+            break
+        es = cma.CMAEvolutionStrategy(mean0, cfg.sigma0, {
+            "bounds": [-1.0, 1.0], "popsize": popsize, "seed": int(rng.integers(1, 2**31 - 1)),
+            "tolfun": cfg.tolfun, "tolx": cfg.tolx, "verbose": -9,
+        })
+        if run == 0 and x0 is not None:
+            es.inject([x_start], force=True)
+        n_start = used
+        run_best = -math.inf
+        stop = {}
+        q, w, u, g = (_tile(x, popsize) for x in (quat0, omega0, u0_deg, goal_deg))
+        while True:
+            stop = dict(es.stop())
+            if stop:
+                break
+            if cfg.budget - used < popsize:
+                stop = {"budget": cfg.budget}
+                break
+            X = np.asarray(es.ask(), dtype=float)
+            t0 = time.perf_counter()
+            res = task.step(X, q, w, u, g)
+            eval_time += time.perf_counter() - t0
+            used += popsize
+            r = res.reward
+            es.tell(list(X), list(-r))
+            i = int(np.argmax(r))
+            if first_gen_best is None:
+                first_gen_best = float(r[i])
+            if r[i] > best_reward:
+                best_reward, best_action, best_res = float(r[i]), X[i].copy(), _select(res, i)
+            run_best = max(run_best, float(r[i]))
+            for key, val in (("run", run), ("evaluations", used), ("best", best_reward),
+                             ("generation_best", float(r[i])),
+                             ("generation_median", float(np.median(r))), ("sigma", es.sigma)):
+                hist[key].append(val)
+        runs.append({"popsize": popsize, "evaluations": used - n_start,
+                     "best_reward": run_best, "stop": {k: _plain(v) for k, v in stop.items()}})
+    return Optimum(
+        action=best_action,
+        params={k: v[0] for k, v in best_res.params.items()},
+        reward=best_reward,
+        costs={k: float(v[0]) for k, v in best_res.costs.items()},
+        metrics={k: float(v[0]) for k, v in best_res.metrics.items()},
+        result=best_res,
+        first_generation_best=first_gen_best,
+        n_evaluations=used,
+        history={k: np.asarray(v) for k, v in hist.items()},
+        runs=runs,
+        eval_time_s=eval_time,
+        wall_s=time.perf_counter() - t_wall,
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# The test set
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class SaccadeSet:
+    """Start states and goals of a fixed set of saccades (arrays over the set)."""
+
+    names: list[str]
+    quat0: np.ndarray  # (N, 4)
+    omega0: np.ndarray  # (N, 3) rad/s, head frame
+    u0_deg: np.ndarray  # (N, 3) motors H, R, L
+    goal_deg: np.ndarray  # (N, 2) (r_y, r_z)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def observation(self, task: SaccadeTask) -> np.ndarray:
+        return task.observation(self.quat0, self.u0_deg, self.goal_deg)
+
+    def step(self, task: SaccadeTask, action) -> SaccadeResult:
+        return task.step(action, self.quat0, self.omega0, self.u0_deg, self.goal_deg)
+
+    @staticmethod
+    def concatenate(sets: list[SaccadeSet]) -> SaccadeSet:
+        return SaccadeSet(
+            names=[n for s in sets for n in s.names],
+            **{k: np.concatenate([getattr(s, k) for s in sets])
+               for k in ("quat0", "omega0", "u0_deg", "goal_deg")},
+        )
+
+
+def primary_set(goals_deg, prefix: str) -> SaccadeSet:
+    """Saccades from primary position (rest, motors at 0) to ``goals_deg`` (N, 2)."""
+    goals = np.atleast_2d(np.asarray(goals_deg, dtype=float))
+    n = len(goals)
+    return SaccadeSet(
+        names=[f"{prefix} ({g[0]:g}, {g[1]:g})" for g in goals],
+        quat0=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), omega0=np.zeros((n, 3)),
+        u0_deg=np.zeros((n, 3)), goal_deg=goals.copy(),
+    )
+
+
+class _StartRecorder:
+    """A SaccadeTask stand-in that records the start state and goal of every ``step``."""
+
+    def __init__(self, task: SaccadeTask):
+        self._task = task
+        self.starts: list[tuple[np.ndarray, ...]] = []
+
+    def __getattr__(self, name):
+        return getattr(self._task, name)
+
+    def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
+        self.starts.append(tuple(np.array(x, dtype=float) for x in (quat0, omega0, u0_deg,
+                                                                      goal_deg)))
+        return self._task.step(action, quat0, omega0, u0_deg, goal_deg)
+
+
+def chained_set(policy, task: SaccadeTask, n: int, seed: int, mild: bool = False) -> SaccadeSet:
+    """The first ``n`` saccades of the chained test set (REFERENCE.md, one chain, ``seed``).
+
+    Each starts where ``policy``'s previous saccade ended (the chain depends on the policy),
+    so the set is fixed by the policy that is evaluated; the others are scored on the same
+    starts. The start states are the exact ones ``testsets.chained`` simulated.
+    """
+    if n < 1:
+        return SaccadeSet([], *(np.zeros((0, d)) for d in (4, 3, 3, 2)))
+    recorder = _StartRecorder(task)
+    testsets.chained(policy, recorder, n_saccades=n, seed=seed, n_chains=1, mild=mild,
+                     keep_trajectories=False)
+    quat0, omega0, u0_deg, goal_deg = (np.concatenate(x) for x in zip(*recorder.starts,
+                                                                        strict=True))
+    return SaccadeSet([f"chained {i}" for i in range(n)], quat0, omega0, u0_deg, goal_deg)
+
+
+def test_set(policy, task: SaccadeTask, n_chained: int = 50, seed: int = 2024,
+             fig_goals: bool = True, mild: bool = False) -> SaccadeSet:
+    """Figs. 7 and 8 goals from primary position (if ``fig_goals``) plus ``n_chained``."""
+    sets = []
+    if fig_goals:
+        sets += [primary_set(testsets.FIG7_GOALS, "fig7"), primary_set(testsets.FIG8_GOALS,
+                                                                       "fig8")]
+    sets.append(chained_set(policy, task, n_chained, seed, mild))
+    return SaccadeSet.concatenate(sets)
+
+
+# ---------------------------------------------------------------------------------------
+# Policy against optimum
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class Comparison:
+    """A policy, an untrained policy and the optimum on one :class:`SaccadeSet`."""
+
+    saccades: SaccadeSet
+    policy: SaccadeResult
+    untrained: SaccadeResult
+    optima: list[Optimum]
+
+    @property
+    def optimum_reward(self) -> np.ndarray:
+        return np.array([o.reward for o in self.optima])
+
+    @property
+    def gap(self) -> np.ndarray:
+        """Optimum minus policy reward, per saccade (negative: optimiser not converged)."""
+        return self.optimum_reward - self.policy.reward
+
+    @property
+    def gap_untrained(self) -> np.ndarray:
+        return self.optimum_reward - self.untrained.reward
+
+    @property
+    def gap_fraction(self) -> np.ndarray:
+        """Policy gap over untrained gap, per saccade (NaN where the latter is not > 0)."""
+        gu = self.gap_untrained
+        return np.where(gu > 0, self.gap / np.where(gu > 0, gu, 1.0), np.nan)
+
+    @property
+    def not_converged(self) -> np.ndarray:
+        """True where the policy beats the optimiser (the optimum is not the optimum)."""
+        return self.gap < 0
+
+    def optimum_trajectory(self) -> Trajectory:
+        return Trajectory.concatenate([o.result.trajectory for o in self.optima])
+
+    def optimum_metrics(self) -> dict[str, np.ndarray]:
+        return {k: np.array([o.metrics[k] for o in self.optima]) for k in self.optima[0].metrics}
+
+    def summary(self) -> dict:
+        """Means over the set; ``gap_fraction`` = mean policy gap / mean untrained gap."""
+        gu = float(np.mean(self.gap_untrained))
+        out = {
+            "n": len(self.saccades),
+            "reward_policy": float(np.mean(self.policy.reward)),
+            "reward_untrained": float(np.mean(self.untrained.reward)),
+            "reward_optimum": float(np.mean(self.optimum_reward)),
+            "gap": float(np.mean(self.gap)),
+            "gap_untrained": gu,
+            "gap_fraction": float(np.mean(self.gap)) / gu if gu > 0 else float("nan"),
+            "gap_fraction_median": float(np.nanmedian(self.gap_fraction))
+            if np.any(np.isfinite(self.gap_fraction)) else float("nan"),
+            "n_not_converged": int(np.count_nonzero(self.not_converged)),
+            "not_converged": [self.saccades.names[i] for i in np.flatnonzero(self.not_converged)],
+            "n_evaluations": int(sum(o.n_evaluations for o in self.optima)),
+        }
+        for who, costs in self._costs().items():
+            out[f"costs_{who}"] = {k: float(np.mean(v)) for k, v in costs.items()}
+        return out
+
+    def _costs(self) -> dict[str, dict[str, np.ndarray]]:
+        return {
+            "policy": self.policy.costs,
+            "untrained": self.untrained.costs,
+            "optimum": {k: np.array([o.costs[k] for o in self.optima]) for k in COST_NAMES},
+        }
+
+    def records(self) -> list[dict]:
+        """One JSON-ready record per saccade: start, goal, the three rewards, gaps and costs."""
+        s, costs = self.saccades, self._costs()
+        out = []
+        for i, name in enumerate(s.names):
+            o = self.optima[i]
+            out.append({
+                "name": name,
+                "start": {"quat": s.quat0[i], "omega_rad_s": s.omega0[i], "u_deg": s.u0_deg[i]},
+                "goal_deg": s.goal_deg[i],
+                "reward_policy": float(self.policy.reward[i]),
+                "reward_untrained": float(self.untrained.reward[i]),
+                "reward_optimum": o.reward,
+                "gap": float(self.gap[i]),
+                "gap_untrained": float(self.gap_untrained[i]),
+                "gap_fraction": float(self.gap_fraction[i]),
+                "not_converged": bool(self.not_converged[i]),
+                "costs": {who: {k: float(v[i]) for k, v in c.items()}
+                          for who, c in costs.items()},
+                "metrics_policy": {k: float(v[i]) for k, v in self.policy.metrics.items()},
+                "metrics_optimum": o.metrics,
+                "optimum": {
+                    "action": o.action, "B": o.params["B"], "D_deg": o.params["D"],
+                    "k": o.params["k"], "n_evaluations": o.n_evaluations,
+                    "first_generation_best": o.first_generation_best, "runs": o.runs,
+                    "history": {k: o.history[k] for k in ("evaluations", "best", "sigma")},
+                },
+            })
+        return out
+
+
+def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
+            config: CMAConfig | None = None, start: str = "zero",
+            progress: bool = False) -> Comparison:
+    """Score ``policy`` and ``untrained`` (obs (N, 8) -> action (N, 9)) and optimise each saccade.
+
+    ``start``: where CMA-ES begins: ``"zero"`` (the box centre; the optimum then does not
+    depend on the policy, so policy and untrained share it), ``"policy"`` (the policy's own
+    action, injected: the optimum is then never below the policy) or ``"random"`` (uniform).
+    Saccade ``i`` is optimised with seed ``(config.seed, i)``.
+    """
+    if start not in START_MODES:
+        raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
+    cfg = config or CMAConfig()
+    obs = saccades.observation(task)
+    act_policy = np.asarray(policy(obs), dtype=float)
+    res_policy = saccades.step(task, act_policy)
+    res_untrained = saccades.step(task, np.asarray(untrained(obs), dtype=float))
+    optima = []
+    for i in _progress(range(len(saccades)), progress, "optimal"):
+        rng = np.random.default_rng([cfg.seed, i])
+        x0 = {"zero": None, "policy": act_policy[i],
+              "random": rng.uniform(-1.0, 1.0, ACT_DIM)}[start]
+        optima.append(optimise(task, saccades.quat0[i], saccades.omega0[i], saccades.u0_deg[i],
+                               saccades.goal_deg[i], cfg, x0=x0, seed=[cfg.seed, i]))
+    return Comparison(saccades, res_policy, res_untrained, optima)
+
+
+def _progress(it, enabled: bool, desc: str):
+    if not enabled:
+        return it
+    from tqdm import tqdm
+
+    return tqdm(it, desc=desc, unit="sacc", file=sys.stdout, dynamic_ncols=True)
+
+
+# ---------------------------------------------------------------------------------------
+# Properties of a set of saccades
+# ---------------------------------------------------------------------------------------
+
+
+def saccade_properties(traj: Trajectory, amplitude_deg, peak_velocity_deg_s) -> dict:
+    """Main sequence (analysis.fit_main_sequence) and Listing's law of a batch of saccades.
+
+    Listing's law: the plane fitted to all samples (thickness = residual SD) in axis * angle
+    degrees and Euler-Rodrigues "degrees", and r_x's mean and SD over all samples (distance
+    to the fixed plane r_x = 0, the paper's Table I columns). Human bands from
+    ``analysis.HUMAN_BAND`` are set beside each.
+    """
+    ms = analysis.fit_main_sequence(amplitude_deg, peak_velocity_deg_s)
+    band = analysis.HUMAN_BAND
+    out = {"main_sequence": ms, "main_sequence_verdict": {
+        k: analysis.verdict(ms[m], *band[k])
+        for k, m in (("vmax_deg_s", "vmax"), ("c_deg", "c"),
+                     ("saturation_ratio", "saturation_ratio"))}}
+    keep = ~np.asarray(traj.diverged, bool)
+    sub = traj[keep]
+    listing = {"n_saccades": int(np.count_nonzero(keep))}
+    for suffix, unit in (("deg", "rotvec"), ("er_deg", "er")):
+        fit = analysis.listing_plane(sub, unit, "all")
+        v = sub.rotvec_deg if unit == "rotvec" else np.degrees(sub.er)
+        rx = v[..., 0].ravel()
+        listing[f"fit_thickness_{suffix}"] = fit["thickness"]
+        listing[f"fit_tilt_deg_{suffix}"] = fit["tilt_deg"]
+        listing[f"rx_mean_{suffix}"] = float(np.mean(rx)) if rx.size else float("nan")
+        listing[f"rx_sd_{suffix}"] = float(np.std(rx, ddof=1)) if rx.size > 1 else float("nan")
+    listing["verdict_sd_deg"] = analysis.verdict(listing["rx_sd_deg"], *band["listing_sd_deg"])
+    out["listing"] = listing
+    return out
+
+
+def coupling(traj: Trajectory, goals_deg, horizontal_deg: float) -> dict:
+    """Component cross-coupling (paper Fig. 11) of saccades to ``goals_deg`` from primary."""
+    hv = analysis.component_peak_velocities(traj)["horizontal"]
+    return analysis.cross_coupling(hv, np.asarray(goals_deg, float)[:, 0], horizontal_deg)
+
+
+# ---------------------------------------------------------------------------------------
+# Run directory: checkpoint in, optimal.json and report.md out
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class OptimalConfig:
+    """Options of ``python -m eyesim.optimal`` (``key=value`` on the command line)."""
+
+    run_dir: str = ""  # training run with checkpoint.pt (required)
+    out: str = ""  # JSON output (default: <run_dir>/optimal.json)
+    report: bool = True  # write the section of <run_dir>/report.md
+    n_chained: int = 50  # chained saccades of REFERENCE.md's standard set
+    chain_seed: int = -1  # seed of the chained goals (-1: the run's eval.seed)
+    mild: bool = False  # chained saccades from the milder set instead
+    fig_goals: bool = True  # include the Figs. 7 and 8 goals from primary position
+    start: str = "zero"  # where CMA-ES starts: zero, policy, random
+    horizon_s: float = 0.0  # simulated time per saccade, s (0: the run's env horizon)
+    properties: bool = True  # also test main sequence, cross-coupling, Listing's law
+    fig11_horizontal_deg: float = 20.0  # cross-coupling set: this horizontal component ...
+    fig11_vertical_deg: list[float] = field(default_factory=lambda: [-20.0, -10.0, 0.0, 10.0,
+                                                                     20.0])  # ... and these
+    progress: bool = True  # progress bar
+    cma: CMAConfig = field(default_factory=CMAConfig)
+
+
+def load_policies(run_dir: str | Path):
+    """(env config, trained policy, untrained policy, run config dict) of a training run.
+
+    Policies are deterministic actors (``SAC.act(obs, deterministic=True)``); the untrained
+    one is a freshly initialised SAC with the run's agent config and seed.
+    """
+    import torch
+    from omegaconf import OmegaConf
+
+    from agents.sac import SAC, SACConfig
+    from agents.train import build_configs
+
+    path = Path(run_dir) / "checkpoint.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    run_cfg = ck["config"]
+    env_cfg, _, _ = build_configs(OmegaConf.create(run_cfg))
+    state = ck["agent"]
+    sac_cfg = SACConfig(**{**state["config"], "device": "cpu"})
+    trained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
+    trained.actor.load_state_dict(state["actor"])
+    untrained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
+    return (env_cfg, lambda o: trained.act(o, deterministic=True),
+            lambda o: untrained.act(o, deterministic=True), run_cfg)
+
+
+def run(cfg: OptimalConfig) -> dict:
+    """Everything of the CLI; returns the JSON document that was written."""
+    if not cfg.run_dir:
+        raise ValueError("run_dir=PATH is required")
+    run_dir = Path(cfg.run_dir)
+    env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
+    if cfg.horizon_s > 0:
+        env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s)
+    seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
+                                                                                       2024))
+    task = SaccadeTask(env_cfg)
+    t0 = time.perf_counter()
+    saccades = test_set(policy, task, cfg.n_chained, seed, cfg.fig_goals, cfg.mild)
+    comp = compare(task, saccades, policy, untrained, cfg.cma, cfg.start, cfg.progress)
+    doc = {
+        "settings": {**asdict(cfg), "chain_seed": seed, "horizon_s": env_cfg.horizon_s,
+                     "weights": asdict(env_cfg.weights)},
+        "summary": comp.summary(),
+        "saccades": comp.records(),
+    }
+    if cfg.properties:
+        doc["properties"] = properties(task, comp, policy, untrained, cfg)
+    doc["wall_s"] = time.perf_counter() - t0
+    out = Path(cfg.out) if cfg.out else run_dir / "optimal.json"
+    _write_atomic(out, json.dumps(_plain(doc), indent=1))
+    if cfg.report:
+        write_report_section(run_dir / "report.md", report_section(doc))
+    task.rollout.close()
+    return doc
+
+
+def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
+               cfg: OptimalConfig) -> dict:
+    """Main sequence, cross-coupling and Listing's law of the optimal and the policy's saccades.
+
+    The cross-coupling set (Fig. 11 goals with ``fig11_vertical_deg``) is optimised too; the
+    main sequence and Listing's plane use the test set and that set together.
+    """
+    goals = testsets.fig11_goals(cfg.fig11_horizontal_deg, np.asarray(cfg.fig11_vertical_deg))
+    fig11 = compare(task, primary_set(goals, "fig11"), policy, untrained,
+                    replace(cfg.cma, seed=cfg.cma.seed + 1), cfg.start, cfg.progress)
+    out = {"fig11_goals_deg": goals, "fig11": fig11.summary()}
+    for who in ("optimum", "policy"):
+        if who == "optimum":
+            parts = [(c.optimum_trajectory(), c.optimum_metrics()) for c in (comp, fig11)]
+        else:
+            parts = [(c.policy.trajectory, c.policy.metrics) for c in (comp, fig11)]
+        traj = Trajectory.concatenate([p[0] for p in parts])
+        met = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
+        props = saccade_properties(traj, met["amplitude_deg"], met["peak_velocity_deg_s"])
+        props["cross_coupling"] = coupling(parts[1][0], goals, cfg.fig11_horizontal_deg)
+        out[who] = props
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Output
+# ---------------------------------------------------------------------------------------
+
+
+def _plain(x):
+    """JSON-ready copy: arrays to lists, numpy scalars to Python, NaN/inf to None."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    return x
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _f(x, fmt: str = ".4f") -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x,
+                                                                                            fmt)
+
+
+def report_section(doc: dict) -> str:
+    """The markdown section of report.md (markers included) from an optimal.json document."""
+    doc = _plain(doc)
+    s, st = doc["summary"], doc["settings"]
+    c = st["cma"]
+    lines = [
+        REPORT_BEGIN,
+        "## Policy against the reward's optimum (CMA-ES per saccade)",
+        "",
+        f"Each saccade's 9 pulse-step parameters were optimised for the reward of eq. 7 with "
+        f"CMA-ES (start `{st['start']}`, sigma0 {c['sigma0']}, popsize {c['popsize']}, "
+        f"{c['restarts']} {c['restart_mode']} restarts, budget {c['budget']} evaluations, seed "
+        f"{c['seed']}) on the same plant, horizon ({st['horizon_s']} s) and weights. Test set: "
+        f"{s['n']} saccades (Figs. 7 and 8 goals from primary position: "
+        f"{'yes' if st['fig_goals'] else 'no'}; {st['n_chained']} "
+        f"{'mild ' if st['mild'] else ''}chained saccades, seed {st['chain_seed']}, each "
+        f"starting where the policy's previous one ended). The untrained policy is a freshly "
+        f"initialised SAC of the same seed, scored on the same starts. Gap = optimum - policy "
+        f"(reward units); fraction = mean gap / mean untrained gap.",
+        "",
+    ]
+    if s["n_not_converged"]:
+        lines += [
+            f"**Warning: the optimiser did not converge on {s['n_not_converged']} saccade(s): "
+            f"the policy beats it there (negative gap): {', '.join(s['not_converged'])}. "
+            f"Those gaps are kept as they are in every mean below; raise the budget.**",
+            "",
+        ]
+    lines += [
+        "| | policy | untrained | optimum |",
+        "|---|---|---|---|",
+        f"| mean reward | {_f(s['reward_policy'])} | {_f(s['reward_untrained'])} | "
+        f"{_f(s['reward_optimum'])} |",
+        f"| mean gap to optimum | {_f(s['gap'])} | {_f(s['gap_untrained'])} | 0 |",
+    ]
+    lines += [f"| cost {k} | {_f(s['costs_policy'][k], '.4g')} | "
+              f"{_f(s['costs_untrained'][k], '.4g')} | {_f(s['costs_optimum'][k], '.4g')} |"
+              for k in COST_NAMES]
+    lines += [
+        "",
+        f"Gap fraction (policy gap / untrained gap): **{_f(s['gap_fraction'], '.3f')}** "
+        f"(median per saccade {_f(s['gap_fraction_median'], '.3f')}); saccades where the "
+        f"policy beats the optimiser: {s['n_not_converged']}. Costs are unweighted "
+        f"(reward.py units: accuracy rad^2, energy deg^2/s, duration 1, force N^2, overshoot 1).",
+        "",
+        "| saccade | goal (r_y, r_z) deg | R policy | R optimum | gap | fraction | "
+        + " | ".join(f"{k} pol / opt" for k in COST_NAMES) + " | flag |",
+        "|---|---|---|---|---|---|" + "---|" * len(COST_NAMES) + "---|",
+    ]
+    for r in doc["saccades"]:
+        g = r["goal_deg"]
+        cells = " | ".join(f"{_f(r['costs']['policy'][k], '.3g')} / "
+                           f"{_f(r['costs']['optimum'][k], '.3g')}" for k in COST_NAMES)
+        flag = "optimiser not converged" if r["not_converged"] else ""
+        lines.append(f"| {r['name']} | ({g[0]:.1f}, {g[1]:.1f}) | {_f(r['reward_policy'])} | "
+                     f"{_f(r['reward_optimum'])} | {_f(r['gap'])} | "
+                     f"{_f(r['gap_fraction'], '.3f')} | {cells} | {flag} |")
+    if "properties" in doc:
+        lines += ["", *_properties_lines(doc["properties"], st)]
+    lines.append(REPORT_END)
+    return "\n".join(lines) + "\n"
+
+
+def _properties_lines(p: dict, st: dict) -> list[str]:
+    o, pol = p["optimum"], p["policy"]
+    band = {k: "{:g}-{:g}".format(*v) for k, v in analysis.HUMAN_BAND.items()}
+
+    def row(name, key, fmt, human, getter):
+        return (f"| {name} | {_f(getter(o)[key], fmt)} | {_f(getter(pol)[key], fmt)} | "
+                f"{human} |")
+
+    ms, li, cc = (lambda d: d["main_sequence"]), (lambda d: d["listing"]), \
+        (lambda d: d["cross_coupling"])
+    f11 = p["fig11"]
+    lines = [
+        "### Do the optimal saccades look human? (the reward put to the test)",
+        "",
+        f"Main sequence and Listing's plane over the test set plus the cross-coupling set "
+        f"(horizontal {st['fig11_horizontal_deg']} deg, vertical {st['fig11_vertical_deg']} "
+        f"deg from primary; optimised too: mean gap {_f(f11['gap'])}, "
+        f"{f11['n_not_converged']} not converged).",
+        "",
+        "| property | optimum | policy | human |",
+        "|---|---|---|---|",
+        row("main sequence Vmax (deg/s)", "vmax", ".0f", band["vmax_deg_s"], ms),
+        row("main sequence C (deg)", "c", ".1f", band["c_deg"], ms),
+        row("saturation V(40)/V(10)", "saturation_ratio", ".2f",
+            band["saturation_ratio"] + " (linear: 4)", ms),
+        row("main sequence R^2", "r2", ".3f", "", ms),
+        row("cross-coupling RMS to cos(direction)", "rms_to_cos", ".3f", "small", cc),
+        row("cross-coupling RMS to 1 (independent)", "rms_to_one", ".3f", "large", cc),
+        f"| cross-coupling nearer | {o['cross_coupling']['nearer']} | "
+        f"{pol['cross_coupling']['nearer']} | cos |",
+        row("r_x mean, axis*angle deg", "rx_mean_deg", ".3f", "about 0", li),
+        row("r_x SD, axis*angle deg", "rx_sd_deg", ".3f", "< {:g}".format(analysis.HUMAN_BAND["listing_sd_deg"][1]), li),
+        row("r_x SD, Euler-Rodrigues deg (paper's Table I unit)", "rx_sd_er_deg", ".3f",
+            "paper 0.58", li),
+        row("fitted-plane thickness, axis*angle deg", "fit_thickness_deg", ".3f", "", li),
+        row("fitted-plane thickness, Euler-Rodrigues deg", "fit_thickness_er_deg", ".3f", "",
+            li),
+        "",
+        "Verdicts against the human band (optimum): "
+        + ", ".join(f"{k} {v}" for k, v in o["main_sequence_verdict"].items())
+        + f", Listing SD {o['listing']['verdict_sd_deg']}.",
+        "",
+    ]
+    return lines
+
+
+def write_report_section(path: str | Path, section: str) -> None:
+    """Put ``section`` into report.md: replace the marked one if present, else append."""
+    path = Path(path)
+    text = path.read_text() if path.is_file() else ""
+    b, e = text.find(REPORT_BEGIN), text.find(REPORT_END)
+    if b >= 0 and e > b:
+        text = text[:b] + section.rstrip("\n") + text[e + len(REPORT_END):]
+    else:
+        text = text + ("\n" if text and not text.endswith("\n") else "") \
+            + ("\n" if text else "") + section
+    _write_atomic(path, text)
+
+
+def parse_args(argv: list[str]) -> OptimalConfig:
+    """``key=value`` arguments (dotted for ``cma.*``) merged over :class:`OptimalConfig`."""
+    from omegaconf import OmegaConf
+
+    base = OmegaConf.structured(OptimalConfig)
+    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(argv)))
+    d = OmegaConf.to_container(merged)
+    d["cma"] = CMAConfig(**d["cma"])
+    return OptimalConfig(**d)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        cfg = parse_args(argv)
+        doc = run(cfg)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    s = doc["summary"]
+    print(f"{s['n']} saccades: reward policy {s['reward_policy']:.4f}, untrained "
+          f"{s['reward_untrained']:.4f}, optimum {s['reward_optimum']:.4f}; gap {s['gap']:.4f} "
+          f"= {s['gap_fraction']:.3f} of the untrained gap; not converged: "
+          f"{s['n_not_converged']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
