@@ -77,14 +77,24 @@ def check_jobs(config_loader, config: DictConfig, jobs: list[list[str]]) -> dict
     return problems
 
 
-def format_problems(problems: dict[str, list], n_jobs: int, examples: int = 2) -> str:
+def format_problems(problems: dict[str, list], jobs: list[list[str]], examples: int = 2) -> str:
+    """The error message: each problem once, with the sweep overrides of (some of) its jobs."""
+    values: dict[str, set] = {}
+    for job in jobs:
+        for key, value in map(ablation.split_override, job):
+            values.setdefault(key, set()).add(value)
+    swept = {k for k, v in values.items() if len(v) > 1}
     n_bad = sum(len(v) for v in problems.values())
-    lines = [f"the sweep was not started: {n_bad} of {n_jobs} jobs have a bad configuration"]
-    for problem, jobs in problems.items():
+    lines = [f"the sweep was not started: {n_bad} of {len(jobs)} jobs have a bad configuration"]
+    for problem, bad in problems.items():
         lines.append(f"  {problem}")
-        shown = "; ".join(" ".join(j) for j in jobs[:examples])
-        more = f" (and {len(jobs) - examples} more)" if len(jobs) > examples else ""
-        lines.append(f"    in {len(jobs)} job(s): {shown}{more}")
+        if len(bad) == len(jobs):
+            lines.append("    in every job")
+            continue
+        shown = "; ".join(" ".join(o for o in job if ablation.split_override(o)[0] in swept)
+                          for job in bad[:examples])
+        more = f" (and {len(bad) - examples} more)" if len(bad) > examples else ""
+        lines.append(f"    in {len(bad)} job(s): {shown}{more}")
     return "\n".join(lines)
 
 
@@ -116,7 +126,7 @@ class SweepChecks(Callback):
             problems = check_jobs(loader, config, jobs)
             if problems:
                 # SystemExit, not an exception: Hydra turns a callback's exceptions into warnings
-                print(f"error: {format_problems(problems, len(jobs))}", file=sys.stderr)
+                print(f"error: {format_problems(problems, jobs)}", file=sys.stderr)
                 raise SystemExit(2)
             log.info(f"validated the configs of all {len(jobs)} jobs")
         if self.ablation:

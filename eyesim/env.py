@@ -89,7 +89,9 @@ class SaccadeConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"unknown saccade-env config key(s): {unknown}; known: {sorted(known)}")
+            raise ValueError(
+                f"unknown saccade-env config key(s): {unknown}; known: {sorted(known)}"
+            )
         for key in ("B_range", "D_range_deg", "k_range"):
             if key in d:
                 d[key] = tuple(d[key])

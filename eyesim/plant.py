@@ -113,7 +113,7 @@ class Plant:
         mujoco.mj_step(self.model, self.data, nstep=n)
 
     def settle(self, u: np.ndarray, duration: float = 5.0) -> np.ndarray:
-        """Hold motors at ``u`` for ``duration`` s of simulated time; return the final quaternion."""
+        """Hold motors at ``u`` for ``duration`` s of simulated time; return the final quat."""
         self.set_motors(u)
         self.step(int(round(duration / self.dt)))
         mujoco.mj_forward(self.model, self.data)

@@ -33,7 +33,10 @@ def fig9_goals(amplitudes=(5, 10, 15, 20, 25, 30), direction_deg: float = 45.0) 
     return np.stack([a * np.sin(phi), a * np.cos(phi)], axis=1)
 
 
-def fig11_goals(horizontal_deg: float = 20.0, vertical=np.arange(-30.0, 31.0, 5.0)) -> np.ndarray:
+FIG11_VERTICAL_DEG = tuple(range(-30, 31, 5))
+
+
+def fig11_goals(horizontal_deg: float = 20.0, vertical=FIG11_VERTICAL_DEG) -> np.ndarray:
     """Fig. 11 protocol: a 20 deg leftward horizontal component, vertical -30..+30 deg."""
     v = np.asarray(vertical, float)
     return np.stack([v, np.full_like(v, horizontal_deg)], axis=1)

@@ -16,7 +16,8 @@ tension  (N, T+1, 6)    string tensions k max(L - L0, 0), N
 diverged (N,)           the simulation went non-finite or MuJoCo warned
 ======== ============== ===========================================================
 
-Derived views (cached properties: treat a Trajectory as read-only) give the Euler-Rodrigues vector ``er`` (tan(theta/2) n) and
+Derived views (cached properties: treat a Trajectory as read-only) give the
+Euler-Rodrigues vector ``er`` (tan(theta/2) n) and
 the rotation vector ``rotvec`` (axis * angle, rad), both (N, T+1, 3), and degrees helpers.
 """
 
