@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import atexit
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -48,20 +49,40 @@ def _job_dir(cfg: DictConfig) -> Path:
     return Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir)
 
 
-def check_job(config_loader, config: DictConfig, job: list[str]) -> str | None:
-    """Compose one job like the launcher will and validate it; the problem, or None."""
+def _name_max(path: Path, default: int = 255) -> int:
+    """Longest file name (bytes) on the file system of ``path``'s nearest existing ancestor."""
+    for p in (path, *path.parents):
+        if p.exists():
+            try:
+                return int(os.pathconf(p, "PC_NAME_MAX"))
+            except (OSError, ValueError, AttributeError):
+                return default
+    return default
+
+
+def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -> str | None:
+    """Compose job number ``num`` like the launcher will and validate it; the problem, or None."""
     from agents.train import ConfigError, build_configs
 
     try:
         cfg = config_loader.load_sweep_config(config, list(job))
     except Exception as exc:  # Hydra's composition errors (unknown preset, bad syntax)
         return f"{type(exc).__name__}: {exc}".strip()
+    with open_dict(cfg.hydra.job):  # what the launcher sets (hydra.sweep.subdir may use them)
+        cfg.hydra.job.num = num
+        cfg.hydra.job.id = f"{cfg.hydra.job.name}_{num}"
     try:
         build_configs(cfg)
     except ConfigError as exc:
         return f"ConfigError: {exc}"
+    job_dir = _job_dir(cfg)
+    too_long = [p for p in job_dir.parts if len(os.fsencode(p)) > _name_max(job_dir)]
+    if too_long:
+        return ("OSError: the run directory name (hydra.sweep.subdir: the job's overrides) is "
+                f"longer than the file system's {_name_max(job_dir)} bytes: use fewer or "
+                "shorter overrides, or hydra.sweep.subdir='${hydra.job.num}'")
     if cfg.get("resume"):
-        ckpt = _job_dir(cfg) / "checkpoint.pt"
+        ckpt = job_dir / "checkpoint.pt"
         if not ckpt.is_file():
             return f"ConfigError: resume=true but no checkpoint at {ckpt}"
     return None
@@ -70,8 +91,8 @@ def check_job(config_loader, config: DictConfig, job: list[str]) -> str | None:
 def check_jobs(config_loader, config: DictConfig, jobs: list[list[str]]) -> dict[str, list]:
     """Problem -> the jobs that have it, over all ``jobs``."""
     problems: dict[str, list] = {}
-    for job in jobs:
-        problem = check_job(config_loader, config, job)
+    for num, job in enumerate(jobs):
+        problem = check_job(config_loader, config, job, num)
         if problem is not None:
             problems.setdefault(problem, []).append(job)
     return problems
@@ -113,34 +134,44 @@ class SweepChecks(Callback):
 
     # ----------------------------------------------------------------- multirun, master
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        from hydra.core.global_hydra import GlobalHydra
-
-        loader = GlobalHydra.instance().config_loader() if GlobalHydra.instance().is_initialized() \
-            else None
-        jobs = sweep_jobs(config, loader)
-        self._set_nthread(config, jobs)
-        jobs = sweep_jobs(config, loader)
-        if loader is None:
-            log.warning("GlobalHydra is not initialised: the sweep's jobs are not validated")
-        else:
-            problems = check_jobs(loader, config, jobs)
-            if problems:
-                # SystemExit, not an exception: Hydra turns a callback's exceptions into warnings
-                print(f"error: {format_problems(problems, jobs)}", file=sys.stderr)
-                raise SystemExit(2)
-            log.info(f"validated the configs of all {len(jobs)} jobs")
+        # Hydra turns a callback's exceptions into warnings: a bad job stops the sweep with
+        # SystemExit; a failure of this check itself only warns (the sweep goes on unchecked).
+        try:
+            self._check(config)
+        except SystemExit:
+            raise
+        except Exception as exc:
+            log.warning(f"the sweep's jobs were NOT validated ({type(exc).__name__}: {exc})")
         if self.ablation:
             self._sweep_dir = Path(str(config.hydra.sweep.dir))
             atexit.register(self._write_ablation)
 
+    def _check(self, config: DictConfig) -> None:
+        from hydra.core.global_hydra import GlobalHydra
+
+        gh = GlobalHydra.instance()
+        loader = gh.config_loader() if gh.is_initialized() else None
+        nthread = self._set_nthread(config, sweep_jobs(config, loader))
+        jobs = sweep_jobs(config, loader)
+        if loader is None:
+            raise RuntimeError("GlobalHydra is not initialised")
+        problems = check_jobs(loader, config, jobs)
+        if problems:
+            print(f"error: {format_problems(problems, jobs)}", file=sys.stderr)
+            raise SystemExit(2)
+        log.info(f"validated the configs of all {len(jobs)} jobs")
+        if nthread is not None:
+            log.info(f"each job simulates on {NTHREAD_KEY}={nthread} thread(s)")
+
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         self._write_ablation()
 
-    def _set_nthread(self, config: DictConfig, jobs: list[list[str]]) -> None:
+    def _set_nthread(self, config: DictConfig, jobs: list[list[str]]) -> int | None:
+        """Add ``env.nthread`` to the sweeper's params unless a job sets it; the value or None."""
         if self.job_nthread is None or not jobs:
-            return
+            return None
         if any(ablation.split_override(o)[0] == NTHREAD_KEY for o in jobs[0]):
-            return  # set on the command line
+            return None  # set on the command line
         if self.job_nthread == "auto":
             n = OmegaConf.select(config, "hydra.launcher.cpus_per_task") or 1
         else:
@@ -150,7 +181,7 @@ class SweepChecks(Callback):
                 config.hydra.sweeper.params = {}
             with open_dict(config.hydra.sweeper.params):
                 config.hydra.sweeper.params[NTHREAD_KEY] = str(int(n))
-        log.info(f"each job simulates on {NTHREAD_KEY}={int(n)} thread(s)")
+        return int(n)
 
     def _write_ablation(self) -> None:
         if self._sweep_dir is None:

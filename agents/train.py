@@ -50,6 +50,24 @@ METRIC_FIELDS = [
 ]
 
 
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+
+def load_run_config(stored: dict) -> DictConfig:
+    """A run's stored config merged over today's defaults (keys added since keep defaults)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    stored = {k: v for k, v in stored.items() if k != "hydra"}
+    if GlobalHydra.instance().is_initialized():
+        base = compose("config")
+    else:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            base = compose("config")
+    OmegaConf.set_struct(base, False)
+    return OmegaConf.merge(base, OmegaConf.create(stored))
+
+
 class ConfigError(ValueError):
     """A bad configuration value, found before training starts."""
 

@@ -4,8 +4,9 @@ Timed on synthetic trajectories of the right shapes (no simulation): ``--saccade
 of ``--steps`` steps, with goals and pulses, written by :func:`eyesim.recording.record_saccades`
 (column-wise ``send_columns``; scene geometry computed with numpy). Baselines, same run:
 
-(a) naive: the same entities logged with one ``rr.log`` per step and entity (``set_time``
-    per step), on ``--naive`` saccades, extrapolated linearly to the full batch;
+(a) naive: eye transform, strings, rods and 13 series (no pulses, no colours) logged with one
+    ``rr.log`` per step and entity (``set_time`` per step), on ``--naive`` saccades,
+    extrapolated linearly to the full batch;
 (b) raw: ``np.save`` of the trajectory's arrays (the I/O floor for the same data).
 
 Figures are the best of ``--repeats`` timed runs after one warm-up.
@@ -50,8 +51,8 @@ def synthetic(n: int, steps: int, dt: float = 1e-3, seed: int = 0):
     return traj, goals, pulses
 
 
-def naive_log(path: Path, traj: Trajectory, goals: np.ndarray, model) -> None:
-    """Per-step ``rr.log`` of the same scene and series (the baseline)."""
+def naive_log(path: Path, traj: Trajectory, goals: np.ndarray, model, every: int = 1) -> None:
+    """Per-step ``rr.log`` of the same scene and series, every ``every``-th step (the baseline)."""
     geo = recording.SceneGeometry.from_model(model)
     rec = rr.RecordingStream("eyesim-bench-naive", recording_id=uuid.uuid4())
     rec.save(path)
@@ -65,7 +66,8 @@ def naive_log(path: Path, traj: Trajectory, goals: np.ndarray, model) -> None:
         d = recording.goal_direction(goals[i])
         reach = np.linalg.norm(geo.line_of_sight[1]) - geo.globe_radius
         rec.log(recording.GOAL, rr.Arrows3D(origins=[geo.globe_radius * d], vectors=[reach * d]))
-        for k, t in enumerate(traj.t):
+        for k in range(0, len(traj.t), every):
+            t = traj.t[k]
             rec.set_time(recording.TIME, duration=float(t))
             q = traj.quat[i, k]
             rec.log(recording.EYE, rr.Transform3D(quaternion=rr.Quaternion(xyzw=q[[1, 2, 3, 0]])))
@@ -124,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
         fns = {
             "columns": lambda: recording.record_saccades(
                 out, traj, goals, pulses, model=model, every=args.every),
-            "naive": lambda: naive_log(folder / "naive.rrd", small, goals, model),
+            "naive": lambda: naive_log(folder / "naive.rrd", small, goals, model, args.every),
             "np.savez": lambda: raw_save(folder, traj, goals, pulses),
         }
         best = best_times(fns, args.repeats)

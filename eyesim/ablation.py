@@ -292,7 +292,10 @@ def group_runs(runs: Sequence[Run], columns: Sequence[str] = TABLE1_COLUMNS,
 
 # ------------------------------------------------------------------------------- tables
 def _fmt(x: float, digits: int) -> str:
-    return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+    """``digits`` significant digits; whole numbers from 10**digits on (no exponent)."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
 
 
 def _cell(stat: tuple[float, float, int], n_done: int, digits: int) -> str:

@@ -816,7 +816,7 @@ def evaluate_run(
     from omegaconf import OmegaConf
 
     from agents.sac import SAC
-    from agents.train import build_configs
+    from agents.train import build_configs, load_run_config
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -827,7 +827,7 @@ def evaluate_run(
                                 f"(expected {ckpt_path})")
     ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
     if cfg is None:
-        cfg = OmegaConf.create(ck["config"])
+        cfg = load_run_config(ck["config"])
     env_cfg, _, _ = build_configs(cfg)
     ev = cfg.get("eval") or {}
     rec = cfg.get("record") or {}

@@ -696,6 +696,7 @@ def report_section(doc: dict) -> str:
 def _properties_lines(p: dict, st: dict) -> list[str]:
     o, pol = p["optimum"], p["policy"]
     band = {k: "{:g}-{:g}".format(*v) for k, v in analysis.HUMAN_BAND.items()}
+    sd_max = analysis.HUMAN_BAND["listing_sd_deg"][1]
 
     def row(name, key, fmt, human, getter):
         return (f"| {name} | {_f(getter(o)[key], fmt)} | {_f(getter(pol)[key], fmt)} | "
@@ -724,7 +725,7 @@ def _properties_lines(p: dict, st: dict) -> list[str]:
         f"| cross-coupling nearer | {o['cross_coupling']['nearer']} | "
         f"{pol['cross_coupling']['nearer']} | cos |",
         row("r_x mean, axis*angle deg", "rx_mean_deg", ".3f", "about 0", li),
-        row("r_x SD, axis*angle deg", "rx_sd_deg", ".3f", "< {:g}".format(analysis.HUMAN_BAND["listing_sd_deg"][1]), li),
+        row("r_x SD, axis*angle deg", "rx_sd_deg", ".3f", f"< {sd_max:g}", li),
         row("r_x SD, Euler-Rodrigues deg (paper's Table I unit)", "rx_sd_er_deg", ".3f",
             "paper 0.58", li),
         row("fitted-plane thickness, axis*angle deg", "fit_thickness_deg", ".3f", "", li),

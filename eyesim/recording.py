@@ -129,21 +129,25 @@ class SceneGeometry:
     """Points of the eye model, each fixed in one frame: world, eye or one rod.
 
     ``frame[i]`` is ``-1`` for the world, ``0`` for the eye and ``1 + m`` for rod ``m`` of
-    MOTORS; ``offset[i]`` is the point in that frame (m). Strings and rods are index lists
-    into these points.
+    MOTORS; ``offset[i]`` is the point in that frame (m) and ``radius[i]`` its drawn size in
+    the model (site size, rod capsule radius). Strings and rods are index lists into these
+    points.
     """
 
     names: tuple[str, ...]
     frame: np.ndarray  # (P,) int
     offset: np.ndarray  # (P, 3)
+    radius: np.ndarray  # (P,)
     frame_pos: np.ndarray  # (4, 3) origins of eye, rod_H, rod_R, rod_L in the head frame
-    frame_quat: np.ndarray  # (4, 4) their rest orientations (w, x, y, z)
+    frame_quat: np.ndarray  # (4, 4) orientations the joint / motor rotation is applied after
     string_points: tuple[np.ndarray, ...]  # per string of STRINGS: point indices, tip first
     rod_points: tuple[np.ndarray, ...]  # per motor: the rod's two end points
     pulleys: np.ndarray  # (K,) point indices of world-fixed via points
     insertions: np.ndarray  # (6,) point indices, STRINGS order
     globe_radius: float
     line_of_sight: np.ndarray  # (2, 3) eye-frame segment of the gaze geom
+    gaze_radius: float  # the gaze capsule's radius
+    string_radius: float  # half the strings' drawn width
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> SceneGeometry:
@@ -153,16 +157,21 @@ class SceneGeometry:
         frame_of_body = {eye_body: 0, **{b: 1 + i for i, b in enumerate(rod_bodies)}, 0: -1}
         bodies = [eye_body, *rod_bodies]
         frame_pos = np.array([model.body_pos[b] for b in bodies], dtype=float)
-        frame_quat = np.array([model.body_quat[b] for b in bodies], dtype=float)
+        # the eye turns by its ball joint after the body's own orientation; a mocap rod's
+        # orientation is the motor quaternion itself
+        frame_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(bodies), 1))
+        frame_quat[0] = model.body_quat[eye_body]
 
         names: list[str] = []
         frame: list[int] = []
         offset: list[np.ndarray] = []
+        radius: list[float] = []
 
-        def add(name: str, fr: int, off: np.ndarray) -> int:
+        def add(name: str, fr: int, off: np.ndarray, size: float) -> int:
             names.append(name)
             frame.append(fr)
             offset.append(np.asarray(off, dtype=float))
+            radius.append(float(size))
             return len(names) - 1
 
         site_index: dict[int, int] = {}
@@ -179,9 +188,8 @@ class SceneGeometry:
                     body = int(model.site_bodyid[site])
                     if body not in frame_of_body:
                         raise ValueError(f"site {model.site(site).name} on an unexpected body")
-                    site_index[site] = add(
-                        model.site(site).name, frame_of_body[body], model.site_pos[site]
-                    )
+                    site_index[site] = add(model.site(site).name, frame_of_body[body],
+                                           model.site_pos[site], model.site_size[site, 0])
                 idx.append(site_index[site])
             strings.append(np.array(idx))
 
@@ -197,8 +205,8 @@ class SceneGeometry:
             g = geoms[0]
             half = rotations.quat_rotate(model.geom_quat[g], [0.0, 0.0, model.geom_size[g, 1]])
             ends = [model.geom_pos[g] - half, model.geom_pos[g] + half]
-            rods.append(np.array([add(f"rod_{m}_{k}", 1 + MOTORS.index(m), e)
-                                  for k, e in enumerate(ends)]))
+            rods.append(np.array([add(f"rod_{m}_{k}", 1 + MOTORS.index(m), e,
+                                      model.geom_size[g, 0]) for k, e in enumerate(ends)]))
 
         frames = np.array(frame)
         in_strings = np.unique(np.concatenate(strings))
@@ -216,6 +224,7 @@ class SceneGeometry:
             names=tuple(names),
             frame=frames,
             offset=np.array(offset),
+            radius=np.array(radius),
             frame_pos=frame_pos,
             frame_quat=frame_quat,
             string_points=tuple(strings),
@@ -224,16 +233,18 @@ class SceneGeometry:
             insertions=insertions,
             globe_radius=float(globe.size[0]),
             line_of_sight=gaze_ends,
+            gaze_radius=float(gaze.size[0]),
+            string_radius=0.5 * float(model.tendon_width[model.tendon(STRINGS[0]).id]),
         )
 
     def world_points(self, quat: np.ndarray, u: np.ndarray, dtype=np.float64) -> np.ndarray:
         """Head-frame positions (..., P, 3) of all points for eye ``quat`` (..., 4), motors ``u``.
 
-        Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (both
-        after the bodies' rest orientations), world points stay. Coordinate ``i`` of point
-        ``p`` is ``sum_j R_f[i, j] offset_p[j] + origin_f`` for its frame ``f``: three gathers
-        of rotation-matrix entries (no BLAS: its threads would compete with Rerun's), computed
-        in ``dtype``.
+        Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (after
+        the eye body's own orientation, as MuJoCo composes them), world points stay.
+        Coordinate ``i`` of point ``p`` is ``sum_j R_f[i, j] offset_p[j] + origin_f`` for its
+        frame ``f``: three gathers of rotation-matrix entries (no BLAS: its threads would
+        compete with Rerun's), computed in ``dtype``.
         """
         quat = np.asarray(quat, dtype=float)
         lead = quat.shape[:-1]
@@ -373,6 +384,8 @@ class Recorder:
     ``(0, max)`` of the first batch and keeps it, so later batches are comparable.
     ``timeline``: the time panel's timeline in the default blueprint. ``goal_length``: how far
     (m) from the centre goal arrows reach (default: the model's line of sight).
+    ``wire_radius``: line radius (m) of the globe's wireframe; ``series_width``: plot line width
+    (UI points). Other sizes are the model's.
     """
 
     def __init__(
@@ -386,7 +399,7 @@ class Recorder:
         colormap: str = "viridis",
         timeline: str = TIME,
         goal_length: float | None = None,
-        line_radius: float = 0.0015,
+        wire_radius: float = 0.0003,
         series_width: float = 1.0,
     ):
         if path is None and recording is None:
@@ -396,7 +409,7 @@ class Recorder:
         self.tension_range = tension_range
         self.colormap = colormap
         self._lut = colormap_lut(colormap)
-        self.line_radius = float(line_radius)
+        self.wire_radius = float(wire_radius)
         self.series_width = float(series_width)
         self.goal_length = (
             float(goal_length) if goal_length is not None
@@ -429,24 +442,25 @@ class Recorder:
             GLOBE,
             rr.Ellipsoids3D(
                 half_sizes=[[g.globe_radius] * 3], colors=[GLOBE_COLOR],
-                fill_mode=rr.components.FillMode.DenseWireframe, line_radii=0.0003,
+                fill_mode=rr.components.FillMode.DenseWireframe, line_radii=self.wire_radius,
             ),
             static=True,
         )
         rec.log(LINE_OF_SIGHT, rr.LineStrips3D([g.line_of_sight], colors=[GAZE_COLOR],
-                                               radii=2 * self.line_radius), static=True)
+                                               radii=g.gaze_radius), static=True)
         ins = g.insertions
-        rec.log(INSERTIONS, rr.Points3D(g.offset[ins], colors=[INSERTION_COLOR], radii=0.003,
-                                        labels=[g.names[i] for i in ins]), static=True)
+        rec.log(INSERTIONS, rr.Points3D(g.offset[ins], colors=[INSERTION_COLOR],
+                                        radii=g.radius[ins], labels=[g.names[i] for i in ins]),
+                static=True)
         pul = g.pulleys
-        rec.log(PULLEYS, rr.Points3D(g.offset[pul], colors=[PULLEY_COLOR], radii=0.006,
+        rec.log(PULLEYS, rr.Points3D(g.offset[pul], colors=[PULLEY_COLOR], radii=g.radius[pul],
                                      labels=[g.names[i] for i in pul]), static=True)
         rec.log(STRINGS_PATH, rr.LineStrips3D.from_fields(labels=list(STRINGS),
-                                                          radii=self.line_radius), static=True)
-        rec.log(RODS, rr.LineStrips3D.from_fields(labels=[f"rod_{m}" for m in MOTORS],
-                                                  colors=[ROD_COLOR],
-                                                  radii=3 * self.line_radius), static=True)
-        rec.log(GOAL, rr.Arrows3D.from_fields(colors=[GOAL_COLOR], radii=self.line_radius),
+                                                          radii=g.string_radius), static=True)
+        rec.log(RODS, rr.LineStrips3D.from_fields(
+            labels=[f"rod_{m}" for m in MOTORS], colors=[ROD_COLOR],
+            radii=[g.radius[r[0]] for r in g.rod_points]), static=True)
+        rec.log(GOAL, rr.Arrows3D.from_fields(colors=[GOAL_COLOR], radii=g.gaze_radius),
                 static=True)
 
     # ------------------------------------------------------------------ batches
@@ -468,9 +482,7 @@ class Recorder:
         """
         if self._closed:
             raise RuntimeError("the recorder is closed")
-        every = int(every)
-        if every < 1:
-            raise ValueError(f"every must be a positive integer, got {every}")
+        every = _check_every(every)
         n, steps_total = traj.quat.shape[:2]
         if goals_deg is not None:
             goals_deg = np.asarray(goals_deg, dtype=float)
@@ -633,6 +645,12 @@ class Recorder:
         self.close()
 
 
+def _check_every(every) -> int:
+    if int(every) != every or every < 1:
+        raise ValueError(f"every must be a positive integer, got {every}")
+    return int(every)
+
+
 def record_saccades(
     path: str | Path | None,
     traj: Trajectory,
@@ -652,6 +670,7 @@ def record_saccades(
     ``every``: log every k-th step; ``recording``: log into this stream (``path`` may be
     ``None``). Further keywords go to :class:`Recorder`.
     """
+    _check_every(every)  # before the file is created
     with Recorder(path, model=model, app_id=app_id, recording=recording,
                   **recorder_options) as recorder:
         recorder.log(traj, goals_deg, pulses, episode=episode, every=every)

@@ -6,11 +6,14 @@ tendon lengths, scipy's rotation vectors, the simulated quaternions.
 
 from __future__ import annotations
 
+import uuid
 from collections import defaultdict
 
+import matplotlib
 import mujoco
 import numpy as np
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
@@ -223,8 +226,6 @@ def _color_at(strings, traj, flat_index):
 
 def test_tension_colors_span_the_colormap(recorded, traj, model, tmp_path):
     """The range's ends get the colormap's ends: default (0, batch max), or one given."""
-    import matplotlib
-
     cmap = matplotlib.colormaps["viridis"]
     _, chunks = recorded
     strings = temporal(chunks, "/" + STRINGS_PATH)
@@ -248,6 +249,7 @@ def test_every_decimates(traj, model, tmp_path):
     np.testing.assert_allclose(seconds(r_x["time"]), traj.t[::7], atol=1e-9)
     with pytest.raises(ValueError, match="every"):
         record_saccades(tmp_path / "e.rrd", traj, model=model, every=0)
+    assert not (tmp_path / "e.rrd").exists()
 
 
 def test_recorder_appends_episodes(traj, model, tmp_path):
@@ -289,3 +291,16 @@ def test_check_writable_creates_missing_folders(tmp_path):
     path = tmp_path / "new" / "deeper" / "x.rrd"
     assert check_writable(path) == path
     assert path.parent.is_dir() and not path.exists()
+
+
+def test_logs_into_a_given_stream(traj, model, tmp_path):
+    """With ``recording=`` the caller's stream (here an in-memory sink) gets the data."""
+    stream = rr.RecordingStream("caller-app", recording_id=uuid.uuid4())
+    memory = stream.memory_recording()
+    assert record_saccades(None, traj, model=model, recording=stream, every=20) is None
+    stream.flush()
+    path = tmp_path / "memory.rrd"
+    path.write_bytes(memory.drain_as_bytes())
+    chunks = read(path)
+    assert len(temporal(chunks, "/world/eye")["saccade"]) == N * len(range(0, T + 1, 20))
+    assert [r.application_id for r in RrdReader(path).recordings()] == ["caller-app"]

@@ -1,0 +1,309 @@
+"""Tests of agents/sac.py against independent answers (known optima, torch.distributions,
+quadrature, geometric series, a plain-Python ring buffer)."""
+
+import io
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy import integrate
+
+from agents.sac import (
+    SAC,
+    Actor,
+    NonFiniteLossError,
+    ReplayBuffer,
+    SACConfig,
+    squashed_gaussian_log_prob,
+)
+
+torch.set_num_threads(1)
+
+OBS, ACT = 8, 9
+
+
+def random_buffer(n=2000, seed=0, capacity=None, rew=None, done=1.0):
+    rng = np.random.default_rng(seed)
+    buf = ReplayBuffer(capacity or n, OBS, ACT)
+    buf.add_batch(rng.uniform(-1, 1, (n, OBS)), rng.uniform(-1, 1, (n, ACT)),
+                  rng.normal(0, 0.1, n) if rew is None else np.full(n, rew),
+                  rng.uniform(-1, 1, (n, OBS)), np.full(n, done))
+    return buf
+
+
+def train(agent, buf, n):
+    return [agent.update(buf.sample(agent.config.batch_size, agent.generator)) for _ in range(n)]
+
+
+# ----------------------------------------------------------------------------- learning
+
+
+def bandit_optimum(obs):
+    """Known best action of the test bandit, inside the box [-1, 1]^3."""
+    o0, o1 = obs[:, 0], obs[:, 1]
+    return np.stack([0.5 * o0 + 0.2, -0.6 * o1, 0.4 * o0 * o1 - 0.3], axis=1)
+
+
+def test_finds_optimum_of_contextual_bandit():
+    """reward = -|a - f(obs)|^2: the deterministic policy must reach f on held-out contexts."""
+    rng = np.random.default_rng(1)
+    agent = SAC(2, 3, SACConfig(seed=1, actor_lr=1e-3, critic_lr=2e-3, batch_size=256))
+    buf = ReplayBuffer(50_000, 2, 3)
+
+    def collect(n, random_actions=False):
+        obs = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        act = rng.uniform(-1, 1, (n, 3)) if random_actions else agent.act(obs)
+        rew = -np.sum((act - bandit_optimum(obs)) ** 2, axis=1)
+        buf.add_batch(obs, act, rew, obs, np.ones(n))
+
+    collect(2000, random_actions=True)
+    for _ in range(2500):
+        collect(8)
+        agent.update(buf.sample(256, agent.generator), return_info=False)
+
+    test_obs = np.random.default_rng(99).uniform(-0.9, 0.9, (500, 2)).astype(np.float32)
+    err = np.abs(agent.act(test_obs, deterministic=True) - bandit_optimum(test_obs))
+    assert err.mean() < 0.05, err.mean()
+    assert np.quantile(err, 0.95) < 0.1, np.quantile(err, 0.95)
+
+
+def test_bootstrapped_critic_reaches_geometric_series():
+    """gamma > 0, constant reward r, never done, alpha 0: Q = r / (1 - gamma)."""
+    gamma, r = 0.5, 1.0
+    cfg = SACConfig(gamma=gamma, tau=0.05, critic_lr=3e-3, autotune=False, init_alpha=0.0,
+                    batch_size=128)
+    assert cfg.use_target_networks
+    agent = SAC(OBS, ACT, cfg)
+    infos = train(agent, random_buffer(rew=r, done=0.0), 1000)
+    q = np.mean([i["q1_mean"] for i in infos[-50:]]), np.mean([i["q2_mean"] for i in infos[-50:]])
+    assert q == pytest.approx((r / (1 - gamma),) * 2, abs=0.1)
+
+
+def test_gamma_zero_regresses_immediate_reward():
+    """gamma = 0: Q is fitted to E[r | s, a] (here a constant), whatever next_obs says."""
+    agent = SAC(OBS, ACT, SACConfig(critic_lr=3e-3, batch_size=128))
+    assert agent.targets is None
+    infos = train(agent, random_buffer(rew=-0.3, done=0.0), 400)
+    assert infos[-1]["q1_mean"] == pytest.approx(-0.3, abs=0.03)
+    assert infos[-1]["q2_mean"] == pytest.approx(-0.3, abs=0.03)
+
+
+def test_fixed_alpha_stays_and_autotune_moves_towards_target_entropy():
+    buf = random_buffer()
+    fixed = SAC(OBS, ACT, SACConfig(autotune=False, init_alpha=0.05))
+    train(fixed, buf, 20)
+    assert fixed.alpha == pytest.approx(0.05, rel=1e-6)
+    # Initial policy entropy is far above -act_dim, so alpha must fall monotonically.
+    tuned = SAC(OBS, ACT, SACConfig(alpha_lr=1e-2))
+    infos = train(tuned, buf, 30)
+    assert infos[0]["entropy"] > tuned.target_entropy
+    alphas = [i["alpha"] for i in infos]
+    assert all(b < a for a, b in zip(alphas, alphas[1:], strict=False))
+
+
+# ----------------------------------------------------------------------------- log-prob
+
+
+def test_squashed_log_prob_matches_torch_distributions():
+    torch.manual_seed(0)
+    mean = torch.randn(1000, ACT, dtype=torch.float64)
+    log_std = torch.empty(1000, ACT, dtype=torch.float64).uniform_(-2, 0.5)
+    eps = torch.randn(1000, ACT, dtype=torch.float64)
+    x = mean + log_std.exp() * eps
+    dist = torch.distributions.TransformedDistribution(
+        torch.distributions.Normal(mean, log_std.exp()),
+        torch.distributions.transforms.TanhTransform(cache_size=1))
+    a = torch.tanh(x)
+    dist.transforms[0]._cached_x_y = (x, a)  # exact inverse, no atanh round-off
+    expected = dist.log_prob(a).sum(-1, keepdim=True)
+    got = squashed_gaussian_log_prob(x, eps, log_std)
+    assert torch.allclose(got, expected, atol=1e-9)
+
+
+def test_squashed_log_prob_normalises_and_is_stable():
+    """1-D density exp(log pi(a)) integrates to 1 over (-1, 1); finite where naive is not."""
+    mean, log_std = 0.7, math.log(0.8)
+
+    def density(a):
+        x = math.atanh(a)
+        eps = (x - mean) / math.exp(log_std)
+        t = torch.tensor([[x]], dtype=torch.float64)
+        return math.exp(squashed_gaussian_log_prob(
+            t, torch.tensor([[eps]], dtype=torch.float64),
+            torch.tensor([[log_std]], dtype=torch.float64)).item())
+
+    total, _ = integrate.quad(density, -1, 1, limit=200)
+    assert total == pytest.approx(1.0, abs=1e-6)
+
+    # float32 at |x| = 12: 1 - tanh(x)^2 underflows to 0 in float32, the identity does not.
+    x = torch.tensor([[12.0, -12.0]])
+    eps, log_std = torch.zeros_like(x), torch.zeros_like(x)
+    got = squashed_gaussian_log_prob(x, eps, log_std)
+    x64 = x.double()
+    ref = (-0.5 * math.log(2 * math.pi) * 2
+           - torch.log1p(-torch.tanh(x64) ** 2).sum(-1, keepdim=True))
+    assert torch.isfinite(got).all()
+    assert got.double().item() == pytest.approx(ref.item(), rel=1e-5)
+
+
+def test_actor_sample_log_prob_and_deterministic():
+    gen = torch.Generator().manual_seed(3)
+    actor = Actor(OBS, ACT, generator=gen)
+    obs = torch.rand(4000, OBS, generator=gen) * 2 - 1
+    a, logp = actor.sample(obs, gen)
+    assert a.shape == (4000, ACT) and logp.shape == (4000, 1)
+    assert (a.abs() <= 1).all()
+    mean, log_std = actor(obs)
+    assert (log_std >= actor.log_std_min).all() and (log_std <= actor.log_std_max).all()
+    ref = torch.distributions.TransformedDistribution(
+        torch.distributions.Normal(mean.double(), log_std.exp().double()),
+        torch.distributions.transforms.TanhTransform()).log_prob(a.double().clamp(-1 + 1e-6,
+                                                                               1 - 1e-6))
+    ok = (a.abs() < 0.999).all(-1)  # atanh round-off of float32 actions near +-1
+    assert torch.allclose(logp[ok].double(), ref.sum(-1, keepdim=True)[ok], atol=2e-3)
+    # Monte Carlo: the sample mean of tanh(x) is E[tanh(N(mean, std))] per state.
+    one = obs[:1].expand(20000, OBS)
+    mc = actor.sample(one, gen)[0].mean(0)
+    z = torch.randn(200000, ACT, generator=torch.Generator().manual_seed(4), dtype=torch.float64)
+    expected = torch.tanh(mean[0].double() + log_std[0].exp().double() * z).mean(0)
+    assert torch.allclose(mc.double(), expected, atol=0.02)
+    assert torch.equal(actor.deterministic(obs), torch.tanh(mean))
+
+
+# ----------------------------------------------------------------------------- buffer
+
+
+def test_replay_buffer_ring_order_and_round_trip():
+    rng = np.random.default_rng(0)
+    cap = 10
+    buf = ReplayBuffer(cap, 2, 1)
+    reference = []  # plain list model of a ring buffer
+    for n in (3, 4, 6, 25, 2):
+        obs = rng.normal(size=(n, 2))
+        act, rew = rng.normal(size=(n, 1)), rng.normal(size=n)
+        buf.add_batch(obs, act, rew, obs + 1, np.zeros(n))
+        reference = (reference + list(rew))[-cap:]
+    assert len(buf) == cap
+    # After 40 rows into 10 slots, the next write goes to row 40 % 10 = 0; rows in age order:
+    order = [(buf.pos + i) % cap for i in range(cap)]
+    np.testing.assert_allclose(buf.fields.rew[order, 0].numpy(), reference, rtol=1e-6)
+
+    other = ReplayBuffer(cap, 2, 1)
+    other.load_state_dict(buf.state_dict())
+    assert (other.pos, other.size) == (buf.pos, buf.size)
+    assert torch.equal(other.data, buf.data)
+    g1, g2 = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+    for b1, b2 in zip(buf.sample(64, g1), other.sample(64, g2), strict=True):
+        assert torch.equal(b1, b2)
+    with pytest.raises(ValueError, match="capacity"):
+        ReplayBuffer(cap + 1, 2, 1).load_state_dict(buf.state_dict())
+
+
+def test_replay_buffer_partial_and_torch_input():
+    buf = ReplayBuffer(100, 3, 2)
+    obs = torch.arange(15.0).reshape(5, 3)
+    buf.add_batch(obs, torch.ones(5, 2), torch.arange(5.0), obs, torch.zeros(5))
+    assert len(buf) == 5 and buf.pos == 5
+    b = buf.sample(1000, torch.Generator().manual_seed(0))
+    assert set(b.rew[:, 0].tolist()) == {0.0, 1.0, 2.0, 3.0, 4.0}  # never an empty row
+    assert torch.equal(b.obs, b.next_obs)
+    assert torch.equal(b.obs[:, 0], 3 * b.rew[:, 0])  # rows stay whole
+    state = buf.state_dict()
+    fresh = ReplayBuffer(100, 3, 2)
+    fresh.load_state_dict(state)
+    buf.add_batch(obs, torch.ones(5, 2), torch.arange(5.0), obs, torch.zeros(5))
+    fresh.add_batch(obs, torch.ones(5, 2), torch.arange(5.0), obs, torch.zeros(5))
+    assert torch.equal(fresh.data, buf.data)
+
+
+# ----------------------------------------------------------------------------- reproducibility
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.9])
+def test_checkpoint_round_trip_is_exact(gamma):
+    buf = random_buffer()
+    agent = SAC(OBS, ACT, SACConfig(gamma=gamma, seed=7))
+    train(agent, buf, 30)
+    blob = io.BytesIO()
+    torch.save({"agent": agent.state_dict(), "buffer": buf.state_dict()}, blob)
+    blob.seek(0)
+    saved = torch.load(blob, weights_only=False)
+
+    restored = SAC(OBS, ACT, SACConfig(gamma=gamma, seed=123))  # different init and RNG
+    restored.load_state_dict(saved["agent"])
+    buf2 = ReplayBuffer(buf.capacity, OBS, ACT)
+    buf2.load_state_dict(saved["buffer"])
+    assert restored.n_updates == 30
+
+    for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
+        assert a == b
+    obs = np.zeros((3, OBS), np.float32)
+    np.testing.assert_array_equal(agent.act(obs), restored.act(obs))
+    rebuilt = SAC.from_state_dict(agent.state_dict())
+    assert train(rebuilt, buf, 1) == train(agent, buf, 1)
+
+
+def test_same_seed_same_losses_other_seed_differs():
+    buf = random_buffer()
+    runs = [train(SAC(OBS, ACT, SACConfig(seed=s)), buf, 15) for s in (4, 4, 5)]
+    assert runs[0] == runs[1]
+    assert runs[0][0]["critic_loss"] != runs[2][0]["critic_loss"]
+    assert all(a["actor_loss"] != c["actor_loss"] for a, c in zip(runs[0], runs[2], strict=True))
+
+
+def test_init_does_not_touch_global_rng():
+    torch.manual_seed(0)
+    expected = torch.rand(3)
+    torch.manual_seed(0)
+    agent = SAC(OBS, ACT)
+    agent.act(np.zeros(OBS, np.float32))
+    assert torch.equal(torch.rand(3), expected)
+
+
+def test_act_shapes_and_range():
+    agent = SAC(OBS, ACT)
+    single = agent.act(np.zeros(OBS))
+    many = agent.act(np.random.default_rng(0).uniform(-1, 1, (50, OBS)))
+    assert single.shape == (ACT,) and many.shape == (50, ACT)
+    assert single.dtype == np.float32 and np.all(np.abs(many) <= 1)
+    det = agent.act(np.zeros((2, OBS)), deterministic=True)
+    np.testing.assert_array_equal(det[0], det[1])
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize("field, value", [
+    ("gamma", 1.0), ("gamma", -0.1), ("tau", 0.0), ("tau", 1.5),
+    ("actor_lr", -1e-3), ("critic_lr", 0.0), ("alpha_lr", float("nan")),
+    ("batch_size", 0), ("batch_size", 2.5), ("init_alpha", -0.1),
+    ("target_entropy", float("inf")), ("actor_hidden", ()), ("critic1_hidden", (64, 0)),
+    ("critic2_hidden", 16), ("log_std_min", 3.0),
+])
+def test_bad_config_raises_naming_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        SACConfig(**{field: value})
+
+
+def test_config_accepts_lists_and_resolves_targets():
+    cfg = SACConfig(actor_hidden=[16, 16], gamma=0.0)
+    assert cfg.actor_hidden == (16, 16) and cfg.use_target_networks is False
+    assert SACConfig(gamma=0.99).use_target_networks is True
+    assert SACConfig(init_alpha=0.0, autotune=False).init_alpha == 0.0
+    with pytest.raises(ValueError, match="init_alpha"):
+        SACConfig(init_alpha=0.0, autotune=True)
+
+
+def test_nan_reward_raises_before_any_step():
+    agent = SAC(OBS, ACT)
+    buf = random_buffer()
+    train(agent, buf, 3)
+    before = {k: v.clone() for k, v in agent.critic1.state_dict().items()}
+    batch = buf.sample(64, agent.generator)
+    batch.rew[5] = float("nan")
+    with pytest.raises(FloatingPointError, match="critic_loss.*update 3") as info:
+        agent.update(batch)
+    assert isinstance(info.value, NonFiniteLossError) and info.value.update == 3
+    for k, v in agent.critic1.state_dict().items():
+        assert torch.equal(v, before[k])
