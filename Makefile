@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.rollout
 	$(BIN)/python -m bench.sac
 	$(BIN)/python -m bench.recording
+	$(BIN)/python -m bench.optimal
 
 sweep: $(STAMP)
 	$(BIN)/python -m agents.train --multirun reward=full,no_force,no_overshoot,no_energy seed=0,1,2 $(ARGS)

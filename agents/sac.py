@@ -23,10 +23,12 @@ passes ``SAC.generator`` to :meth:`ReplayBuffer.sample`) is drawn from one
 same seed fed the same data produce identical losses, and a checkpoint round trip continues
 exactly where it stopped.
 
-The update is written lean for speed at the paper's small network sizes (where Python and
-dispatch overhead dominate): own squashed-Gaussian log-probability, one fused Adam over both
-critics, one over actor and temperature together (their gradients are independent), backward
-passes restricted to the parameters they train, and float conversion only when asked.
+The update is written lean for speed at the paper's small network sizes (where per-kernel
+overhead and memory traffic weigh as much as the arithmetic): own squashed-Gaussian
+log-probability with fused ops, one fused Adam over both critics and one over actor and
+temperature together (their gradients are independent), each network's parameters in one
+flat buffer, backward passes restricted to the parameters they train, no target critics at
+gamma = 0, and float conversion only when asked.
 """
 
 from __future__ import annotations
@@ -140,7 +142,7 @@ def _mlp(sizes: Sequence[int], generator: torch.Generator) -> nn.Sequential:
     """
     layers: list[nn.Module] = []
     for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        linear = nn.Linear(n_in, n_out)
+        linear = nn.utils.skip_init(nn.Linear, n_in, n_out)  # no global-RNG init
         bound = 1.0 / math.sqrt(n_in)
         with torch.no_grad():
             linear.weight.uniform_(-bound, bound, generator=generator)
@@ -149,6 +151,25 @@ def _mlp(sizes: Sequence[int], generator: torch.Generator) -> nn.Sequential:
         if i < len(sizes) - 2:
             layers.append(nn.ReLU())
     return nn.Sequential(*layers)
+
+
+def flatten_parameters_(params: Sequence[nn.Parameter]) -> torch.Tensor:
+    """Re-seat ``params`` and their grads as views of one flat tensor, which is returned.
+
+    An Adam over the flat tensor then runs one fused kernel over one buffer instead of one
+    per weight matrix, and zeroing the gradients is one fill. Backward accumulates in place
+    into the grad views, so the flat grad must be zeroed in place, never set to None;
+    ``load_state_dict`` of the modules copies in place too, so the views survive it.
+    """
+    flat = torch.cat([p.detach().reshape(-1) for p in params])
+    flat.grad = torch.zeros_like(flat)
+    offset = 0
+    for p in params:
+        n = p.numel()
+        p.data = flat[offset:offset + n].view_as(p)
+        p.grad = flat.grad[offset:offset + n].view_as(p)
+        offset += n
+    return flat
 
 
 def squashed_gaussian_log_prob(
@@ -161,8 +182,12 @@ def squashed_gaussian_log_prob(
     log N = -eps^2/2 - log std - log(2 pi)/2 and the stable identity
     log(1 - tanh(x)^2) = 2 (log 2 - x - softplus(-2x)).
     """
-    per_dim = -0.5 * eps.square() - log_std - 2.0 * (_LOG2 - x - F.softplus(-2.0 * x))
-    return per_dim.sum(-1, keepdim=True) - _HALF_LOG_2PI * x.shape[-1]
+    # Per dimension that is 2 [x + softplus(-2x) - log_std / 2 - eps^2 / 4] - 2 log 2
+    # - log(2 pi) / 2, written with fused ops (fewer kernels, fewer autograd nodes).
+    half = torch.addcmul(torch.sub(x + F.softplus(-2.0 * x), log_std, alpha=0.5), eps, eps,
+                         value=-0.25)
+    const = (2.0 * _LOG2 + _HALF_LOG_2PI) * x.shape[-1]
+    return half.sum(-1, keepdim=True).mul(2.0).sub(const)
 
 
 class Actor(nn.Module):
@@ -195,7 +220,7 @@ class Actor(nn.Module):
         """Reparameterised sample a = tanh(mean + std * eps) in [-1, 1] and its log pi(a)."""
         mean, log_std = self(obs)
         eps = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
-        x = mean + log_std.exp() * eps
+        x = torch.addcmul(mean, log_std.exp(), eps)  # mean + std * eps
         return torch.tanh(x), squashed_gaussian_log_prob(x, eps, log_std)
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
@@ -332,15 +357,18 @@ class SAC:
                                       requires_grad=cfg.autotune)
 
         fused = self.device.type in ("cpu", "cuda")
-        # One Adam over both critics: their losses are summed and share nothing.
-        self.critic_opt = torch.optim.Adam(self.critic_params, lr=cfg.critic_lr, fused=fused)
+        # One Adam over both critics (their losses are summed and share nothing), on one
+        # flat buffer; likewise the actor.
+        self.critic_flat = flatten_parameters_(self.critic_params)
+        self.actor_flat = flatten_parameters_(self.actor_params)
+        self.critic_opt = torch.optim.Adam([self.critic_flat], lr=cfg.critic_lr, fused=fused)
         # Actor and temperature in one Adam (two groups): the actor loss uses alpha detached
         # and the alpha loss uses log pi detached, so their gradients are independent.
-        groups = [{"params": self.actor_params, "lr": cfg.actor_lr}]
+        groups = [{"params": [self.actor_flat], "lr": cfg.actor_lr}]
         if cfg.autotune:
             groups.append({"params": [self.log_alpha], "lr": cfg.alpha_lr})
         self.actor_opt = torch.optim.Adam(groups, fused=fused)
-        self._actor_alpha_params = [p for g in groups for p in g["params"]]
+        self._actor_alpha_params = self.actor_params + ([self.log_alpha] if cfg.autotune else [])
         self.n_updates = 0
 
     @property
@@ -394,7 +422,7 @@ class SAC:
         q1, q2 = self.critic1(sa), self.critic2(sa)
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         self._check(critic_loss, "critic_loss")
-        self.critic_opt.zero_grad(set_to_none=True)
+        self.critic_flat.grad.zero_()  # in place: the parameters' grads are views of it
         critic_loss.backward(inputs=self.critic_params)
         self.critic_opt.step()
 
@@ -408,7 +436,8 @@ class SAC:
         if cfg.autotune:
             alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
             loss = loss + alpha_loss
-        self.actor_opt.zero_grad(set_to_none=True)
+        self.actor_flat.grad.zero_()
+        self.log_alpha.grad = None
         loss.backward(inputs=self._actor_alpha_params)  # no critic weight gradients
         self.actor_opt.step()
 
@@ -433,7 +462,12 @@ class SAC:
     # ------------------------------------------------------------------ checkpoint
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue bit-exactly (the replay buffer is saved apart)."""
+        """A snapshot (deep copy) of everything needed to continue bit-exactly.
+
+        The replay buffer is saved apart (:meth:`ReplayBuffer.state_dict`). A copy, because
+        module and optimiser state dicts alias the live tensors, and Adam's load_state_dict
+        would otherwise share its moment buffers between two agents.
+        """
         state = {
             "config": asdict(self.config), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
             "actor": self.actor.state_dict(), "critic1": self.critic1.state_dict(),
@@ -444,9 +478,11 @@ class SAC:
         if self.targets is not None:
             state["target1"] = self.targets[0].state_dict()
             state["target2"] = self.targets[1].state_dict()
-        return state
+        return copy.deepcopy(state)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` (copied, so ``state`` may be loaded again elsewhere)."""
+        state = copy.deepcopy(state)
         if (state["obs_dim"], state["act_dim"]) != (self.obs_dim, self.act_dim):
             raise ValueError(f"checkpoint is for obs_dim, act_dim = {state['obs_dim']}, "
                              f"{state['act_dim']}, agent has {self.obs_dim}, {self.act_dim}")

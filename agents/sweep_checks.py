@@ -5,7 +5,9 @@
   ``resume=true``, that its checkpoint exists). A bad job (unknown preset, negative weight,
   unknown key added with ``+``) stops the whole sweep with exit status 2 and a message naming
   the key and the jobs; nothing is launched. Hydra itself already refuses an unknown key
-  without ``+`` when it composes the sweep.
+  without ``+`` when it composes the sweep. (Inside a job, ``agents.train.main`` turns a
+  ConfigError into SystemExit, which the joblib launcher answers by killing every running job.)
+  Also refused: a run directory name longer than the file system allows.
 * Threads: a job gets ``env.nthread`` = the launcher's ``cpus_per_task`` (1 for joblib, which
   runs one job per core) unless the command line sets ``env.nthread``; so parallel jobs do not
   each start one rollout thread per core.
@@ -150,11 +152,11 @@ class SweepChecks(Callback):
         from hydra.core.global_hydra import GlobalHydra
 
         gh = GlobalHydra.instance()
-        loader = gh.config_loader() if gh.is_initialized() else None
+        if not gh.is_initialized():
+            raise RuntimeError("GlobalHydra is not initialised")
+        loader = gh.config_loader()
         nthread = self._set_nthread(config, sweep_jobs(config, loader))
         jobs = sweep_jobs(config, loader)
-        if loader is None:
-            raise RuntimeError("GlobalHydra is not initialised")
         problems = check_jobs(loader, config, jobs)
         if problems:
             print(f"error: {format_problems(problems, jobs)}", file=sys.stderr)

@@ -328,6 +328,10 @@ def main(cfg: DictConfig) -> float:
     try:
         summary = train(cfg, run_dir)
     except ConfigError as exc:
+        from hydra.types import RunMode
+
+        if hydra.core.hydra_config.HydraConfig.get().mode == RunMode.MULTIRUN:
+            raise  # a failed job, recorded by the launcher; the sweep's other jobs go on
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     if cfg.eval.enabled:

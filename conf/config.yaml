@@ -10,10 +10,10 @@ seed: 0                 # seeds the env chains, the agent and the test sets' pol
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
 
 train:
-  episodes: 20000       # training budget, saccades (one saccade = one episode)
+  episodes: 30000       # training budget, saccades (one saccade = one episode)
   batch_envs: 128       # saccades simulated per batch (vector env size)
-  updates_per_saccade: 0.25   # gradient updates per collected saccade
-  lr_final_fraction: 1.0      # learning rates decay linearly to this fraction at the end
+  updates_per_saccade: 0.5    # gradient updates per collected saccade
+  lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
   learning_starts: 1024 # no updates before the buffer holds this many saccades
   buffer_size: 300000   # replay capacity, saccades

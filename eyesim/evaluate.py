@@ -743,7 +743,10 @@ def evaluate_policy(
             out["files"].remove("saccades.rrd")
 
     (out_dir / "table1.json").write_text(json.dumps(out, indent=2, allow_nan=False) + "\n")
-    (out_dir / "report.md").write_text(_report(out, limits, title, notes))
+    report = out_dir / "report.md"
+    text = _report(out, limits, title, notes)
+    kept = _kept_sections(report)
+    report.write_text(text + ("\n" + kept if kept else ""))
     return out
 
 
@@ -794,6 +797,23 @@ def load_snapshots(run_dir: str | Path, agent_config) -> list[tuple[str, Policy]
         found.append((int(snap["episodes"]), actor))
     found.sort(key=lambda x: x[0])
     return [(f"{ep} episodes", _actor_policy(actor)) for ep, actor in found]
+
+
+#: Sections other commands add to report.md (``eyesim.optimal``), kept when it is rewritten.
+KEPT_SECTIONS = (("<!-- optimal:begin -->", "<!-- optimal:end -->"),)
+
+
+def _kept_sections(report: Path) -> str:
+    """The marked sections of an existing report.md, to carry over into the new one."""
+    if not report.is_file():
+        return ""
+    text = report.read_text()
+    kept = []
+    for begin, end in KEPT_SECTIONS:
+        b, e = text.find(begin), text.find(end)
+        if b >= 0 and e > b:
+            kept.append(text[b : e + len(end)] + "\n")
+    return "".join(kept)
 
 
 def evaluate_run(

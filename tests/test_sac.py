@@ -48,7 +48,7 @@ def bandit_optimum(obs):
 def test_finds_optimum_of_contextual_bandit():
     """reward = -|a - f(obs)|^2: the deterministic policy must reach f on held-out contexts."""
     rng = np.random.default_rng(1)
-    agent = SAC(2, 3, SACConfig(seed=1, actor_lr=1e-3, critic_lr=2e-3, batch_size=256))
+    agent = SAC(2, 3, SACConfig(seed=1))  # the defaults
     buf = ReplayBuffer(50_000, 2, 3)
 
     def collect(n, random_actions=False):
@@ -58,13 +58,13 @@ def test_finds_optimum_of_contextual_bandit():
         buf.add_batch(obs, act, rew, obs, np.ones(n))
 
     collect(2000, random_actions=True)
-    for _ in range(2500):
+    for _ in range(1500):
         collect(8)
         agent.update(buf.sample(256, agent.generator), return_info=False)
 
     test_obs = np.random.default_rng(99).uniform(-0.9, 0.9, (500, 2)).astype(np.float32)
     err = np.abs(agent.act(test_obs, deterministic=True) - bandit_optimum(test_obs))
-    assert err.mean() < 0.05, err.mean()
+    assert err.mean() < 0.04, err.mean()
     assert np.quantile(err, 0.95) < 0.1, np.quantile(err, 0.95)
 
 

@@ -78,12 +78,21 @@ def test_same_seed_same_results(tmp_path):
     assert c["reward"] != a["reward"]
 
 
-def test_checkpoint_resume_continues(tmp_path):
-    """A run stopped at 256 saccades and resumed equals one that ran straight to 512."""
+def test_checkpoint_resume_continues(tmp_path, monkeypatch):
+    """A run killed right after its first checkpoint and resumed equals one never killed."""
     straight = train_mod.train(make_cfg(TINY), tmp_path / "straight")
-    half = [o for o in TINY if not o.startswith("train.episodes")] + ["train.episodes=256"]
     run = tmp_path / "resumed"
-    train_mod.train(make_cfg(half), run)
+    real_save = train_mod.save_atomic
+
+    def save_then_die(obj, path):
+        real_save(obj, path)
+        if path.name == "checkpoint.pt":
+            raise KeyboardInterrupt("killed")
+
+    monkeypatch.setattr(train_mod, "save_atomic", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        train_mod.train(make_cfg(TINY), run)
+    monkeypatch.undo()
     ck = torch.load(run / "checkpoint.pt", weights_only=False)
     assert ck["state"]["episodes"] == 256
     assert ck["buffer"]["size"] == 256
@@ -119,7 +128,7 @@ def test_nan_loss_stops_with_last_checkpoint(tmp_path, monkeypatch):
 
     def poisoned(self, batch, return_info=True):
         calls["n"] += 1
-        if calls["n"] > 56:  # 48 updates precede the first checkpoint (256 saccades)
+        if (tmp_path / "checkpoint.pt").exists():  # poison after the first checkpoint
             batch = batch._replace(rew=batch.rew * float("nan"))
         return real(self, batch, return_info)
 

@@ -1,7 +1,7 @@
 # Twin-Q SAC (agents/sac.py). Networks are the paper's (Section III-B).
 gamma: 0.0              # one saccade = one episode: the critics regress the immediate reward
 tau: 0.005              # Polyak rate (used only with target networks, gamma > 0)
-actor_lr: 3.0e-4        # Adam, 1/update
+actor_lr: 1.0e-3        # Adam
 critic_lr: 1.0e-3
 alpha_lr: 1.0e-3
 batch_size: 256         # minibatch, transitions
