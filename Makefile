@@ -5,6 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 RUN     ?=
 ARGS    ?=
+SWEEP   ?= reward=full,no_force,no_overshoot,no_energy seed=0,1,2
 
 .PHONY: setup train test lint bench sweep report replay optimal clean
 
@@ -32,7 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.optimal
 
 sweep: $(STAMP)
-	$(BIN)/python -m agents.train --multirun reward=full,no_force,no_overshoot,no_energy seed=0,1,2 $(ARGS)
+	$(BIN)/python -m agents.train --multirun $(SWEEP) $(ARGS)
 
 report: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make report RUN=path/to/run_dir" && exit 2)

@@ -211,7 +211,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         explore.bit_generator.state = ck["explore"]
         obs = ck["obs"]
         state = ck["state"]
-    total = int(tr["episodes"])
+    total = -(-int(tr["episodes"]) // env.num_envs) * env.num_envs  # whole batches, rounded up
     fractions = sorted(float(f) for f in tr["snapshot_fractions"])
     snap_dir = run_dir / "snapshots"
     snap_dir.mkdir(exist_ok=True)

@@ -10,7 +10,7 @@ seed: 0                 # seeds the env chains, the agent and the test sets' pol
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
 
 train:
-  episodes: 30000       # training budget, saccades (one saccade = one episode)
+  episodes: 30000       # training budget, saccades (one saccade = one episode; whole batches)
   batch_envs: 128       # saccades simulated per batch (vector env size)
   updates_per_saccade: 0.5    # gradient updates per collected saccade
   lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
