@@ -47,8 +47,10 @@ def settling_time(t: np.ndarray, v: np.ndarray, band: float = 0.05, atol: float 
     ``a_f <= atol`` (the caller's unit; no movement) get ``t[0]``, non-finite traces NaN.
     ``(..., T, 3) -> (...)``, s.
     """
-    t = np.asarray(t, dtype=float)
-    a = displacement(v)
+    return _settling_from_displacement(np.asarray(t, dtype=float), displacement(v), band, atol)
+
+
+def _settling_from_displacement(t, a, band, atol):
     a_f = a[..., -1:]
     outside = np.abs(a - a_f) > band * a_f
     n = a.shape[-1]
@@ -64,7 +66,10 @@ def overshoot(v: np.ndarray, atol: float = 1e-9) -> np.ndarray:
     It is >= 0 and 0 when the trace never exceeds its final displacement. Saccades with
     ``a_f <= atol`` (the caller's unit; no movement) get 0, non-finite traces NaN.
     """
-    a = displacement(v)
+    return _overshoot_from_displacement(displacement(v), atol)
+
+
+def _overshoot_from_displacement(a, atol):
     a_f = a[..., -1]
     ratio = a.max(axis=-1) / np.maximum(a_f, atol)
     return np.where(a_f > atol, np.maximum(ratio - 1.0, 0.0), np.where(np.isnan(a_f), np.nan, 0.0))
@@ -89,9 +94,30 @@ def accuracy_error(v_final: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return np.linalg.norm(v_final[..., 1:] - goal, axis=-1)
 
 
+def speed(omega: np.ndarray) -> np.ndarray:
+    """Eye speed ``|omega(t)|`` in the caller's unit: ``(..., T, 3) -> (..., T)``."""
+    omega = np.asarray(omega, dtype=float)
+    return np.sqrt(np.einsum("...i,...i->...", omega, omega))
+
+
 def peak_velocity(omega: np.ndarray) -> np.ndarray:
     """Peak eye speed ``max_t |omega(t)|`` in the caller's unit: ``(..., T, 3) -> (...)``."""
-    return np.linalg.norm(np.asarray(omega, dtype=float), axis=-1).max(axis=-1)
+    return speed(omega).max(axis=-1)
+
+
+def track_velocity_from_omega(quat: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Track speed from the head-frame angular velocity: ``|dg/dt| = |omega x g|``.
+
+    The line of sight ``g = R(q) e_x`` moves with ``dg/dt = omega x g`` (rigid rotation), so
+    this is :func:`track_velocity` without finite differences; same unit as ``omega``.
+    ``quat (..., T, 4)``, ``omega (..., T, 3) -> (..., T)``.
+    """
+    g = rotations.gaze_direction(quat)
+    w = np.asarray(omega, dtype=float)
+    cx = w[..., 1] * g[..., 2] - w[..., 2] * g[..., 1]
+    cy = w[..., 2] * g[..., 0] - w[..., 0] * g[..., 2]
+    cz = w[..., 0] * g[..., 1] - w[..., 1] * g[..., 0]
+    return np.sqrt(cx * cx + cy * cy + cz * cz)
 
 
 def track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:
@@ -148,13 +174,16 @@ def saccade_metrics(
     ``torsion_final_deg``.
     """
     v = traj.rotvec_deg
+    a = displacement(v)  # once: amplitude, settling and overshoot all read it
     return {
-        "amplitude_deg": amplitude(v),
-        "settling_time_s": settling_time(traj.t, v, band, atol_deg),
-        "overshoot_pct": overshoot_pct(v, atol_deg),
+        "amplitude_deg": a[..., -1],
+        "settling_time_s": _settling_from_displacement(traj.t, a, band, atol_deg),
+        "overshoot_pct": 100.0 * _overshoot_from_displacement(a, atol_deg),
         "accuracy_error_deg": accuracy_error(v[..., -1, :], goal_deg),
         "peak_velocity_deg_s": np.degrees(peak_velocity(traj.omega)),
-        "peak_track_velocity_deg_s": np.degrees(peak_track_velocity(traj.t, traj.quat)),
+        "peak_track_velocity_deg_s": np.degrees(
+            track_velocity_from_omega(traj.quat, traj.omega).max(axis=-1)
+        ),
         "torsion_transient_deg": torsion_during(v),
         "torsion_final_deg": torsion_final(v),
     }

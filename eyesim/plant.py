@@ -19,6 +19,7 @@ MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "eye3.xml"
 
 #: Rotation axis of each motor's rod in the head frame (PLANT.md: H about +z, R and L about +y).
 MOTOR_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+_MOTOR_AXIS_INDEX = tuple(int(np.argmax(a)) for a in MOTOR_AXES)
 
 
 class ModelLoadError(RuntimeError):
@@ -41,9 +42,17 @@ def load_model(path: str | Path = MODEL_PATH) -> mujoco.MjModel:
 
 
 def motor_quat(u: np.ndarray) -> np.ndarray:
-    """Rod orientations (mocap quaternions) for motor angles ``u`` (..., 3) rad -> (..., 3, 4)."""
-    u = np.asarray(u, dtype=float)
-    return rotations.axis_angle_quat(MOTOR_AXES, u)
+    """Rod orientations (mocap quaternions) for motor angles ``u`` (..., 3) rad -> (..., 3, 4).
+
+    Each rod turns about a coordinate axis (:data:`MOTOR_AXES`), so its quaternion is
+    ``(cos(u/2), sin(u/2) e_axis)``: two components filled, the rest zero.
+    """
+    half = 0.5 * np.asarray(u, dtype=float)
+    out = np.zeros(half.shape + (4,))
+    out[..., 0] = np.cos(half)
+    for m, axis in enumerate(_MOTOR_AXIS_INDEX):
+        out[..., m, 1 + axis] = np.sin(half[..., m])
+    return out
 
 
 class StringLaw:

@@ -203,3 +203,24 @@ def test_nonfinite_trace_gives_nan():
     v[-1] = np.nan
     assert np.isnan(metrics.settling_time(t, v))
     assert np.isnan(metrics.overshoot(v))
+
+
+def test_track_velocity_from_omega_matches_finite_differences_on_a_simulated_saccade():
+    """|omega x g| equals the finite-difference speed of the line of sight (oblique saccade)."""
+    from eyesim.rollout import BatchRollout
+
+    br = BatchRollout(nthread=1)
+    steps = 400
+    u = np.zeros((1, steps + 1, 3))
+    u[0, :, :] = np.radians([8.0, 4.0, -2.0])  # horizontal, vertical and torsional components
+    traj = br.simulate(u, np.array([[1.0, 0.0, 0.0, 0.0]]))
+    analytic = metrics.track_velocity_from_omega(traj.quat, traj.omega)[0]
+    numeric = metrics.track_velocity(traj.t, traj.quat)[0]
+    # away from the onset, where the speed jumps within a step
+    np.testing.assert_allclose(analytic[20:], numeric[20:], rtol=2e-2, atol=1e-3)
+    assert analytic.max() > 1.0  # a real movement (rad/s)
+    # torsion alone does not move the line of sight
+    pure_torsion = np.tile([0.0, 0.0, 0.0], (1, 5, 1))
+    pure_torsion[..., 0] = 3.0
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (1, 5, 1))
+    assert np.allclose(metrics.track_velocity_from_omega(q, pure_torsion), 0.0)
