@@ -833,7 +833,6 @@ def evaluate_run(
     ``record`` to ``cfg.record.enabled``. Returns the content of ``table1.json``.
     """
     import torch
-    from omegaconf import OmegaConf
 
     from agents.sac import SAC
     from agents.train import build_configs, load_run_config
