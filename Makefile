@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.sac
 	$(BIN)/python -m bench.recording
 	$(BIN)/python -m bench.optimal
+	$(BIN)/python -m bench.learning_curve
 
 sweep: $(STAMP)
 	$(BIN)/python -m agents.train --multirun $(SWEEP) $(ARGS)

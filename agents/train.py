@@ -231,12 +231,31 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                      "obs": obs, "state": state, "config": OmegaConf.to_container(cfg)},
                     ckpt_path)
 
+    def evaluation(train_reward: float) -> dict:
+        """A metrics.csv row from the quick test set; Fig. 7 snapshot and recording."""
+        row = {"episodes": state["episodes"], "updates": state["updates"],
+               "wall_s": round(time.perf_counter() - t_start, 3),
+               "train_reward": train_reward, "alpha": agent.alpha,
+               "critic_loss": last_info.get("critic_loss", float("nan")),
+               "actor_loss": last_info.get("actor_loss", float("nan"))}
+        row.update(quick_eval(agent, env, tr, int(cfg.eval.seed)))
+        row["settling_time_s"] = _settling_eval(agent, env)
+        state["rows"].append(row)
+        state["wall_s"] = row["wall_s"]
+        _write_metrics(run_dir, state["rows"])
+        snapshot_due()
+        if recorder is not None:
+            _record_fig7(recorder, agent, env, state["episodes"], cfg)
+        return row
+
     snapshot_due()
     bar = tqdm(total=total, initial=state["episodes"], unit="sacc", dynamic_ncols=True,
                disable=not tr["progress"], desc="train", file=sys.stdout)
     t_start = time.perf_counter() - state["wall_s"]
     last_info: dict = {}
     debt = 0.0
+    if not state["rows"]:  # the untrained policy: the learning curve's first point
+        evaluation(float("nan"))
     while state["episodes"] < total:
         t0 = time.perf_counter()
         if state["episodes"] < int(tr["random_episodes"]):
@@ -267,21 +286,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         bar.update(env.num_envs)
         rate = env.num_envs / max(time.perf_counter() - t0, 1e-9)
         if state["episodes"] >= state["next_eval"] or state["episodes"] >= total:
-            row = {"episodes": state["episodes"], "updates": state["updates"],
-                   "wall_s": round(time.perf_counter() - t_start, 3),
-                   "train_reward": float(np.mean(rew)),
-                   "alpha": agent.alpha,
-                   "critic_loss": last_info.get("critic_loss", float("nan")),
-                   "actor_loss": last_info.get("actor_loss", float("nan"))}
-            row.update(quick_eval(agent, env, tr, int(cfg.eval.seed)))
-            row["settling_time_s"] = _settling_eval(agent, env)
-            state["rows"].append(row)
-            state["wall_s"] = row["wall_s"]
+            row = evaluation(float(np.mean(rew)))
             state["next_eval"] += int(tr["eval_every"])
-            _write_metrics(run_dir, state["rows"])
-            snapshot_due()
-            if recorder is not None:
-                _record_fig7(recorder, agent, env, state["episodes"], cfg)
             checkpoint()
             bar.set_postfix(sacc_s=f"{rate:.0f}", R=f"{row['reward']:.3f}",
                             acc=f"{row['accuracy_error_deg']:.2f}deg")
@@ -292,6 +298,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         recorder.close()
     summary = state["rows"][-1] if state["rows"] else {}
     (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    plot_learning_curve(run_dir)
     env.close()
     return summary
 
@@ -303,6 +310,37 @@ def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, run_dir / "metrics.csv")
+
+
+def plot_learning_curve(run_dir: Path) -> Path | None:
+    """learning_curve.png: accuracy error and reward against episodes and wall-clock seconds."""
+    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    if not rows:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = np.array([float(r["episodes"]) for r in rows])
+    wall = np.array([float(r["wall_s"]) for r in rows])
+    acc = np.array([float(r["accuracy_error_deg"]) for r in rows])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, x, label in ((axes[0], ep, "training episodes (saccades)"),
+                         (axes[1], wall, "wall-clock time (s)")):
+        ax.plot(x, acc, "o-", ms=3)
+        ax.axhline(0.64, ls="--", c="gray", label="paper, 300,000 episodes (0.64 deg)")
+        ax.set_xlabel(label)
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean accuracy error (deg)")
+    axes[0].legend()
+    fig.suptitle("learning curve: quick chained evaluation (deterministic policy)")
+    fig.tight_layout()
+    out = run_dir / "learning_curve.png"
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
 
 
 def _open_recorder(cfg: DictConfig, run_dir: Path):

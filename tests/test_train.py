@@ -102,7 +102,7 @@ def test_checkpoint_resume_continues(tmp_path, monkeypatch):
     assert ck2["buffer"]["size"] == 512
     assert resumed == {**straight, "wall_s": resumed["wall_s"]}
     rows = (run / "metrics.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + 2  # header + one row per evaluation, none duplicated
+    assert len(rows) == 1 + 3  # header + untrained + one row per evaluation, none duplicated
 
 
 def test_checkpoint_is_atomic(tmp_path, monkeypatch):
