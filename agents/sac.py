@@ -27,8 +27,9 @@ The update is written lean for speed at the paper's small network sizes (where p
 overhead and memory traffic weigh as much as the arithmetic): own squashed-Gaussian
 log-probability with fused ops, one fused Adam over both critics and one over actor and
 temperature together (their gradients are independent), each network's parameters in one
-flat buffer, backward passes restricted to the parameters they train, no target critics at
-gamma = 0, and float conversion only when asked.
+flat buffer, MLPs without nested modules and with in-place ReLU, critic weights frozen
+while the actor's loss is taken through them, no target critics at gamma = 0, and float
+conversion only when asked. (torch.compile, vmap and bf16 gave nothing at this size.)
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
@@ -134,23 +136,43 @@ class SACConfig:
 # --------------------------------------------------------------------------- networks
 
 
-def _mlp(sizes: Sequence[int], generator: torch.Generator) -> nn.Sequential:
+class MLP(nn.Module):
     """Fully connected ReLU net sizes[0] -> ... -> sizes[-1] (no activation on the output).
 
     Weights and biases ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in)) (PyTorch's Linear default),
-    drawn from ``generator`` so that initialisation never touches the global RNG.
+    drawn from ``generator`` so that initialisation never touches the global RNG. The
+    forward pass calls F.linear / relu_ directly: at these sizes the per-call overhead of
+    nested modules and a second activation buffer per layer are a measurable share.
     """
-    layers: list[nn.Module] = []
-    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        linear = nn.utils.skip_init(nn.Linear, n_in, n_out)  # no global-RNG init
-        bound = 1.0 / math.sqrt(n_in)
-        with torch.no_grad():
-            linear.weight.uniform_(-bound, bound, generator=generator)
-            linear.bias.uniform_(-bound, bound, generator=generator)
-        layers.append(linear)
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
+
+    def __init__(self, sizes: Sequence[int], generator: torch.Generator):
+        super().__init__()
+        self.layers = nn.ModuleList()
+        for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
+            linear = nn.utils.skip_init(nn.Linear, n_in, n_out)  # no global-RNG init
+            bound = 1.0 / math.sqrt(n_in)
+            with torch.no_grad():
+                linear.weight.uniform_(-bound, bound, generator=generator)
+                linear.bias.uniform_(-bound, bound, generator=generator)
+            self.layers.append(linear)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        *hidden, out = self.layers
+        for layer in hidden:
+            x = F.linear(x, layer.weight, layer.bias).relu_()  # in place: linear keeps no output
+        return F.linear(x, out.weight, out.bias)
+
+
+@contextmanager
+def _frozen(params: Sequence[nn.Parameter]):
+    """Temporarily stop recording gradients for ``params`` (they still pass gradients on)."""
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
 
 
 def flatten_parameters_(params: Sequence[nn.Parameter]) -> torch.Tensor:
@@ -207,7 +229,7 @@ class Actor(nn.Module):
         self.act_dim = act_dim
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
         # One output layer for mean and log_std together: one matmul instead of two.
-        self.net = _mlp([obs_dim, *hidden, 2 * act_dim], generator)
+        self.net = MLP([obs_dim, *hidden, 2 * act_dim], generator)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and clamped log standard deviation of the pre-squash Gaussian."""
@@ -224,7 +246,7 @@ class Actor(nn.Module):
         return torch.tanh(x), squashed_gaussian_log_prob(x, eps, log_std)
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
-        """The policy's mode after squashing, tanh(mean) (used for evaluation)."""
+        """tanh of the Gaussian's mean: the noise-free action (used for evaluation)."""
         return torch.tanh(self(obs)[0])
 
 
@@ -240,7 +262,7 @@ class Critic(nn.Module):
     ):
         super().__init__()
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
-        self.net = _mlp([obs_dim + act_dim, *hidden, 1], generator)
+        self.net = MLP([obs_dim + act_dim, *hidden, 1], generator)
 
     def forward(self, obs_act: torch.Tensor) -> torch.Tensor:
         """Q of the already concatenated [s, a] (the caller concatenates once for both)."""
@@ -328,7 +350,12 @@ class ReplayBuffer:
 
 
 class SAC:
-    """Twin-Q SAC agent: actor, two critics (+ optional targets), entropy temperature."""
+    """Twin-Q SAC agent: actor, two critics (+ optional targets), entropy temperature.
+
+    Networks are built directly on ``config.device`` and their parameters then live in one
+    flat buffer per network (see :func:`flatten_parameters_`): do not move them with
+    ``.to()`` afterwards; make a new agent and load a state dict instead.
+    """
 
     def __init__(self, obs_dim: int, act_dim: int, config: SACConfig | None = None):
         cfg = config if config is not None else SACConfig()
@@ -368,7 +395,6 @@ class SAC:
         if cfg.autotune:
             groups.append({"params": [self.log_alpha], "lr": cfg.alpha_lr})
         self.actor_opt = torch.optim.Adam(groups, fused=fused)
-        self._actor_alpha_params = self.actor_params + ([self.log_alpha] if cfg.autotune else [])
         self.n_updates = 0
 
     @property
@@ -391,7 +417,7 @@ class SAC:
     # ------------------------------------------------------------------ learning
 
     def _check(self, loss: torch.Tensor, name: str) -> None:
-        if not bool(torch.isfinite(loss)):
+        if not math.isfinite(loss.item()):  # the one sync the guard needs
             raise NonFiniteLossError(name, self.n_updates)
 
     def update(self, batch: Batch | Sequence[torch.Tensor], return_info: bool = True
@@ -423,13 +449,14 @@ class SAC:
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         self._check(critic_loss, "critic_loss")
         self.critic_flat.grad.zero_()  # in place: the parameters' grads are views of it
-        critic_loss.backward(inputs=self.critic_params)
+        critic_loss.backward()
         self.critic_opt.step()
 
         # --- actor and temperature (against the freshly updated critics)
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
-        q_pi = torch.min(self.critic1(sa_pi), self.critic2(sa_pi))
+        with _frozen(self.critic_params):  # the graph then carries no critic weight grads
+            q_pi = torch.min(self.critic1(sa_pi), self.critic2(sa_pi))
         actor_loss = (alpha * logp - q_pi).mean()
         self._check(actor_loss, "actor_loss")
         loss = actor_loss
@@ -438,7 +465,7 @@ class SAC:
             loss = loss + alpha_loss
         self.actor_flat.grad.zero_()
         self.log_alpha.grad = None
-        loss.backward(inputs=self._actor_alpha_params)  # no critic weight gradients
+        loss.backward()
         self.actor_opt.step()
 
         if self.targets is not None:

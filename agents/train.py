@@ -77,31 +77,29 @@ def _plain(node) -> dict:
     return OmegaConf.to_container(node, resolve=True) if node is not None else {}
 
 
+def _check_keys(section: str, given: dict, known) -> None:
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise ConfigError(f"unknown {section} key(s) {unknown}; known: {sorted(known)}")
+
+
 def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     """Validate every section; raise ConfigError naming the bad key or value."""
     weights = _plain(cfg.get("reward"))
-    known_w = {f.name for f in fields(RewardWeights)}
-    unknown = sorted(set(weights) - known_w)
-    if unknown:
-        raise ConfigError(f"unknown reward key(s) {unknown}; known: {sorted(known_w)}")
+    _check_keys("reward", weights, {f.name for f in fields(RewardWeights)})
     try:
         w = RewardWeights(**weights)
         env_cfg = SaccadeConfig.from_dict({**_plain(cfg.get("env")), "weights": w})
     except (TypeError, ValueError) as exc:
         raise ConfigError(str(exc)) from exc
     agent = _plain(cfg.get("agent"))
-    known_a = {f.name for f in fields(SACConfig)}
-    unknown = sorted(set(agent) - known_a)
-    if unknown:
-        raise ConfigError(f"unknown agent key(s) {unknown}; known: {sorted(known_a)}")
+    _check_keys("agent", agent, {f.name for f in fields(SACConfig)})
     try:
         sac_cfg = SACConfig(**{**agent, "seed": int(cfg.seed)})
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
     train = _plain(cfg.get("train"))
-    unknown = sorted(set(train) - TRAIN_KEYS)
-    if unknown:
-        raise ConfigError(f"unknown train key(s) {unknown}; known: {sorted(TRAIN_KEYS)}")
+    _check_keys("train", train, TRAIN_KEYS)
     for key in ("episodes", "batch_envs", "buffer_size", "eval_every", "eval_chains",
                 "eval_saccades"):
         if int(train[key]) < 1:

@@ -6,9 +6,10 @@ sizes, so it gets qf=[128, 64, 32] for both (ours: 128-64-32 and 128-128-16); it
 pi=[32, 32, 32] like ours. SB3 is timed on ``model.train(gradient_steps=N, batch_size)``
 after its replay buffer is filled; ours on N x (buffer.sample + agent.update), so both
 include minibatch sampling. Rounds are interleaved and the best is kept (the machine may be
-shared); rates are given by wall clock and by process CPU time. SB3 always keeps target critics and evaluates them on s' even
-at gamma = 0; ours skips the bootstrap at gamma = 0 (that is part of the design, see
-agents/sac.py), and its gamma > 0 path is timed too for reference.
+shared); rates are given by wall clock and by process CPU time. SB3 always keeps target
+critics and evaluates them on s' even at gamma = 0; ours skips the bootstrap at gamma = 0
+(that is part of the design, see agents/sac.py), and its gamma > 0 path (with target
+critics) is timed too for reference. SB3 gets ent_coef="auto_0.01" like our init_alpha.
 
     python -m bench.sac [--updates N] [--batch-size B]
 """
@@ -111,7 +112,7 @@ def measure(runners: dict, n_updates: int, rounds: int, warmup: int) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--updates", type=int, default=2000, help="timed updates per agent")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    parser.add_argument("--rounds", type=int, default=8, help="interleaved timing rounds")
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--warmup", type=int, default=50, help="untimed updates first")
     parser.add_argument("--buffer", type=int, default=50_000, help="transitions in the buffers")

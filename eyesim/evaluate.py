@@ -22,8 +22,6 @@ In ``table1.json`` a figure that could not be computed (NaN) is ``null``.
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -38,6 +36,7 @@ from matplotlib.figure import Figure
 from eyesim import analysis, metrics, pulse, testsets
 from eyesim.analysis import HUMAN_BAND, PAPER_TABLE1
 from eyesim.env import SaccadeResult, SaccadeTask
+from eyesim.jsonio import jsonable, write_json
 from eyesim.reward import RewardWeights
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -58,23 +57,6 @@ OUTPUTS = ("table1.json", *FIGURES, "report.md")
 
 
 # ------------------------------------------------------------------------------ helpers
-def _jsonable(x):
-    """Plain JSON types: arrays to lists, numpy scalars to Python, NaN/inf to None."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
-
-
 def _num(x) -> float:
     """A float, NaN for None."""
     return float("nan") if x is None else float(x)
@@ -722,7 +704,7 @@ def evaluate_policy(
         files=[f for f in OUTPUTS if figures or f not in FIGURES]
         + (["saccades.rrd"] if record else []),
     )
-    out = _jsonable(out)
+    out = jsonable(out)
 
     if figures:
         t_ms = 1e3 * t
@@ -742,7 +724,7 @@ def evaluate_policy(
                        record_every):
             out["files"].remove("saccades.rrd")
 
-    (out_dir / "table1.json").write_text(json.dumps(out, indent=2, allow_nan=False) + "\n")
+    write_json(out_dir / "table1.json", out)
     report = out_dir / "report.md"
     text = _report(out, limits, title, notes)
     kept = _kept_sections(report)

@@ -26,7 +26,6 @@ counted and listed in the report, never clipped.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -39,6 +38,7 @@ import numpy as np
 
 from eyesim import analysis, testsets
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeResult, SaccadeTask
+from eyesim.jsonio import jsonable, write_json
 from eyesim.reward import COST_NAMES
 from eyesim.trajectory import Trajectory
 
@@ -204,7 +204,7 @@ def optimise(
                              ("generation_median", float(np.median(r))), ("sigma", es.sigma)):
                 hist[key].append(val)
         runs.append({"popsize": popsize, "evaluations": used - n_start,
-                     "best_reward": run_best, "stop": {k: _plain(v) for k, v in stop.items()}})
+                     "best_reward": run_best, "stop": {k: jsonable(v) for k, v in stop.items()}})
     return Optimum(
         action=best_action,
         params={k: v[0] for k, v in best_res.params.items()},
@@ -565,7 +565,7 @@ def run(cfg: OptimalConfig) -> dict:
         doc["properties"] = properties(task, comp, policy, untrained, cfg)
     doc["wall_s"] = time.perf_counter() - t0
     out = Path(cfg.out) if cfg.out else run_dir / "optimal.json"
-    _write_atomic(out, json.dumps(_plain(doc), indent=1))
+    write_json(out, doc, indent=1)
     if cfg.report:
         write_report_section(run_dir / "report.md", report_section(doc))
     task.rollout.close()
@@ -601,23 +601,6 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
 # ---------------------------------------------------------------------------------------
 
 
-def _plain(x):
-    """JSON-ready copy: arrays to lists, numpy scalars to Python, NaN/inf to None."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer, int)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    return x
-
-
 def _write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -632,7 +615,7 @@ def _f(x, fmt: str = ".4f") -> str:
 
 def report_section(doc: dict) -> str:
     """The markdown section of report.md (markers included) from an optimal.json document."""
-    doc = _plain(doc)
+    doc = jsonable(doc)
     s, st = doc["summary"], doc["settings"]
     c = st["cma"]
     lines = [

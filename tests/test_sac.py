@@ -1,6 +1,7 @@
 """Tests of agents/sac.py against independent answers (known optima, torch.distributions,
 quadrature, geometric series, a plain-Python ring buffer)."""
 
+import copy
 import io
 import math
 
@@ -307,3 +308,74 @@ def test_nan_reward_raises_before_any_step():
     assert isinstance(info.value, NonFiniteLossError) and info.value.update == 3
     for k, v in agent.critic1.state_dict().items():
         assert torch.equal(v, before[k])
+
+
+# ----------------------------------------------------------------------------- textbook step
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.9])
+def test_update_matches_textbook_sac_step(gamma):
+    """One update equals plain-PyTorch SAC (torch.distributions, unfused Adam, no views)."""
+    cfg = SACConfig(gamma=gamma, seed=2)
+    agent = SAC(OBS, ACT, cfg)
+    buf = random_buffer(done=0.0)
+    train(agent, buf, 3)  # leave the first-step regime of Adam
+    actor, c1, c2 = (copy.deepcopy(m) for m in (agent.actor, agent.critic1, agent.critic2))
+    t1, t2 = (copy.deepcopy(m) for m in agent.targets) if gamma else (c1, c2)
+    ref_params = [*c1.parameters(), *c2.parameters()]
+    opt_c = torch.optim.Adam(ref_params, lr=cfg.critic_lr, foreach=False)
+    flat_state = agent.critic_opt.state[agent.critic_flat]  # split it per weight matrix
+    offset = 0
+    for p in ref_params:
+        n = p.numel()
+        opt_c.state[p] = {"step": flat_state["step"].clone().float(), **{
+            k: flat_state[k][offset:offset + n].view_as(p).clone()
+            for k in ("exp_avg", "exp_avg_sq")}}
+        offset += n
+    gen = torch.Generator().manual_seed(0)
+    gen.set_state(agent.generator.get_state())
+    alpha = agent.alpha
+    batch = buf.sample(128, torch.Generator().manual_seed(1))
+    obs, act, rew, next_obs, done = (t.clone() for t in batch)
+
+    info = agent.update(batch)
+
+    def policy(o):
+        mean, log_std = actor(o)
+        base = torch.distributions.Normal(mean, log_std.exp())
+        x = base.loc + base.scale * torch.randn(mean.shape, generator=gen)
+        a = torch.tanh(x)
+        return a, (base.log_prob(x) - torch.log1p(-a.square())).sum(-1, keepdim=True)
+
+    with torch.no_grad():
+        y = rew
+        if gamma:
+            a2, logp2 = policy(next_obs)
+            s2 = torch.cat([next_obs, a2], 1)
+            y = rew + gamma * (1 - done) * (torch.min(t1(s2), t2(s2)) - alpha * logp2)
+    sa = torch.cat([obs, act], 1)
+    critic_loss = ((c1(sa) - y) ** 2).mean() + ((c2(sa) - y) ** 2).mean()
+    opt_c.zero_grad()
+    critic_loss.backward()
+    critic_grad = torch.cat([p.grad.reshape(-1) for p in [*c1.parameters(), *c2.parameters()]])
+    opt_c.step()
+    a, logp = policy(obs)
+    sa_pi = torch.cat([obs, a], 1)
+    actor_loss = (alpha * logp - torch.min(c1(sa_pi), c2(sa_pi))).mean()
+    actor.zero_grad()
+    actor_loss.backward()
+    actor_grad = torch.cat([p.grad.reshape(-1) for p in actor.parameters()])
+    alpha_grad = -(logp.detach().mean() + agent.target_entropy)
+
+    assert info["critic_loss"] == pytest.approx(critic_loss.item(), rel=1e-5)
+    assert info["actor_loss"] == pytest.approx(actor_loss.item(), rel=1e-4, abs=1e-6)
+    assert torch.allclose(agent.critic_flat.grad, critic_grad, rtol=1e-4, atol=1e-6)
+    assert torch.allclose(agent.actor_flat.grad, actor_grad, rtol=1e-3, atol=1e-5)
+    assert agent.log_alpha.grad.item() == pytest.approx(alpha_grad.item(), rel=1e-4)
+    # The critics after the step equal unfused Adam's, and the views still alias the buffer.
+    for p, q in zip([*agent.critic1.parameters(), *agent.critic2.parameters()],
+                    [*c1.parameters(), *c2.parameters()], strict=True):
+        assert torch.allclose(p, q, atol=1e-6)
+    start = agent.critic_flat.data_ptr()
+    end = start + agent.critic_flat.numel() * agent.critic_flat.element_size()
+    assert all(start <= p.data_ptr() < end for p in agent.critic_params)
