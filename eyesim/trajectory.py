@@ -13,7 +13,7 @@ omega    (N, T+1, 3)    eye angular velocity in the head frame, rad/s
 u        (N, T+1, 3)    motor angles (H, R, L), rad
 length   (N, T+1, 6)    string path lengths (MR, LR, SO, IR, SR, IO), m
 tension  (N, T+1, 6)    string tensions k max(L - L0, 0), N
-diverged (N,)           the simulation went non-finite or MuJoCo warned
+diverged (N,)           non-finite state, reset by MuJoCo (time stopped), or speed > 1e4 rad/s
 ======== ============== ===========================================================
 
 Derived views (cached properties: treat a Trajectory as read-only) give the
