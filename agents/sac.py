@@ -470,6 +470,13 @@ class SAC:
 
     # ------------------------------------------------------------------ acting
 
+    def scale_learning_rates(self, scale: float) -> None:
+        """Set every learning rate to ``scale`` times its configured value (a schedule)."""
+        cfg = self.config
+        self.critic_opt.lr = cfg.critic_lr * scale
+        self.actor_opt.lr = cfg.actor_lr * scale
+        self.alpha_opt.lr = cfg.alpha_lr * scale
+
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Action(s) in [-1, 1]^act_dim for obs of shape (obs_dim,) or (n, obs_dim)."""

@@ -118,17 +118,6 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     return env_cfg, sac_cfg, train
 
 
-def set_lr_scale(agent: SAC, scale: float) -> None:
-    """Scale every learning rate of the agent to ``scale`` times its configured value."""
-    cfg = agent.config
-    for g in agent.critic_opt.param_groups:
-        g["lr"] = cfg.critic_lr * scale
-    groups = agent.actor_opt.param_groups
-    groups[0]["lr"] = cfg.actor_lr * scale
-    if len(groups) > 1:
-        groups[1]["lr"] = cfg.alpha_lr * scale
-
-
 def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
     """What the critics regress: -log(cost + eps) (default) or the reward of eq. 7."""
     if train["reward_transform"] == "log":
@@ -270,7 +259,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
             n_up = int(debt)
             debt -= n_up
             progress = min(state["episodes"] / total, 1.0)
-            set_lr_scale(agent, 1.0 - (1.0 - float(tr["lr_final_fraction"])) * progress)
+            agent.scale_learning_rates(1.0 - (1.0 - float(tr["lr_final_fraction"])) * progress)
             for j in range(n_up):
                 batch = buffer.sample(sac_cfg.batch_size, agent.generator)
                 try:

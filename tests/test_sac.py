@@ -433,3 +433,33 @@ def test_update_accepts_flat_reward_and_done():
     flat = batch._replace(rew=batch.rew[:, 0].clone(), done=batch.done[:, 0].clone())
     a, b = SAC(OBS, ACT), SAC(OBS, ACT)
     assert a.update(batch) == b.update(flat)
+
+
+def test_scale_learning_rates_scales_every_optimiser_step():
+    """A learning-rate scale of 0.5 halves the critics' first Adam step; all rates are set."""
+    from agents.sac import SAC, SACConfig
+
+    torch.set_num_threads(1)
+
+    def first_step(scale):
+        agent = SAC(3, 2, SACConfig(seed=4))
+        agent.scale_learning_rates(scale)
+        critics = [*agent.critic1.parameters(), *agent.critic2.parameters()]
+        before = [p.detach().clone() for p in critics]
+        g = torch.Generator().manual_seed(0)
+        batch = (torch.rand(32, 3, generator=g), torch.rand(32, 2, generator=g) * 2 - 1,
+                 torch.rand(32, 1, generator=g), torch.rand(32, 3, generator=g),
+                 torch.ones(32, 1))
+        agent.update(batch)
+        return agent, [p.detach() - b for p, b in zip(critics, before, strict=True)]
+
+    agent_full, full = first_step(1.0)
+    agent_half, half = first_step(0.5)
+    for f, h in zip(full, half, strict=True):
+        # the critics step first, from the same state: Adam's first step is lr * sign(grad)
+        torch.testing.assert_close(h, 0.5 * f, rtol=1e-4, atol=1e-9)
+    assert max(float(f.abs().max()) for f in full) > 0
+    cfg = agent_half.config
+    assert agent_half.actor_opt.lr == pytest.approx(0.5 * cfg.actor_lr)
+    assert agent_half.alpha_opt.lr == pytest.approx(0.5 * cfg.alpha_lr)
+    assert agent_full.actor_opt.lr == pytest.approx(cfg.actor_lr)
