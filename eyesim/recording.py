@@ -237,8 +237,12 @@ class SceneGeometry:
             string_radius=0.5 * float(model.tendon_width[model.tendon(STRINGS[0]).id]),
         )
 
-    def world_points(self, quat: np.ndarray, u: np.ndarray, dtype=np.float64) -> np.ndarray:
+    def world_points(
+        self, quat: np.ndarray, u: np.ndarray, dtype=np.float64, points=None
+    ) -> np.ndarray:
         """Head-frame positions (..., P, 3) of all points for eye ``quat`` (..., 4), motors ``u``.
+
+        ``points`` (indices into :attr:`names`) computes only those, in that order.
 
         Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (after
         the eye body's own orientation, as MuJoCo composes them), world points stay.
@@ -253,6 +257,9 @@ class SceneGeometry:
             q = rotations.quat_mul(self.frame_quat, q)
         rot = quat_matrix(q.astype(dtype)).reshape(-1, 9 * len(self.frame_pos))
         entry, weight, const = self._linear_map
+        if points is not None:  # keep the columns (3 coordinates) of the chosen points
+            cols = (3 * np.asarray(points, dtype=np.intp)[:, None] + np.arange(3)).ravel()
+            entry, weight, const = entry[:, cols], weight[:, cols], const[cols]
         weight, const = weight.astype(dtype), const.astype(dtype)
         out = np.take(rot, entry[0], axis=1)
         out *= weight[0]
@@ -261,7 +268,8 @@ class SceneGeometry:
             term *= weight[j]
             out += term
         out += const
-        return out.reshape(lead + (len(self.names), 3))
+        n_points = len(self.names) if points is None else len(points)
+        return out.reshape(lead + (n_points, 3))
 
     @cached_property
     def _linear_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -540,6 +548,8 @@ class Recorder:
         string_len = np.array([len(s) for s in g.string_points])
         rod_idx = np.concatenate(g.rod_points)
         rod_len = np.array([len(r) for r in g.rod_points])
+        drawn = np.concatenate([string_idx, rod_idx])  # string points, then rod points
+        n_str = len(string_idx)
         eye_rest = g.frame_quat[0]
         turned = np.any(eye_rest != [1.0, 0.0, 0.0, 0.0])
         moved = np.any(g.frame_pos[0] != 0.0)
@@ -565,17 +575,15 @@ class Recorder:
                 columns += rr.Transform3D.columns(translation=np.tile(g.frame_pos[0], (rows, 1)))
             rec.send_columns(EYE, indexes=index, columns=columns)
 
-            pts = g.world_points(quat, traj.u[i, k], dtype=np.float32)
+            pts = g.world_points(quat, traj.u[i, k], dtype=np.float32, points=drawn)
             colors = tension_colors(traj.tension[i, k], self.tension_range, self._lut)
             rec.send_columns(STRINGS_PATH, indexes=index, columns=[
-                _column(d_strips, _strips(np.take(pts, string_idx, axis=1), string_len),
-                        len(string_len), rows),
+                _column(d_strips, _strips(pts[:, :n_str], string_len), len(string_len), rows),
                 _column(d_colors, rr.components.ColorBatch(pa.array(colors.reshape(-1))),
                         len(string_len), rows),
             ])
             rec.send_columns(RODS, indexes=index, columns=[
-                _column(d_strips, _strips(np.take(pts, rod_idx, axis=1), rod_len),
-                        len(rod_len), rows),
+                _column(d_strips, _strips(pts[:, n_str:], rod_len), len(rod_len), rows),
             ])
 
         series = {f"r_{a}": np.degrees(rotvec[..., c].T) for c, a in enumerate("xyz")}
