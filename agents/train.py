@@ -176,10 +176,13 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     ckpt_path = run_dir / "checkpoint.pt"
     if cfg.resume and not ckpt_path.is_file():
         raise ConfigError(f"resume=true but no checkpoint at {ckpt_path}")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the run directory {run_dir}: {exc}") from exc
     if not os.access(run_dir, os.W_OK):
         raise ConfigError(f"run directory {run_dir} is not writable")
-    recorder = _open_recorder(cfg, run_dir)
+    recorder = _open_recorder(cfg, run_dir)  # fails here, before training, if it cannot write
     torch.set_num_threads(int(tr["torch_threads"]))
     seed = int(cfg.seed)
 
@@ -335,7 +338,11 @@ def _open_recorder(cfg: DictConfig, run_dir: Path):
         return None
     from eyesim import recording
 
-    recording.check_writable(run_dir / "training.rrd")
+    try:
+        recording.check_writable(run_dir / "training.rrd")
+        recording.check_writable(run_dir / "saccades.rrd")  # written by the final evaluation
+    except recording.RecordingPathError as exc:
+        raise ConfigError(str(exc)) from exc
     return recording.Recorder(run_dir / "training.rrd", app_id="eyesim-training")
 
 

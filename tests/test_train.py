@@ -170,3 +170,36 @@ def test_short_training_halves_accuracy_error(tmp_path):
 
     e0, e1 = error(untrained), error(trained)
     assert e1 <= 0.5 * e0, (e0, e1)
+
+
+def test_recording_off_writes_no_file_and_on_writes_training_rrd(tmp_path):
+    train_mod.train(make_cfg(TINY), tmp_path / "off")
+    assert not list((tmp_path / "off").rglob("*.rrd"))
+    on = [o for o in TINY if not o.startswith("record.")] + ["record.enabled=true"]
+    train_mod.train(make_cfg(on), tmp_path / "on")
+    rrd = tmp_path / "on" / "training.rrd"
+    assert rrd.is_file() and rrd.stat().st_size > 1000
+    from rerun.chunk import RrdReader
+
+    episodes = set()
+    for chunk in RrdReader(str(rrd)).stream():
+        if chunk.entity_path == "/world/eye" and not chunk.is_static:
+            episodes.update(chunk.to_record_batch().column("episode").to_pylist())
+    # the Fig. 7 goals at every evaluation: untrained, 256 and 512 saccades
+    assert episodes == {0, 256, 512}
+
+
+@pytest.mark.parametrize("blocker", ["file_as_run_dir", "rrd_is_a_directory"])
+def test_unwritable_output_fails_before_training(tmp_path, blocker):
+    cfg = make_cfg([o for o in TINY if not o.startswith("record.")] + ["record.enabled=true"])
+    if blocker == "file_as_run_dir":
+        (tmp_path / "taken").write_text("a file, not a directory")
+        run_dir, named = tmp_path / "taken" / "run", tmp_path / "taken"
+    else:
+        run_dir = tmp_path / "run"
+        (run_dir / "training.rrd").mkdir(parents=True)
+        named = run_dir / "training.rrd"
+    with pytest.raises(train_mod.ConfigError, match=str(named)):
+        train_mod.train(cfg, run_dir)
+    assert not list(tmp_path.rglob("checkpoint.pt"))
+    assert not list(tmp_path.rglob("metrics.csv"))
