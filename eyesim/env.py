@@ -209,14 +209,14 @@ class SaccadeTask:
         return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
 
-def equilibrium_quat(u_deg: np.ndarray, duration: float = 4.0, model=None) -> np.ndarray:
+def equilibrium_quat(
+    u_deg: np.ndarray, rollout: BatchRollout, duration: float = 4.0
+) -> np.ndarray:
     """Settled eye orientations (N, 4) for motors held at ``u_deg`` (N, 3) deg (H, R, L)."""
     u_deg = np.atleast_2d(u_deg)
-    br = BatchRollout(model=model, nthread=1)
-    steps = int(round(duration / br.dt))
+    steps = int(round(duration / rollout.dt))
     u = np.repeat(np.radians(u_deg)[:, None], steps + 1, axis=1)
-    traj = br.simulate(u, np.tile([1.0, 0, 0, 0], (len(u_deg), 1)))
-    br.close()
+    traj = rollout.simulate(u, np.tile([1.0, 0, 0, 0], (len(u_deg), 1)))
     return traj.quat[:, -1]
 
 
@@ -285,7 +285,7 @@ class SaccadeBatch:
                 if "rotvec_deg" in start:
                     q = rotations.rotvec_to_quat(np.radians(start["rotvec_deg"]))
                 else:
-                    q = equilibrium_quat(u[None], model=self.task.config.model_path)[0]
+                    q = equilibrium_quat(u[None], self.task.rollout)[0]
                 self.quat[i], self.omega[i], self.u_deg[i] = q, 0.0, u
         goal = options.get("goal")
         if goal is not None:
@@ -307,7 +307,7 @@ class SaccadeBatch:
         self.omega = traj.omega[:, -1].copy()
         self.u_deg = np.degrees(traj.u[:, -1])
         lim = self.config.reset_limit_deg
-        end = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
+        end = np.degrees(traj.rotvec[:, -1, 1:3])  # cached: the metrics computed it
         away = np.any(np.abs(end) > lim, axis=1)
         # a slow pulse-step may leave a motor far beyond D (e.g. opposed vertical motors,
         # which only twist the eye): keep motor states, and so the observation, bounded

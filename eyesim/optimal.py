@@ -521,17 +521,16 @@ def load_policies(run_dir: str | Path):
     one is a freshly initialised SAC with the run's agent config and seed.
     """
     import torch
-    from omegaconf import OmegaConf
 
     from agents.sac import SAC, SACConfig
-    from agents.train import build_configs
+    from agents.train import build_configs, load_run_config
 
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
     ck = torch.load(path, map_location="cpu", weights_only=False)
     run_cfg = ck["config"]
-    env_cfg, _, _ = build_configs(OmegaConf.create(run_cfg))
+    env_cfg, _, _ = build_configs(load_run_config(run_cfg))
     state = ck["agent"]
     sac_cfg = SACConfig(**{**state["config"], "device": "cpu"})
     trained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
