@@ -80,9 +80,15 @@ class SACConfig:
         updates just to get there.
     autotune: tune alpha towards ``target_entropy`` (else alpha stays ``init_alpha``).
     target_entropy: nats; None means -act_dim (the usual heuristic).
+    target_entropy_final: nats; when set, :meth:`set_progress` moves the target linearly
+        from ``target_entropy`` (start of training) to this (end): an entropy schedule,
+        broad exploration first, a precise policy last. None: a fixed target.
     actor_hidden, critic1_hidden, critic2_hidden: hidden layer widths (paper's by default).
     log_std_min, log_std_max: clamp of the Gaussian's log standard deviation.
     use_target_networks: None means "only when gamma > 0".
+    actor_q: what the actor ascends: "min" of the twin critics (clipped double-Q, the
+        paper's) or their "mean". With gamma = 0 nothing is bootstrapped, so the min's
+        pessimism corrects no bias; it only keeps the actor out of actions it has not tried.
     seed: seed of the agent's torch.Generator.
     device: torch device string.
     """
@@ -96,12 +102,14 @@ class SACConfig:
     init_alpha: float = 0.01
     autotune: bool = True
     target_entropy: float | None = None
+    target_entropy_final: float | None = None
     actor_hidden: tuple[int, ...] = (32, 32, 32)
     critic1_hidden: tuple[int, ...] = (128, 64, 32)
     critic2_hidden: tuple[int, ...] = (128, 128, 16)
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     use_target_networks: bool | None = None
+    actor_q: str = "min"
     seed: int = 0
     device: str = "cpu"
 
@@ -123,8 +131,9 @@ class SACConfig:
         if not math.isfinite(self.init_alpha) or self.init_alpha < 0 \
                 or (self.autotune and self.init_alpha == 0):
             fail("init_alpha", "must be finite, > 0 when autotuned and >= 0 when fixed")
-        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
-            fail("target_entropy", "must be finite or None")
+        for name in ("target_entropy", "target_entropy_final"):
+            if getattr(self, name) is not None and not math.isfinite(getattr(self, name)):
+                fail(name, "must be finite or None")
         for name in ("actor_hidden", "critic1_hidden", "critic2_hidden"):
             sizes = getattr(self, name)
             if isinstance(sizes, (int, str)) or len(sizes) == 0 \
@@ -133,6 +142,8 @@ class SACConfig:
             setattr(self, name, tuple(int(h) for h in sizes))  # Hydra hands lists
         if not self.log_std_min < self.log_std_max:
             fail("log_std_min", "must be below log_std_max")
+        if self.actor_q not in ("min", "mean"):
+            fail("actor_q", "must be 'min' or 'mean'")
         if self.use_target_networks is None:
             self.use_target_networks = self.gamma > 0
 
@@ -451,8 +462,9 @@ class SAC:
                 p.requires_grad_(False)
             self.target_flat = flatten_parameters_(target_params, grads=False)
 
-        self.target_entropy = (-float(act_dim) if cfg.target_entropy is None
-                               else float(cfg.target_entropy))
+        self.target_entropy_start = (-float(act_dim) if cfg.target_entropy is None
+                                     else float(cfg.target_entropy))
+        self.target_entropy = self.target_entropy_start
         self.log_alpha = math.log(cfg.init_alpha) if cfg.init_alpha > 0 else -math.inf
         self.alpha_opt = ScalarAdam(cfg.alpha_lr)
 
@@ -476,6 +488,16 @@ class SAC:
         self.critic_opt.lr = cfg.critic_lr * scale
         self.actor_opt.lr = cfg.actor_lr * scale
         self.alpha_opt.lr = cfg.alpha_lr * scale
+
+    def set_progress(self, progress: float, lr_final_fraction: float = 1.0) -> None:
+        """Schedules at ``progress`` in [0, 1] of training: learning rates fall linearly to
+        ``lr_final_fraction`` of their configured values, and the target entropy moves
+        linearly to ``target_entropy_final`` (if set)."""
+        p = min(max(float(progress), 0.0), 1.0)
+        self.scale_learning_rates(1.0 - (1.0 - lr_final_fraction) * p)
+        final = self.config.target_entropy_final
+        if final is not None:
+            self.target_entropy = self.target_entropy_start + (final - self.target_entropy_start) * p
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
@@ -531,7 +553,9 @@ class SAC:
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
         with _frozen(self.critic_params):  # the graph then carries no critic weight grads
-            q_pi = torch.min(self.critic1(sa_pi), self.critic2(sa_pi))
+            q1_pi, q2_pi = self.critic1(sa_pi), self.critic2(sa_pi)
+            q_pi = (torch.min(q1_pi, q2_pi) if cfg.actor_q == "min"
+                    else torch.add(q1_pi, q2_pi).mul_(0.5))
         actor_loss = (alpha * logp - q_pi).mean()
         self._check(actor_loss, "actor_loss")
         self.actor_flat.grad.zero_()
@@ -571,6 +595,7 @@ class SAC:
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "alpha_opt": self.alpha_opt.state_dict(),
             "generator": self.generator.get_state(), "n_updates": self.n_updates,
+            "target_entropy": self.target_entropy,
         }
         if self.targets is not None:
             state["target1"] = self.targets[0].state_dict()
@@ -595,6 +620,7 @@ class SAC:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.generator.set_state(state["generator"])
         self.n_updates = int(state["n_updates"])
+        self.target_entropy = float(state.get("target_entropy", self.target_entropy_start))
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> SAC:

@@ -24,6 +24,7 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import fields
 from pathlib import Path
 
@@ -42,6 +43,7 @@ TRAIN_KEYS = {
     "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
     "buffer_size", "reward_transform", "reward_eps", "eval_every", "eval_chains",
     "eval_saccades", "snapshot_fractions", "torch_threads", "progress", "lr_final_fraction",
+    "overlap",
 }
 METRIC_FIELDS = [
     "episodes", "updates", "wall_s", "reward", "cost_accuracy", "cost_energy", "cost_duration",
@@ -169,8 +171,12 @@ def _settling_eval(agent: SAC, env: SaccadeVectorEnv) -> float:
 
 
 # -------------------------------------------------------------------------------- training
-def train(cfg: DictConfig, run_dir: str | Path) -> dict:
-    """Train in ``run_dir``; return the last metrics row. Everything is validated first."""
+def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
+    """Train in ``run_dir``; return the last metrics row. Everything is validated first.
+
+    ``on_eval(agent, task, row)``, if given, is called at every evaluation (after the row is
+    made, before it is written) and may add columns to the row (e.g. a benchmark's own).
+    """
     run_dir = Path(run_dir)
     env_cfg, sac_cfg, tr = build_configs(cfg)
     ckpt_path = run_dir / "checkpoint.pt"
@@ -230,6 +236,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                "actor_loss": last_info.get("actor_loss", float("nan"))}
         row.update(quick_eval(agent, env, tr, int(cfg.eval.seed)))
         row["settling_time_s"] = _settling_eval(agent, env)
+        if on_eval is not None:
+            on_eval(agent, env.task, row)
         state["rows"].append(row)
         state["wall_s"] = row["wall_s"]
         _write_metrics(run_dir, state["rows"])
@@ -246,13 +254,37 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     debt = 0.0
     if not state["rows"]:  # the untrained policy: the learning curve's first point
         evaluation(float("nan"))
+    def run_updates(n_up: int) -> None:
+        nonlocal last_info
+        for j in range(n_up):
+            batch = buffer.sample(sac_cfg.batch_size, agent.generator)
+            try:
+                out = agent.update(batch, return_info=(j == n_up - 1))
+            except NonFiniteLossError as exc:
+                bar.close()
+                raise NonFiniteLossError(exc.loss, state["updates"]) from exc
+            state["updates"] += 1
+            if out is not None:
+                last_info = out
+
+    # train.overlap: the updates owed for batch t run while batch t+1 is simulated (MuJoCo
+    # and torch release the GIL), so batch t+1's actions come from the policy before them:
+    # a one-batch lag, deterministic. They are always flushed before an evaluation.
+    pool = ThreadPoolExecutor(max_workers=1) if tr["overlap"] else None
+    pending = 0
     while state["episodes"] < total:
         t0 = time.perf_counter()
         if state["episodes"] < int(tr["random_episodes"]):
             action = explore.uniform(-1.0, 1.0, size=(env.num_envs, ACT_DIM))
         else:
             action = agent.act(obs)
-        next_obs, rew, _, _, info = env.step(action)
+        if pool is not None:
+            future = pool.submit(env.step, action)
+            run_updates(pending)
+            pending = 0
+            next_obs, rew, _, _, info = future.result()
+        else:
+            next_obs, rew, _, _, info = env.step(action)
         buffer.add_batch(obs, action, critic_target(rew, tr), info["final_obs"],
                          np.ones(env.num_envs))
         obs = next_obs
@@ -262,20 +294,16 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
             n_up = int(debt)
             debt -= n_up
             progress = min(state["episodes"] / total, 1.0)
-            agent.scale_learning_rates(1.0 - (1.0 - float(tr["lr_final_fraction"])) * progress)
-            for j in range(n_up):
-                batch = buffer.sample(sac_cfg.batch_size, agent.generator)
-                try:
-                    out = agent.update(batch, return_info=(j == n_up - 1))
-                except NonFiniteLossError as exc:
-                    bar.close()
-                    raise NonFiniteLossError(exc.loss, state["updates"]) from exc
-                state["updates"] += 1
-                if out is not None:
-                    last_info = out
+            agent.set_progress(progress, float(tr["lr_final_fraction"]))
+            if pool is not None:
+                pending = n_up
+            else:
+                run_updates(n_up)
         bar.update(env.num_envs)
         rate = env.num_envs / max(time.perf_counter() - t0, 1e-9)
         if state["episodes"] >= state["next_eval"] or state["episodes"] >= total:
+            run_updates(pending)
+            pending = 0
             row = evaluation(float(np.mean(rew)))
             state["next_eval"] += int(tr["eval_every"])
             checkpoint()
@@ -283,6 +311,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                             acc=f"{row['accuracy_error_deg']:.2f}deg")
         else:
             bar.set_postfix(sacc_s=f"{rate:.0f}", R=f"{np.mean(rew):.3f}")
+    if pool is not None:
+        pool.shutdown()
     bar.close()
     if recorder is not None:
         recorder.close()

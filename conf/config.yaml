@@ -3,8 +3,9 @@ defaults:
   - agent: sac
   - env: saccade
   - reward: full
-  - override hydra/launcher: local   # --multirun: joblib, one job per core (conf/hydra/launcher)
   - _self_
+  - preset: default     # "paper": the paper's learner (conf/preset/paper.yaml)
+  - override hydra/launcher: local   # --multirun: joblib, one job per core (conf/hydra/launcher)
 
 seed: 0                 # seeds the env chains, the agent and the test sets' policy noise
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
@@ -14,6 +15,7 @@ train:
   batch_envs: 128       # saccades simulated per batch (vector env size)
   updates_per_saccade: 0.5    # gradient updates per collected saccade
   lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
+  overlap: false        # simulate the next batch while the last one's updates run (one-batch lag)
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
   learning_starts: 1024 # no updates before the buffer holds this many saccades
   buffer_size: 300000   # replay capacity, saccades

@@ -41,6 +41,8 @@ OBS_DIM = 8
 ACT_DIM = 9
 #: The scaled state lies in [-OBS_BOUND, OBS_BOUND] (it is about [-1, 1]; clipped for safety).
 OBS_BOUND = 2.0
+#: Mappings of the action box to (B, k): eq. 6's linear one, or log-uniform (same range).
+ACTION_SCALES = ("linear", "log")
 
 
 @dataclass
@@ -63,6 +65,11 @@ class SaccadeConfig:
     weights: reward.RewardWeights = field(default_factory=reward.RewardWeights)
     nthread: int | None = None  # rollout threads (None: one per core)
     model_path: str | None = None  # MJCF file (None: models/eye3.xml)
+    #: how an action in [-1, 1] maps to B and to k: "linear" (the paper's eq. 6) or "log"
+    #: (log-uniform over the same range: equal resolution per factor; for k it puts the slow
+    #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.
+    B_scale: str = "linear"
+    k_scale: str = "linear"
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
@@ -74,6 +81,10 @@ class SaccadeConfig:
             setattr(self, name, (float(lo), float(hi)))
         if self.B_range[0] <= 0 or self.k_range[0] <= 0:
             raise ValueError("B_range and k_range must be positive (1/s)")
+        for name in ("B_scale", "k_scale"):
+            if getattr(self, name) not in ACTION_SCALES:
+                raise ValueError(f"{name} must be one of {ACTION_SCALES}, "
+                                 f"got {getattr(self, name)!r}")
         if self.horizon_s <= 0:
             raise ValueError(f"horizon_s must be > 0, got {self.horizon_s}")
         if not 0 <= self.min_amplitude_deg < self.max_amplitude_deg:
@@ -128,6 +139,8 @@ class SaccadeTask:
         hi = np.array([cfg.B_range[1], cfg.D_range_deg[1], cfg.k_range[1]])
         self._lo = np.tile(lo, 3)  # paper action layout (B, D, k) x (L, H, R)
         self._hi = np.tile(hi, 3)
+        # columns mapped log-uniformly (B_scale, k_scale == "log"), in (B, D, k) x 3 layout
+        self._log = np.tile([cfg.B_scale == "log", False, cfg.k_scale == "log"], 3)
 
     # -------------------------------------------------------------- action
     def action_to_params(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -146,7 +159,11 @@ class SaccadeTask:
             raise ValueError(f"non-finite action entries (saccade, parameter): {where}")
         n_clipped = np.sum(np.abs(action) > 1.0, axis=1)
         a = np.clip(action, -1.0, 1.0)
-        x = self._lo + 0.5 * (a + 1.0) * (self._hi - self._lo)
+        frac = 0.5 * (a + 1.0)
+        x = self._lo + frac * (self._hi - self._lo)
+        if self._log.any():  # lo (hi/lo)^frac on the log-mapped columns
+            c = self._log
+            x[:, c] = self._lo[c] * (self._hi[c] / self._lo[c]) ** frac[:, c]
         x = x.reshape(-1, 3, 3)[:, _INTERNAL_TO_PAPER]  # (N, motor H R L, (B, D, k))
         params = {"B": x[..., 0], "D": x[..., 1], "k": x[..., 2]}
         return params, n_clipped
@@ -155,7 +172,11 @@ class SaccadeTask:
         """Inverse of :meth:`action_to_params` (parameters (N, 3) in MOTORS order)."""
         x = np.stack(np.broadcast_arrays(B, D_deg, k), axis=-1)[:, _PAPER_TO_INTERNAL]
         x = x.reshape(-1, ACT_DIM)
-        return 2.0 * (x - self._lo) / (self._hi - self._lo) - 1.0
+        frac = (x - self._lo) / (self._hi - self._lo)
+        if self._log.any():
+            c = self._log
+            frac[:, c] = np.log(x[:, c] / self._lo[c]) / np.log(self._hi[c] / self._lo[c])
+        return 2.0 * frac - 1.0
 
     def commands(self, u0_deg, B, D_deg, k) -> np.ndarray:
         """Motor commands u(t) (N, T+1, 3) in rad from pulse-step parameters (eq. 4)."""
@@ -173,13 +194,32 @@ class SaccadeTask:
     ) -> SaccadeResult:
         """Simulate saccades from the given starts and score them (eqs. 7-12)."""
         B, D, k = params["B"], params["D"], params["k"]
-        u = self.commands(u0_deg, B, D, k)
+        u0_deg, goal_deg = np.asarray(u0_deg, dtype=float), np.asarray(goal_deg, dtype=float)
+        n = B.shape[0]
+        u = np.empty((n, self.steps + 1, 3))
+
+        def command(rows):
+            u[rows] = self.commands(u0_deg[rows], B[rows], D[rows], k[rows])
+
+        self.rollout.map_rows(command, n)
         traj = self.rollout.simulate(u, quat0, omega0)
-        met = metrics.saccade_metrics(traj, goal_deg)
-        costs = reward.saccade_costs(
-            traj, np.radians(goal_deg), u0_deg, B, D, k, beta=self.config.weights.beta,
-            t_d=met["settling_time_s"], overshoot=met["overshoot_pct"] / 100.0,
-        )
+        rotvec = np.empty(traj.quat.shape[:-1] + (3,))
+
+        def score(rows):  # metrics and costs of saccades ``rows``, on views of traj
+            part = traj.rows(rows)
+            met = metrics.saccade_metrics(part, goal_deg[rows])
+            costs = reward.saccade_costs(
+                part, np.radians(goal_deg[rows]), u0_deg[rows], B[rows], D[rows], k[rows],
+                beta=self.config.weights.beta, t_d=met["settling_time_s"],
+                overshoot=met["overshoot_pct"] / 100.0,
+            )
+            rotvec[rows] = part.rotvec
+            return met, costs
+
+        parts = self.rollout.map_rows(score, n)
+        traj.__dict__["rotvec"] = rotvec  # the cache the chunks filled
+        met = {key: np.concatenate([p[0][key] for p in parts]) for key in parts[0][0]}
+        costs = {key: np.concatenate([p[1][key] for p in parts]) for key in parts[0][1]}
         r = reward.total_reward(costs, self.config.weights)
         diverged = traj.diverged | ~np.isfinite(r)
         r = np.where(diverged, -self.config.divergence_penalty, r)

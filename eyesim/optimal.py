@@ -110,9 +110,9 @@ def _tile(x, n: int) -> np.ndarray:
     return np.repeat(x.reshape(1, -1), n, axis=0)
 
 
-def _select(res: SaccadeResult, i: int) -> SaccadeResult:
-    """Saccade ``i`` of a batch result as a batch of one."""
-    sl = slice(i, i + 1)
+def _select(res: SaccadeResult, i) -> SaccadeResult:
+    """Saccade ``i`` (an int: a batch of one) or the slice ``i`` of a batch result."""
+    sl = i if isinstance(i, slice) else slice(i, i + 1)
     return SaccadeResult(
         trajectory=res.trajectory[sl], reward=res.reward[sl],
         costs={k: v[sl] for k, v in res.costs.items()},
@@ -147,7 +147,47 @@ def optimise(
     ``best`` (best reward so far, all runs), ``generation_best``, ``generation_median`` and
     ``sigma`` (step size after the update).
     """
-    cfg = config or CMAConfig()
+    return optimise_many(task, [(quat0, omega0, u0_deg, goal_deg)], config,
+                         x0=[x0], seeds=[seed])[0]
+
+
+def optimise_many(task: SaccadeTask, starts, config: CMAConfig | None = None, x0=None,
+                  seeds=None) -> list[Optimum]:
+    """:func:`optimise` for many saccades at once: every generation of all of them is ONE
+    batched rollout (the searches stay independent; each gives what :func:`optimise` gives).
+
+    ``starts``: a sequence of ``(quat0, omega0, u0_deg, goal_deg)``; ``x0`` and ``seeds``
+    sequences of the same length (or None).
+    """
+    n = len(starts)
+    x0 = [None] * n if x0 is None else list(x0)
+    seeds = [None] * n if seeds is None else list(seeds)
+    searches = [_search(task, *s, config or CMAConfig(), x, sd)
+                for s, x, sd in zip(starts, x0, seeds, strict=True)]
+    pending = {i: next(g) for i, g in enumerate(searches)}  # each: (X, q, w, u, g)
+    out: dict[int, Optimum] = {}
+    while pending:
+        idx = list(pending)
+        parts = [pending[i] for i in idx]
+        sizes = [len(p[0]) for p in parts]
+        t0 = time.perf_counter()
+        res = task.step(*(np.concatenate([p[j] for p in parts]) for j in range(5)))
+        dt = time.perf_counter() - t0
+        offset = 0
+        for i, m in zip(idx, sizes, strict=True):
+            sub = _select(res, slice(offset, offset + m))
+            offset += m
+            try:
+                pending[i] = searches[i].send((sub, dt * m / res.reward.shape[0]))
+            except StopIteration as stop:
+                out[i] = stop.value
+                del pending[i]
+    return [out[i] for i in range(n)]
+
+
+def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
+    """The CMA-ES search of :func:`optimise` as a generator: yields each generation's
+    (actions, starts...) to simulate, receives (SaccadeResult, seconds), returns an Optimum."""
     rng = np.random.default_rng(cfg.seed if seed is None else seed)
     x_start = np.zeros(ACT_DIM) if x0 is None else np.clip(np.asarray(x0, float), -1, 1)
     if x_start.shape != (ACT_DIM,):
@@ -187,9 +227,8 @@ def optimise(
                 stop = {"budget": cfg.budget}
                 break
             X = np.asarray(es.ask(), dtype=float)
-            t0 = time.perf_counter()
-            res = task.step(X, q, w, u, g)
-            eval_time += time.perf_counter() - t0
+            res, seconds = yield (X, q, w, u, g)
+            eval_time += seconds
             used += popsize
             r = res.reward
             es.tell(list(X), list(-r))
@@ -429,13 +468,19 @@ def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
     act_policy = np.asarray(policy(obs), dtype=float)
     res_policy = saccades.step(task, act_policy)
     res_untrained = saccades.step(task, np.asarray(untrained(obs), dtype=float))
-    optima = []
-    for i in _progress(range(len(saccades)), progress, "optimal"):
+    x0 = []
+    for i in range(len(saccades)):
         rng = np.random.default_rng([cfg.seed, i])
-        x0 = {"zero": None, "policy": act_policy[i],
-              "random": rng.uniform(-1.0, 1.0, ACT_DIM)}[start]
-        optima.append(optimise(task, saccades.quat0[i], saccades.omega0[i], saccades.u0_deg[i],
-                               saccades.goal_deg[i], cfg, x0=x0, seed=[cfg.seed, i]))
+        x0.append({"zero": None, "policy": act_policy[i],
+                   "random": rng.uniform(-1.0, 1.0, ACT_DIM)}[start])
+    optima = []
+    chunk = 32  # saccades optimised together: one rollout per generation of all of them
+    starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,
+                      strict=True))
+    for lo in _progress(range(0, len(saccades), chunk), progress, "optimal"):
+        hi = min(lo + chunk, len(saccades))
+        optima += optimise_many(task, starts[lo:hi], cfg, x0=x0[lo:hi],
+                                seeds=[[cfg.seed, i] for i in range(lo, hi)])
     return Comparison(saccades, res_policy, res_untrained, optima)
 
 

@@ -15,6 +15,7 @@ the extra last step is simulated but not returned.
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import mujoco.rollout
@@ -38,6 +39,9 @@ class BatchRollout:
         if self.nthread < 1:
             raise ValueError(f"nthread must be >= 1, got {nthread}")
         self._pool = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        # the numpy work before and after MuJoCo (commands, tensions, metrics) in row
+        # chunks on the same number of threads: numpy releases the GIL on large arrays
+        self._workers = ThreadPoolExecutor(self.nthread) if self.nthread > 1 else None
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self._nstate = mujoco.mj_stateSize(self.model, self._spec)
@@ -55,6 +59,20 @@ class BatchRollout:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+        if self._workers is not None:
+            self._workers.shutdown()
+            self._workers = None
+
+    def map_rows(self, fn, n: int, min_rows: int = 16) -> list:
+        """``[fn(rows) for rows in chunks]`` over contiguous slices of ``range(n)``, one chunk
+        per thread (in order). Each row's result is the same however the rows are chunked;
+        small batches (under ``min_rows`` rows a thread) run as one chunk here."""
+        k = min(self.nthread, n // max(min_rows, 1)) if self._workers is not None else 1
+        if k <= 1:
+            return [fn(slice(0, n))]
+        edges = np.linspace(0, n, k + 1).astype(int)
+        chunks = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        return list(self._workers.map(fn, chunks))
 
     def __del__(self):  # pragma: no cover - interpreter shutdown order varies
         try:
@@ -94,7 +112,12 @@ class BatchRollout:
         state0 = self.initial_state(quat0, omega0)
         if state0.shape[0] != n:
             raise ValueError(f"{n} commands but {state0.shape[0]} start orientations")
-        control = motor_quat(u).reshape(n, steps, 12)
+        control = np.empty((n, steps, 12))
+
+        def fill(rows):
+            control[rows] = motor_quat(u[rows]).reshape(-1, steps, 12)
+
+        self.map_rows(fill, n)
         state, sensordata = self._pool.rollout(
             self.model,
             self._datas,
@@ -124,12 +147,18 @@ class BatchRollout:
                                  [1.0, 0.0, 0.0, 0.0])
             omega[bad] = np.nan_to_num(omega[bad], posinf=0.0, neginf=0.0)
             length[bad] = np.nan_to_num(length[bad], posinf=0.0, neginf=0.0)
+        tension = np.empty(length.shape)
+
+        def tensions(rows):
+            tension[rows] = self.plant.strings.tension(length[rows])
+
+        self.map_rows(tensions, n)
         return Trajectory(
             t=np.arange(steps) * self.dt,
             quat=quat,
             omega=omega,
             u=u,
             length=length,
-            tension=self.plant.strings.tension(length),
+            tension=tension,
             diverged=diverged,
         )

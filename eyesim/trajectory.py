@@ -96,6 +96,16 @@ class Trajectory:
             diverged=self.diverged[idx],
         )
 
+    def rows(self, sl: slice) -> Trajectory:
+        """Saccades ``sl`` (a slice) as views, no copy; cached views come along as views."""
+        view = Trajectory(t=self.t, quat=self.quat[sl], omega=self.omega[sl], u=self.u[sl],
+                          length=self.length[sl], tension=self.tension[sl],
+                          diverged=self.diverged[sl])
+        for name in ("er", "rotvec"):
+            if name in self.__dict__:
+                view.__dict__[name] = self.__dict__[name][sl]
+        return view
+
     @staticmethod
     def concatenate(trajs: list[Trajectory]) -> Trajectory:
         """Join batches that share one time grid."""

@@ -20,7 +20,7 @@ from gymnasium.wrappers import RecordEpisodeStatistics
 from scipy.spatial.transform import Rotation
 
 import eyesim  # noqa: F401  (registers eyesim/Saccade-v0)
-from eyesim.env import SaccadeConfig, SaccadeEnv
+from eyesim.env import SaccadeConfig, SaccadeEnv, SaccadeTask
 from eyesim.plant import MODEL_PATH
 
 ENV_ID = "eyesim/Saccade-v0"
@@ -307,3 +307,41 @@ def test_record_episode_statistics_wrapper():
     assert list(env.return_queue) == pytest.approx(returns)
     assert list(env.length_queue) == [1, 1, 1, 1]
     env.close()
+
+
+# ------------------------------------------------------------------------ action scales
+@pytest.mark.parametrize("scale", ["linear", "log"])
+def test_action_scale_maps_box_to_the_same_ranges_and_inverts(scale):
+    """B_scale / k_scale: -1 and +1 are the range ends, the centre is the arithmetic (linear)
+    or geometric (log) mean, and params_to_action inverts action_to_params."""
+    task = SaccadeTask(SaccadeConfig(B_scale=scale, k_scale=scale, nthread=1))
+    a = np.zeros((3, 9))
+    a[0], a[1] = -1.0, 1.0
+    p, _ = task.action_to_params(a)
+    for name, (lo, hi) in (("B", task.config.B_range), ("k", task.config.k_range)):
+        np.testing.assert_allclose(p[name][0], lo)
+        np.testing.assert_allclose(p[name][1], hi)
+        mid = np.sqrt(lo * hi) if scale == "log" else 0.5 * (lo + hi)
+        np.testing.assert_allclose(p[name][2], mid)
+    np.testing.assert_allclose(p["D"][2], 0.0, atol=1e-12)  # D stays linear
+    rand = np.random.default_rng(0).uniform(-1, 1, (50, 9))
+    p, _ = task.action_to_params(rand)
+    np.testing.assert_allclose(task.params_to_action(p["B"], p["D"], p["k"]), rand, atol=1e-12)
+    task.rollout.close()
+
+
+def test_log_k_scale_gives_slow_vertical_gains_more_of_the_box():
+    """k in 2-6 1/s (the vertical plant's matched gains) spans 0.68 of the log box, 0.33 linear."""
+    spans = {}
+    for scale in ("linear", "log"):
+        task = SaccadeTask(SaccadeConfig(k_scale=scale, nthread=1))
+        B = np.full((2, 3), 50.0)
+        a = task.params_to_action(B, np.zeros((2, 3)), np.array([[2.0] * 3, [6.0] * 3]))
+        spans[scale] = a[1, 2] - a[0, 2]
+        task.rollout.close()
+    assert spans["log"] > 2.0 * spans["linear"]
+
+
+def test_unknown_action_scale_is_refused():
+    with pytest.raises(ValueError, match="k_scale"):
+        SaccadeConfig(k_scale="sqrt")

@@ -4,10 +4,12 @@ quadrature, geometric series, a plain-Python ring buffer)."""
 import copy
 import io
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from scipy import integrate
 
 from agents.sac import (
@@ -20,6 +22,8 @@ from agents.sac import (
     ScalarAdam,
     squashed_gaussian_log_prob,
 )
+
+CONF_AGENT = Path(__file__).resolve().parent.parent / "conf" / "agent" / "sac.yaml"
 
 torch.set_num_threads(1)
 
@@ -463,3 +467,109 @@ def test_scale_learning_rates_scales_every_optimiser_step():
     assert agent_half.actor_opt.lr == pytest.approx(0.5 * cfg.actor_lr)
     assert agent_half.alpha_opt.lr == pytest.approx(0.5 * cfg.alpha_lr)
     assert agent_full.actor_opt.lr == pytest.approx(cfg.actor_lr)
+
+
+def coordinated_optimum(obs):
+    """Best action of the coordinated bandit: a0, a1 must move together (their sum and
+    their difference each follow the context, as the R and L pulses do), a2 alone, a3 free."""
+    o0, o1 = obs[:, 0], obs[:, 1]
+    s, d = 0.5 * o0, 0.3 + 0.2 * o1
+    return np.stack([s + d, s - d, -0.5 * o0 * o1], axis=1)
+
+
+def coordinated_reward(obs, act):
+    """A narrow valley along a0 - a1 (weight 25) with a cliff on one side of its floor (a
+    penalty 1 for a difference 0.05 below the optimum, like the overshoot past the best
+    vertical pulse), a wide one along a0 + a1, and a fourth dimension without effect."""
+    opt = coordinated_optimum(obs)
+    s, d = 0.5 * (act[:, 0] + act[:, 1]), 0.5 * (act[:, 0] - act[:, 1])
+    s_opt, d_opt = 0.5 * (opt[:, 0] + opt[:, 1]), 0.5 * (opt[:, 0] - opt[:, 1])
+    cliff = (d < d_opt - 0.05).astype(float)
+    return -((s - s_opt) ** 2 + 25.0 * (d - d_opt) ** 2 + (act[:, 2] - opt[:, 2]) ** 2
+             + cliff)
+
+
+def default_sac_config(**overrides) -> SACConfig:
+    """The agent of ``make train`` (conf/agent/sac.yaml), with ``overrides``."""
+    from omegaconf import OmegaConf
+
+    conf = OmegaConf.to_container(OmegaConf.load(CONF_AGENT))
+    return SACConfig(**{**conf, **overrides})
+
+
+def test_default_learner_reaches_coordinated_optimum():
+    """The default agent and its schedules (as agents.train runs them) on a contextual bandit
+    whose optimum needs two action dimensions moved together, next to a cliff."""
+    rng = np.random.default_rng(3)
+    agent = SAC(2, 4, default_sac_config(seed=3))
+    buf = ReplayBuffer(50_000, 2, 4)
+
+    def collect(n, random_actions=False):
+        obs = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        act = rng.uniform(-1, 1, (n, 4)) if random_actions else agent.act(obs)
+        buf.add_batch(obs, act, coordinated_reward(obs, act), obs, np.ones(n))
+
+    collect(2000, random_actions=True)
+    n_updates = 3000
+    for i in range(n_updates):
+        agent.set_progress(i / n_updates, lr_final_fraction=0.1)
+        collect(8)
+        agent.update(buf.sample(256, agent.generator), return_info=False)
+
+    test_obs = np.random.default_rng(99).uniform(-0.9, 0.9, (500, 2)).astype(np.float32)
+    act = agent.act(test_obs, deterministic=True)
+    regret = coordinated_reward(test_obs, coordinated_optimum(test_obs)) - \
+        coordinated_reward(test_obs, act)
+    err = np.abs(act[:, :3] - coordinated_optimum(test_obs))
+    assert regret.mean() < 0.02, regret.mean()
+    assert err.mean() < 0.05, err.mean()
+
+
+def test_set_progress_anneals_target_entropy_and_learning_rates():
+    cfg = SACConfig(seed=0, target_entropy=0.0, target_entropy_final=-12.0)
+    agent = SAC(2, 3, cfg)
+    assert agent.target_entropy == 0.0
+    agent.set_progress(0.25, lr_final_fraction=0.2)
+    assert agent.target_entropy == pytest.approx(-3.0)
+    assert agent.actor_opt.lr == pytest.approx(cfg.actor_lr * 0.8)
+    agent.set_progress(2.0)  # clamped to the end
+    assert agent.target_entropy == pytest.approx(-12.0)
+    fixed = SAC(2, 3, SACConfig(seed=0))
+    fixed.set_progress(0.5)
+    assert fixed.target_entropy == -3.0  # no schedule: -act_dim throughout
+    # the annealed target is part of the checkpoint
+    agent.set_progress(0.5)
+    clone = SAC.from_state_dict(agent.state_dict())
+    assert clone.target_entropy == pytest.approx(-6.0)
+
+
+def test_actor_q_mean_ascends_the_average_of_the_twin_critics():
+    """With the critics' weights fixed, the actor loss is alpha log pi - Q where Q is the min
+    (default) or the mean of the two critics, evaluated at the same sampled actions."""
+    obs = torch.rand(64, 2)
+    losses = {}
+    for mode in ("min", "mean"):
+        agent = SAC(2, 3, SACConfig(seed=5, actor_q=mode, autotune=False, init_alpha=0.0))
+        torch.manual_seed(0)
+        gen_state = agent.generator.get_state()
+        with torch.no_grad():
+            a, _ = agent.actor.sample(obs, agent.generator)
+            sa = torch.cat([obs, a], 1)
+            q1, q2 = agent.critic1(sa), agent.critic2(sa)
+        agent.generator.set_state(gen_state)
+        batch = (obs, a, torch.zeros(64, 1), obs, torch.ones(64, 1))
+        # the critic step comes first: reproduce its result to know the critics the actor saw
+        ref = SAC.from_state_dict(agent.state_dict())
+        info = agent.update(batch)
+        ref.critic_flat.grad.zero_()
+        loss = F.mse_loss(ref.critic1(sa), batch[2]) + F.mse_loss(ref.critic2(sa), batch[2])
+        loss.backward()
+        ref.critic_opt.step()
+        ref_gen = ref.generator
+        a_pi, _ = ref.actor.sample(obs, ref_gen)
+        sa_pi = torch.cat([obs, a_pi], 1)
+        q1p, q2p = ref.critic1(sa_pi), ref.critic2(sa_pi)
+        want = torch.min(q1p, q2p) if mode == "min" else 0.5 * (q1p + q2p)
+        assert info["q_pi_mean"] == pytest.approx(want.mean().item(), rel=1e-5)
+        losses[mode] = info["actor_loss"]
+    assert losses["min"] != losses["mean"]

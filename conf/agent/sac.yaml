@@ -8,9 +8,11 @@ batch_size: 256         # minibatch, transitions
 init_alpha: 0.01        # entropy temperature at start (small: one-step task, rewards ~0.1-1)
 autotune: true          # tune alpha toward target_entropy
 target_entropy: null    # nats; null = -act_dim
+target_entropy_final: null # nats; anneal the target linearly to this over training (null: fixed)
 actor_hidden: [32, 32, 32]
 critic1_hidden: [128, 64, 32]
 critic2_hidden: [128, 128, 16]
 log_std_min: -5.0
 log_std_max: 2.0
 use_target_networks: null   # null = only when gamma > 0
+actor_q: min             # actor ascends the "min" of the twin critics (paper) or their "mean"

@@ -14,3 +14,5 @@ obs_scale_goal_deg: 40.0
 divergence_penalty: 100.0   # reward of a diverged simulation: minus this
 nthread: null               # rollout threads; null = one per core
 model_path: null            # MJCF file; null = models/eye3.xml
+B_scale: linear             # action -> B: "linear" (eq. 6) or "log" (log-uniform, same range)
+k_scale: linear             # action -> k: "linear" (eq. 6) or "log"

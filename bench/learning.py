@@ -1,0 +1,187 @@
+"""How fast the learner gets to the optimum: the default preset against the paper's, 3 seeds.
+
+For each preset and seed, ``agents.train`` runs in-process (no final evaluation, no recording)
+and at every evaluation the policy is measured on fixed yardsticks:
+
+* **gap**: mean reward of the CMA-ES optimum minus the policy's, on a fixed set of saccades
+  whose starts do not depend on the policy (Figs. 7 and 8 goals from primary position, and
+  ``--n-random`` saccades from settled eccentric starts with goals drawn as in training). The
+  optimum is found once per benchmark run (``eyesim.optimal.optimise_many``, batched).
+* **accuracy** (deg) and **C** (deg, the main sequence's saturation constant, fitted on a
+  300-saccade chained set) and the **95 % settling time** (s, Fig. 7 goals), all deterministic.
+
+Writes ``bench/out/learning.csv`` (one row per preset, seed and evaluation: episodes, wall
+seconds, gap, accuracy, C, settling) and ``learning.png`` (each figure against episodes and
+against seconds, every seed), then prints, per preset, the episodes and seconds the seeds
+need to reach the targets of the issue (gap <= 0.03, C in 6-15 deg, accuracy <= 0.64 deg;
+``n/a`` if a seed never does) and the ratio of the paper's 300,000 episodes to them.
+
+    python -m bench.learning [--presets default,paper] [--seeds 0,1,2] [--n-random 24]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from eyesim import analysis, optimal, testsets
+from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, equilibrium_quat
+
+PAPER_EPISODES = 300_000
+TARGETS = {"gap": 0.03, "accuracy_deg": 0.64, "c_deg": (6.0, 15.0)}
+OUT = Path(__file__).resolve().parent / "out"
+
+
+def yardstick(task: SaccadeTask, n_random: int, seed: int = 7) -> optimal.SaccadeSet:
+    """Fixed saccades: Figs. 7-8 goals from primary plus settled eccentric starts."""
+    sets = [optimal.primary_set(testsets.FIG7_GOALS, "fig7"),
+            optimal.primary_set(testsets.FIG8_GOALS, "fig8")]
+    if n_random > 0:
+        rng = np.random.default_rng(seed)
+        u = rng.uniform(-15.0, 15.0, (n_random, 3))
+        quat = equilibrium_quat(u, task.rollout)
+        batch = SaccadeBatch(task, n_random, SaccadeConfig())
+        batch.seed(seed)
+        batch.quat = quat.copy()
+        batch.draw_goals(range(n_random))
+        sets.append(optimal.SaccadeSet([f"random {i}" for i in range(n_random)], quat,
+                                       np.zeros((n_random, 3)), u, batch.goal_deg.copy()))
+    return optimal.SaccadeSet.concatenate(sets)
+
+
+def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndarray) -> dict:
+    """The yardsticks of one policy (module doc)."""
+    r_pol = stick.step(task, policy(stick.observation(task))).reward
+    res, _ = testsets.chained(policy, task, n_saccades=300, seed=2024, n_chains=4,
+                              keep_trajectories=False)
+    ms = analysis.fit_main_sequence(res.metrics["amplitude_deg"],
+                                    res.metrics["peak_velocity_deg_s"])
+    fig7, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
+    return {"gap": float(np.mean(r_opt - r_pol)),
+            "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
+            "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"]))}
+
+
+def reached(row: dict) -> bool:
+    lo, hi = TARGETS["c_deg"]
+    return (row["gap"] <= TARGETS["gap"] and row["accuracy_deg"] <= TARGETS["accuracy_deg"]
+            and lo <= row["c_deg"] <= hi)
+
+
+def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt) -> list[dict]:
+    from hydra import compose, initialize_config_dir
+
+    from agents.train import CONF_DIR, train
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[f"preset={preset}", f"seed={seed}",
+                                           "eval.enabled=false", "record.enabled=false",
+                                           "train.progress=false", *overrides])
+    rows: list[dict] = []
+
+    def on_eval(agent, task, row):
+        m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt)
+        rows.append({"preset": preset, "seed": seed, "episodes": row["episodes"],
+                     "wall_s": row["wall_s"], **m})
+
+    with tempfile.TemporaryDirectory() as tmp:
+        train(cfg, tmp, on_eval=on_eval)
+    return rows
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [("gap", "reward gap to the optimum"), ("accuracy_deg", "accuracy error (deg)"),
+            ("c_deg", "main sequence C (deg)"), ("settling_s", "95 % settling (s)")]
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7))
+    presets = sorted({r["preset"] for r in rows})
+    colours = dict(zip(presets, ("C0", "C3", "C2", "C1"), strict=False))
+    for row_i, xkey in enumerate(("episodes", "wall_s")):
+        for col, (key, label) in enumerate(keys):
+            ax = axes[row_i, col]
+            for (p, s) in sorted({(r["preset"], r["seed"]) for r in rows}):
+                rr = [r for r in rows if r["preset"] == p and r["seed"] == s]
+                ax.plot([r[xkey] for r in rr], [r[key] for r in rr], "o-", ms=2,
+                        c=colours[p], alpha=0.8, label=f"{p} seed {s}" if col == 0 else None)
+            if key == "gap":
+                ax.axhline(TARGETS["gap"], ls="--", c="gray")
+                ax.set_yscale("symlog", linthresh=0.01)
+            elif key == "c_deg":
+                ax.axhspan(*TARGETS["c_deg"], color="gray", alpha=0.2)
+                ax.set_yscale("log")
+            elif key == "accuracy_deg":
+                ax.axhline(TARGETS["accuracy_deg"], ls="--", c="gray")
+                ax.set_yscale("log")
+            ax.set_xlabel("training episodes" if xkey == "episodes" else "wall-clock s")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", default="default,paper")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--n-random", type=int, default=24)
+    ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
+    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
+    args = ap.parse_args()
+    OUT.mkdir(exist_ok=True)
+    task = SaccadeTask(SaccadeConfig())
+    stick = yardstick(task, args.n_random)
+    t0 = time.perf_counter()
+    starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
+    optima = optimal.optimise_many(task, starts, optimal.CMAConfig(budget=args.budget),
+                                   seeds=[[0, i] for i in range(len(stick))])
+    r_opt = np.array([o.reward for o in optima])
+    print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f} "
+          f"({time.perf_counter() - t0:.0f} s)")
+    rows = []
+    for preset in args.presets.split(","):
+        for seed in (int(s) for s in args.seeds.split(",")):
+            rows += run_one(preset, seed, args.overrides, stick, r_opt)
+            last = rows[-1]
+            print(f"{preset} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s  "
+                  f"gap {last['gap']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
+                  f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s", flush=True)
+            with open(OUT / "learning.csv", "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
+            plot(rows, OUT / "learning.png")
+    print(f"\n{'preset':8s} {'final gap':>16s} {'episodes to targets':>22s} "
+          f"{'seconds':>10s} {'x fewer than 300k':>18s}")
+    for preset in args.presets.split(","):
+        seeds = sorted({r["seed"] for r in rows if r["preset"] == preset})
+        need_ep, need_s, gaps = [], [], []
+        for s in seeds:
+            rr = [r for r in rows if r["preset"] == preset and r["seed"] == s]
+            gaps.append(rr[-1]["gap"])
+            hit = next((r for r in rr if reached(r)), None)
+            need_ep.append(hit["episodes"] if hit else np.nan)
+            need_s.append(hit["wall_s"] if hit else np.nan)
+        ep = np.nanmax(need_ep) if np.all(np.isfinite(need_ep)) else np.nan
+        sec = np.nanmax(need_s) if np.all(np.isfinite(need_s)) else np.nan
+        ratio = f"{PAPER_EPISODES / ep:.1f}" if np.isfinite(ep) else "n/a"
+        print(f"{preset:8s} {np.mean(gaps):8.4f} +- {np.std(gaps):.4f} "
+              f"{ep if np.isfinite(ep) else 'n/a':>22} {sec if np.isfinite(sec) else 'n/a':>10} "
+              f"{ratio:>18s}")
+    print(f"(episodes/seconds: the slowest seed's first evaluation meeting every target; "
+          f"ratio = {PAPER_EPISODES:,} / that)\nwrote {OUT / 'learning.csv'}, "
+          f"{OUT / 'learning.png'}")
+
+
+if __name__ == "__main__":
+    main()
