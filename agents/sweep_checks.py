@@ -1,4 +1,8 @@
-"""Hydra callback of `python -m agents.train --multirun` (conf/config.yaml, hydra.callbacks).
+"""Hydra callback of `python -m agents.train` (conf/config.yaml, hydra.callbacks).
+
+* A single run (``on_run_start``): :func:`agents.train.preflight` before Hydra creates the run
+  directory and writes ``.hydra/`` into it; a bad value, an unusable checkpoint or a resume that
+  would change the run stops with one line and exit status 2, the run directory as it was.
 
 * Before any job starts (``on_multirun_start``): expands the sweep into its jobs, composes each
   job's config and validates it with :func:`agents.train.build_configs` (and, with
@@ -84,9 +88,16 @@ def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -
                 f"longer than the file system's {_name_max(job_dir)} bytes: use fewer or "
                 "shorter overrides, or hydra.sweep.subdir='${hydra.job.num}'")
     if cfg.get("resume"):
+        from agents.checkpoint import CheckpointError, load_checkpoint
+        from agents.train import check_resume
+
         ckpt = job_dir / "checkpoint.pt"
         if not ckpt.is_file():
             return f"ConfigError: resume=true but no checkpoint at {ckpt}"
+        try:
+            check_resume(cfg, load_checkpoint(ckpt), ckpt)
+        except (ConfigError, CheckpointError) as exc:
+            return f"{type(exc).__name__}: {exc}"
     return None
 
 
@@ -133,6 +144,17 @@ class SweepChecks(Callback):
         self.job_nthread = job_nthread
         self.ablation = bool(ablation)
         self._sweep_dir: Path | None = None
+
+    # ------------------------------------------------------------------------ single run
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from agents.checkpoint import CheckpointError
+        from agents.train import ConfigError, preflight
+
+        try:
+            preflight(config, Path(str(config.hydra.run.dir)))
+        except (ConfigError, CheckpointError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            raise SystemExit(2) from None
 
     # ----------------------------------------------------------------- multirun, master
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:

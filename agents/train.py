@@ -13,7 +13,12 @@ stored a log of the reward). ``reward_transform=none`` regresses eq. 7 itself. O
 already scaled to about [-1, 1] by the environment (eq. 1, ``SaccadeConfig.obs_scale_*``).
 
 Resume: ``python -m agents.train resume=true hydra.run.dir=<run_dir>`` continues from the last
-checkpoint (episode count, replay buffer, agent, optimisers, env chains and RNGs).
+checkpoint (episode count, replay buffer, agent, optimisers, env chains, RNGs and the
+fractional update debt). The run's config must be given again: only the keys of
+:data:`agents.checkpoint.ALLOWED_ON_RESUME` (the budget ``train.episodes``, ``eval.*``,
+``record.*``, ``train.progress``, ``train.torch_threads``, ``env.nthread``) may differ. Every check
+of :func:`preflight` also runs from the Hydra callback ``on_run_start``, before Hydra writes
+``.hydra/`` into the run directory, so a refused resume leaves the directory as it was.
 """
 
 from __future__ import annotations
@@ -33,9 +38,18 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from agents.checkpoint import (
+    CheckpointError,
+    allowed_summary,
+    format_changes,
+    load_checkpoint,
+    resume_changes,
+    save_atomic,
+)
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
+from eyesim.plant import ModelLoadError
 from eyesim.reward import RewardWeights
 
 TRAIN_KEYS = {
@@ -73,6 +87,11 @@ class ConfigError(ValueError):
 
 
 # ------------------------------------------------------------------------- configuration
+TOP_KEYS = {"agent", "env", "reward", "train", "eval", "record", "seed", "resume"}
+EVAL_KEYS = {"enabled": bool, "n_chained": int, "n_mild": int, "seed": int}
+RECORD_KEYS = {"enabled": bool, "every": int, "max_saccades": int}
+
+
 def _plain(node) -> dict:
     return OmegaConf.to_container(node, resolve=True) if node is not None else {}
 
@@ -83,39 +102,157 @@ def _check_keys(section: str, given: dict, known) -> None:
         raise ConfigError(f"unknown {section} key(s) {unknown}; known: {sorted(known)}")
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _integer(value, key: str, minimum: int | None = None) -> int:
+    """``value`` as an int (an integral float such as 1e3 is accepted), else ConfigError."""
+    if not _is_number(value) or not float(value).is_integer():
+        raise ConfigError(f"{key} must be an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{key} must be >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _real(value, key: str, minimum: float | None = None) -> float:
+    if not _is_number(value) or not math.isfinite(value):
+        raise ConfigError(f"{key} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{key} must be >= {minimum}, got {value!r}")
+    return float(value)
+
+
+def _flag(value, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+def _check_types(section: str, given: dict, cls) -> None:
+    """Numbers, flags and strings where the dataclass's defaults are (None defaults: any)."""
+    defaults = {f.name: f.default for f in fields(cls)}
+    for key, value in given.items():
+        d = defaults.get(key)
+        if isinstance(d, bool):
+            _flag(value, f"{section}.{key}")
+        elif _is_number(d) and not _is_number(value):
+            raise ConfigError(f"{section}.{key} must be a number, got {value!r}")
+        elif isinstance(d, str) and not isinstance(value, str):
+            raise ConfigError(f"{section}.{key} must be a string, got {value!r}")
+
+
+def _check_section(section: str, given: dict, kinds: dict) -> None:
+    _check_keys(section, given, kinds)
+    for key, kind in kinds.items():
+        if key in given:
+            check = _flag if kind is bool else _integer
+            check(given[key], f"{section}.{key}")
+
+
+def _env_message(exc: Exception) -> str:
+    """``env.<key> ...`` when SaccadeConfig's message starts with a key, else ``env: ...``."""
+    msg = str(exc)
+    first = msg.split(" ", 1)[0]
+    return f"env.{msg}" if first in {f.name for f in fields(SaccadeConfig)} else f"env: {msg}"
+
+
 def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     """Validate every section; raise ConfigError naming the bad key or value."""
+    _check_keys("top-level", [k for k in cfg if k != "hydra"], TOP_KEYS)
+    seed = _integer(cfg.get("seed"), "seed", 0)
+    _flag(cfg.get("resume"), "resume")
     weights = _plain(cfg.get("reward"))
     _check_keys("reward", weights, {f.name for f in fields(RewardWeights)})
+    _check_types("reward", weights, RewardWeights)
     try:
         w = RewardWeights(**weights)
-        env_cfg = SaccadeConfig.from_dict({**_plain(cfg.get("env")), "weights": w})
     except (TypeError, ValueError) as exc:
-        raise ConfigError(str(exc)) from exc
+        raise ConfigError(f"reward: {exc}") from exc
+    env = _plain(cfg.get("env"))
+    _check_types("env", env, SaccadeConfig)
+    try:
+        env_cfg = SaccadeConfig.from_dict({**env, "weights": w})
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(_env_message(exc)) from exc
     agent = _plain(cfg.get("agent"))
     _check_keys("agent", agent, {f.name for f in fields(SACConfig)})
+    _check_types("agent", agent, SACConfig)
     try:
-        sac_cfg = SACConfig(**{**agent, "seed": int(cfg.seed)})
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from exc
+        sac_cfg = SACConfig(**{**agent, "seed": seed})
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"agent: {exc}") from exc
+    _check_section("eval", _plain(cfg.get("eval")), EVAL_KEYS)
+    _check_section("record", _plain(cfg.get("record")), RECORD_KEYS)
     train = _plain(cfg.get("train"))
     _check_keys("train", train, TRAIN_KEYS)
     for key in ("episodes", "batch_envs", "buffer_size", "eval_every", "eval_chains",
-                "eval_saccades"):
-        if int(train[key]) < 1:
-            raise ConfigError(f"train.{key} must be >= 1, got {train[key]}")
-    if not 0.0 < float(train["lr_final_fraction"]) <= 1.0:
-        raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got "
-                          f"{train['lr_final_fraction']}")
-    for key in ("updates_per_saccade", "random_episodes", "learning_starts", "reward_eps"):
-        if not math.isfinite(float(train[key])) or float(train[key]) < 0:
-            raise ConfigError(f"train.{key} must be finite and >= 0, got {train[key]}")
+                "eval_saccades", "torch_threads"):
+        train[key] = _integer(train[key], f"train.{key}", 1)
+    for key in ("random_episodes", "learning_starts"):
+        train[key] = _integer(train[key], f"train.{key}", 0)
+    for key in ("updates_per_saccade", "reward_eps"):
+        train[key] = _real(train[key], f"train.{key}", 0.0)
+    lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
+    if not 0.0 < lr_final <= 1.0:
+        raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")
+    fractions = train["snapshot_fractions"]
+    if not isinstance(fractions, list) or not all(
+            _is_number(f) and 0.0 <= f <= 1.0 for f in fractions):
+        raise ConfigError(f"train.snapshot_fractions must be a list of numbers in [0, 1], got "
+                          f"{fractions!r}")
+    _flag(train["progress"], "train.progress")
     if train["reward_transform"] not in ("log", "none"):
         raise ConfigError(f"train.reward_transform must be 'log' or 'none', got "
                           f"{train['reward_transform']!r}")
-    if train["reward_transform"] == "log" and float(train["reward_eps"]) <= 0:
+    if train["reward_transform"] == "log" and train["reward_eps"] <= 0:
         raise ConfigError("train.reward_eps must be > 0 with reward_transform=log")
     return env_cfg, sac_cfg, train
+
+
+def check_resume(cfg: DictConfig, ck: dict, ckpt_path: Path) -> None:
+    """ConfigError naming every key (both values) where ``cfg`` changes the checkpoint's run."""
+    stored = _plain(load_run_config(ck["config"]))
+    new = {k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k])
+           else cfg[k] for k in cfg if k != "hydra"}
+    changes = resume_changes(stored, new)
+    if changes:
+        overrides = ckpt_path.parent / ".hydra" / "overrides.yaml"
+        hint = f" (its overrides: {overrides})" if overrides.is_file() else ""
+        raise ConfigError(
+            f"resume=true would change the run in {ckpt_path.parent}: {format_changes(changes)}. "
+            f"Only {allowed_summary()} may change on resume; give the run's own settings"
+            f"{hint}")
+
+
+def _check_run_dir(run_dir: Path) -> None:
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"hydra.run.dir: cannot create the run directory {run_dir}: "
+                          f"{exc.strerror or exc}") from exc
+    if not os.access(run_dir, os.W_OK):
+        raise ConfigError(f"hydra.run.dir: run directory {run_dir} is not writable")
+
+
+def preflight(cfg: DictConfig, run_dir: str | Path):
+    """Every check before training: config values, the resume, the run directory, recordings.
+
+    Returns ``(env config, SAC config, train dict, checkpoint or None)``. Nothing in ``run_dir``
+    is written but the directory itself (and a scratch file where recordings go).
+    """
+    run_dir = Path(run_dir)
+    env_cfg, sac_cfg, tr = build_configs(cfg)
+    ck = None
+    if cfg.resume:
+        ckpt_path = run_dir / "checkpoint.pt"
+        if not ckpt_path.is_file():
+            raise ConfigError(f"resume=true but no checkpoint at {ckpt_path}")
+        ck = load_checkpoint(ckpt_path)
+        check_resume(cfg, ck, ckpt_path)
+    _check_run_dir(run_dir)
+    _check_recordings(cfg, run_dir)
+    return env_cfg, sac_cfg, tr, ck
 
 
 def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
@@ -126,13 +263,6 @@ def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- checkpoints
-def save_atomic(obj, path: Path) -> None:
-    """torch.save to a temporary file in the same directory, then rename (atomic on POSIX)."""
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
 def _chain_state(env: SaccadeVectorEnv) -> dict:
     b = env.batch
     return {"quat": b.quat.copy(), "omega": b.omega.copy(), "u_deg": b.u_deg.copy(),
@@ -172,35 +302,35 @@ def _settling_eval(agent: SAC, env: SaccadeVectorEnv) -> float:
 def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     """Train in ``run_dir``; return the last metrics row. Everything is validated first."""
     run_dir = Path(run_dir)
-    env_cfg, sac_cfg, tr = build_configs(cfg)
+    env_cfg, sac_cfg, tr, ck = preflight(cfg, run_dir)  # nothing is written before this passes
     ckpt_path = run_dir / "checkpoint.pt"
-    if cfg.resume and not ckpt_path.is_file():
-        raise ConfigError(f"resume=true but no checkpoint at {ckpt_path}")
-    try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create the run directory {run_dir}: {exc}") from exc
-    if not os.access(run_dir, os.W_OK):
-        raise ConfigError(f"run directory {run_dir} is not writable")
-    recorder = _open_recorder(cfg, run_dir)  # fails here, before training, if it cannot write
     torch.set_num_threads(int(tr["torch_threads"]))
     seed = int(cfg.seed)
 
-    env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg)
+    try:
+        env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg)
+    except ModelLoadError as exc:
+        raise ConfigError(f"env.model_path: {exc}") from exc
+    except ValueError as exc:  # what only the model knows (its time step)
+        raise ConfigError(_env_message(exc)) from exc
     agent = SAC(OBS_DIM, ACT_DIM, sac_cfg)
     buffer = ReplayBuffer(int(tr["buffer_size"]), OBS_DIM, ACT_DIM)
     explore = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     obs, _ = env.reset(seed=seed)
     state = {"episodes": 0, "updates": 0, "wall_s": 0.0, "rows": [], "snapshots": [],
-             "next_eval": int(tr["eval_every"])}
-    if cfg.resume:
-        ck = torch.load(ckpt_path, weights_only=False)
-        agent.load_state_dict(ck["agent"])
-        buffer.load_state_dict(ck["buffer"])
-        _load_chain_state(env, ck["chains"])
-        explore.bit_generator.state = ck["explore"]
+             "next_eval": int(tr["eval_every"]), "debt": 0.0}
+    if ck is not None:
+        try:
+            agent.load_state_dict(ck["agent"])
+            buffer.load_state_dict(ck["buffer"])
+            _load_chain_state(env, ck["chains"])
+            explore.bit_generator.state = ck["explore"]
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise CheckpointError(f"{ckpt_path} does not fit this run "
+                                  f"({type(exc).__name__}: {exc})") from None
         obs = ck["obs"]
         state = ck["state"]
+    recorder = _open_recorder(cfg, run_dir)
     total = -(-int(tr["episodes"]) // env.num_envs) * env.num_envs  # whole batches, rounded up
     fractions = sorted(float(f) for f in tr["snapshot_fractions"])
     snap_dir = run_dir / "snapshots"
@@ -216,10 +346,11 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                 state["snapshots"].append(f)
 
     def checkpoint() -> None:
+        state["debt"] = debt  # the fractional update not yet made, so a resume is exact
         save_atomic({"agent": agent.state_dict(), "buffer": buffer.state_dict(),
                      "chains": _chain_state(env), "explore": explore.bit_generator.state,
                      "obs": obs, "state": state, "config": OmegaConf.to_container(cfg)},
-                    ckpt_path)
+                    ckpt_path, keep_previous=True)
 
     def evaluation(train_reward: float) -> dict:
         """A metrics.csv row from the quick test set; Fig. 7 snapshot and recording."""
@@ -243,7 +374,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                disable=not tr["progress"], desc="train", file=sys.stdout)
     t_start = time.perf_counter() - state["wall_s"]
     last_info: dict = {}
-    debt = 0.0
+    debt = float(state.get("debt", 0.0))
     if not state["rows"]:  # the untrained policy: the learning curve's first point
         evaluation(float("nan"))
     while state["episodes"] < total:
@@ -333,9 +464,9 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
     return out
 
 
-def _open_recorder(cfg: DictConfig, run_dir: Path):
+def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
     if not cfg.record.enabled:
-        return None
+        return
     from eyesim import recording
 
     try:
@@ -343,6 +474,13 @@ def _open_recorder(cfg: DictConfig, run_dir: Path):
         recording.check_writable(run_dir / "saccades.rrd")  # written by the final evaluation
     except recording.RecordingPathError as exc:
         raise ConfigError(str(exc)) from exc
+
+
+def _open_recorder(cfg: DictConfig, run_dir: Path):
+    if not cfg.record.enabled:
+        return None
+    from eyesim import recording
+
     return recording.Recorder(run_dir / "training.rrd", app_id="eyesim-training")
 
 
@@ -359,7 +497,7 @@ def main(cfg: DictConfig) -> float:
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:
         summary = train(cfg, run_dir)
-    except ConfigError as exc:
+    except (ConfigError, CheckpointError) as exc:
         from hydra.types import RunMode
 
         if hydra.core.hydra_config.HydraConfig.get().mode == RunMode.MULTIRUN:

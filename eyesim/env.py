@@ -19,6 +19,8 @@ saccades in one batched rollout. Both run the same :class:`SaccadeBatch` code, s
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import gymnasium as gym
@@ -68,19 +70,32 @@ class SaccadeConfig:
         if isinstance(self.weights, dict):
             self.weights = reward.RewardWeights(**self.weights)
         for name in ("B_range", "D_range_deg", "k_range"):
-            lo, hi = getattr(self, name)
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-                raise ValueError(f"{name} must be an increasing (low, high) pair, got {(lo, hi)}")
-            setattr(self, name, (float(lo), float(hi)))
+            pair = getattr(self, name)
+            ok = isinstance(pair, (tuple, list, np.ndarray)) and len(pair) == 2 \
+                and all(_is_real(x) and math.isfinite(x) for x in pair)
+            if not ok or not pair[0] < pair[1]:
+                raise ValueError(f"{name} must be an increasing (low, high) pair of finite "
+                                 f"numbers, got {pair!r}")
+            setattr(self, name, (float(pair[0]), float(pair[1])))
         if self.B_range[0] <= 0 or self.k_range[0] <= 0:
             raise ValueError("B_range and k_range must be positive (1/s)")
+        for f in fields(self):  # every plain number: finite (NaN passes a '> 0' test)
+            v = getattr(self, f.name)
+            if isinstance(f.default, float) and not (_is_real(v) and math.isfinite(v)):
+                raise ValueError(f"{f.name} must be a finite number, got {v!r}")
         if self.horizon_s <= 0:
             raise ValueError(f"horizon_s must be > 0, got {self.horizon_s}")
         if not 0 <= self.min_amplitude_deg < self.max_amplitude_deg:
             raise ValueError("need 0 <= min_amplitude_deg < max_amplitude_deg")
         for f in fields(self):
-            if f.name.startswith("obs_scale") and getattr(self, f.name) <= 0:
-                raise ValueError(f"{f.name} must be > 0")
+            if (f.name.startswith("obs_scale") or f.name.endswith("limit_deg")
+                    or f.name == "goal_range_deg") and getattr(self, f.name) <= 0:
+                raise ValueError(f"{f.name} must be > 0, got {getattr(self, f.name)}")
+        if self.nthread is not None and (not isinstance(self.nthread, (int, np.integer))
+                                         or isinstance(self.nthread, bool) or self.nthread < 1):
+            raise ValueError(f"nthread must be null or an integer >= 1, got {self.nthread!r}")
+        if self.model_path is not None and not isinstance(self.model_path, str):
+            raise ValueError(f"model_path must be null or a file name, got {self.model_path!r}")
 
     @classmethod
     def from_dict(cls, d: dict | None) -> SaccadeConfig:
@@ -92,9 +107,6 @@ class SaccadeConfig:
             raise ValueError(
                 f"unknown saccade-env config key(s): {unknown}; known: {sorted(known)}"
             )
-        for key in ("B_range", "D_range_deg", "k_range"):
-            if key in d:
-                d[key] = tuple(d[key])
         return cls(**d)
 
 
@@ -122,6 +134,9 @@ class SaccadeTask:
         )
         self.dt = self.rollout.dt
         self.steps = int(round(self.config.horizon_s / self.dt))
+        if self.steps < 2:
+            raise ValueError(f"horizon_s must be at least two time steps ({2 * self.dt} s), got "
+                             f"{self.config.horizon_s}")
         self.t = np.arange(self.steps + 1) * self.dt
         cfg = self.config
         lo = np.array([cfg.B_range[0], cfg.D_range_deg[0], cfg.k_range[0]])
@@ -338,6 +353,72 @@ def _info(res: SaccadeResult, i: int) -> dict:
     return info
 
 
+def _is_real(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def _real_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of exactly ``shape``; ValueError naming ``name`` otherwise."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ValueError(f"{name} must be an array of shape {shape} of real numbers, got "
+                         f"{value!r:.80}") from None
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    return arr.astype(float)
+
+
+def _in_range(value, name: str, shape: tuple[int, ...], limit: float) -> np.ndarray:
+    x = _real_array(value, name, shape)
+    if not np.all(np.isfinite(x)) or np.any(np.abs(x) > limit):
+        raise ValueError(f"{name} must be finite and within +-{limit:g} deg, got {x.tolist()}")
+    return x
+
+
+def check_seed(seed) -> None:
+    """A reset seed is None or an integer >= 0."""
+    if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool)
+                             or seed < 0):
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+
+
+def check_options(options, cfg: SaccadeConfig) -> dict | None:
+    """Reset options, validated: ``goal`` (r_y, r_z) within +-``goal_range_deg``; ``start``
+    ``"primary"`` or ``{"u_deg": (H, R, L) within +-motor_reset_limit_deg, "rotvec_deg":
+    optional, each component within +-reset_limit_deg}``. ValueError naming the option."""
+    if options is None:
+        return None
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options must be a dict with keys 'goal', 'start', got {options!r:.80}")
+    unknown = set(options) - {"goal", "start"}
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {sorted(map(str, unknown))}; use 'goal', "
+                         "'start'")
+    out: dict = {}
+    start = options.get("start")
+    if isinstance(start, str) and start == "primary":
+        out["start"] = start
+    elif isinstance(start, Mapping):
+        bad = set(start) - {"u_deg", "rotvec_deg"}
+        if bad or "u_deg" not in start:
+            raise ValueError(f"options['start'] must hold 'u_deg' (H, R, L) deg and optionally "
+                             f"'rotvec_deg', got keys {sorted(map(str, start))}")
+        out["start"] = {"u_deg": _in_range(start["u_deg"], "options['start']['u_deg']", (3,),
+                                           cfg.motor_reset_limit_deg)}
+        if start.get("rotvec_deg") is not None:
+            out["start"]["rotvec_deg"] = _in_range(
+                start["rotvec_deg"], "options['start']['rotvec_deg']", (3,), cfg.reset_limit_deg)
+    elif start is not None:
+        raise ValueError(f"options['start'] must be 'primary' or a dict with 'u_deg', got "
+                         f"{start!r:.80}")
+    if options.get("goal") is not None:
+        out["goal"] = _in_range(options["goal"], "options['goal']", (2,), cfg.goal_range_deg)
+    return out
+
+
 def _spaces(cfg: SaccadeConfig) -> tuple[spaces.Box, spaces.Box]:
     obs = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(ACT_DIM,), dtype=np.float32)
@@ -364,6 +445,8 @@ class SaccadeEnv(gym.Env):
         self._goal_fixed = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_seed(seed)
+        options = check_options(options, self.config)
         super().reset(seed=seed)
         if seed is not None:
             self.batch.seed(seed)
@@ -376,7 +459,7 @@ class SaccadeEnv(gym.Env):
         return self.batch.apply_options(0, options)
 
     def step(self, action):
-        res = self.batch.step(np.asarray(action, dtype=float).reshape(1, ACT_DIM))
+        res = self.batch.step(_real_array(action, "action", (ACT_DIM,))[None])
         self.last_result = res
         return self.batch.observe()[0], float(res.reward[0]), True, False, _info(res, 0)
 
@@ -412,6 +495,8 @@ class SaccadeVectorEnv(VectorEnv):
         self.last_result: SaccadeResult | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_seed(seed)
+        options = check_options(options, self.config)
         if seed is not None:
             self.batch.seed(seed)
             self.batch.to_primary(np.ones(self.num_envs, bool))
@@ -422,7 +507,7 @@ class SaccadeVectorEnv(VectorEnv):
         return self.batch.observe(), {}
 
     def step(self, actions):
-        res = self.batch.step(np.asarray(actions, dtype=float).reshape(self.num_envs, ACT_DIM))
+        res = self.batch.step(_real_array(actions, "actions", (self.num_envs, ACT_DIM)))
         self.last_result = res
         final_obs = self.batch.observe()
         self.batch.draw_goals(range(self.num_envs))

@@ -814,8 +814,7 @@ def evaluate_run(
     deterministic action; ``n_chained``, ``n_mild``, ``seed`` default to ``cfg.eval.*`` and
     ``record`` to ``cfg.record.enabled``. Returns the content of ``table1.json``.
     """
-    import torch
-
+    from agents.checkpoint import CheckpointError, load_checkpoint
     from agents.sac import SAC
     from agents.train import build_configs, load_run_config
 
@@ -826,7 +825,7 @@ def evaluate_run(
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"no checkpoint.pt in run directory {run_dir} "
                                 f"(expected {ckpt_path})")
-    ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+    ck = load_checkpoint(ckpt_path, required=("agent", "config"))  # CheckpointError: one line
     if cfg is None:
         cfg = load_run_config(ck["config"])
     env_cfg, _, _ = build_configs(cfg)
@@ -837,7 +836,11 @@ def evaluate_run(
     seed = int(ev.get("seed", 2024) if seed is None else seed)
     record = bool(rec.get("enabled", False) if record is None else record)
 
-    agent = SAC.from_state_dict(ck["agent"])
+    try:
+        agent = SAC.from_state_dict(ck["agent"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"{ckpt_path} holds no usable agent ({type(exc).__name__}: "
+                              f"{exc})") from None
     preset = reward_preset(env_cfg.weights)
     notes = [f"Run: `{run_dir}`, checkpoint after "
              f"{ck.get('state', {}).get('episodes', '?')} training episodes."]
@@ -901,9 +904,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}\n{usage}", file=sys.stderr)
         return 2
     run_dir = Path(args.pop("run_dir"))
+    from agents.checkpoint import CheckpointError
+
     try:
         out = evaluate_run(run_dir, **args)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"evaluation written to {run_dir.resolve()}:")

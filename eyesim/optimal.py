@@ -520,15 +520,14 @@ def load_policies(run_dir: str | Path):
     Policies are deterministic actors (``SAC.act(obs, deterministic=True)``); the untrained
     one is a freshly initialised SAC with the run's agent config and seed.
     """
-    import torch
-
+    from agents.checkpoint import load_checkpoint
     from agents.sac import SAC, SACConfig
     from agents.train import build_configs, load_run_config
 
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = load_checkpoint(path, required=("agent", "config"))  # CheckpointError: one line
     run_cfg = ck["config"]
     env_cfg, _, _ = build_configs(load_run_config(run_cfg))
     state = ck["agent"]

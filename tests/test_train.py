@@ -84,8 +84,8 @@ def test_checkpoint_resume_continues(tmp_path, monkeypatch):
     run = tmp_path / "resumed"
     real_save = train_mod.save_atomic
 
-    def save_then_die(obj, path):
-        real_save(obj, path)
+    def save_then_die(obj, path, **kw):
+        real_save(obj, path, **kw)
         if path.name == "checkpoint.pt":
             raise KeyboardInterrupt("killed")
 
