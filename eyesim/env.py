@@ -14,7 +14,9 @@
 
 :class:`SaccadeEnv` is the single environment; :class:`SaccadeVectorEnv` steps ``num_envs``
 saccades in one batched rollout. Both run the same :class:`SaccadeBatch` code, so sub-env
-``i`` of a vector env seeded ``s`` equals a single env seeded ``s + i``.
+``i`` of a vector env seeded ``s`` equals a single env seeded ``s + i``. Their ``reset`` and
+``step`` check what they are given (:func:`check_seed`, :func:`check_options`, actions of
+exactly ``(9,)`` / ``(num_envs, 9)`` real numbers) and raise ``ValueError`` naming it.
 """
 
 from __future__ import annotations
@@ -456,7 +458,7 @@ class SaccadeEnv(gym.Env):
         return self.batch.observe()[0], {}
 
     def apply_options(self, options) -> bool:
-        return self.batch.apply_options(0, options)
+        return self.batch.apply_options(0, check_options(options, self.config))
 
     def step(self, action):
         res = self.batch.step(_real_array(action, "action", (ACT_DIM,))[None])

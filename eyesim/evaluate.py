@@ -905,10 +905,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     run_dir = Path(args.pop("run_dir"))
     from agents.checkpoint import CheckpointError
+    from agents.train import ConfigError
 
     try:
         out = evaluate_run(run_dir, **args)
-    except (FileNotFoundError, CheckpointError) as exc:
+    except (FileNotFoundError, CheckpointError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"evaluation written to {run_dir.resolve()}:")
