@@ -497,7 +497,8 @@ class SAC:
         self.scale_learning_rates(1.0 - (1.0 - lr_final_fraction) * p)
         final = self.config.target_entropy_final
         if final is not None:
-            self.target_entropy = self.target_entropy_start + (final - self.target_entropy_start) * p
+            start = self.target_entropy_start
+            self.target_entropy = start + (final - start) * p
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:

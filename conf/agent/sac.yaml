@@ -7,8 +7,8 @@ alpha_lr: 1.0e-3
 batch_size: 256         # minibatch, transitions
 init_alpha: 0.01        # entropy temperature at start (small: one-step task, rewards ~0.1-1)
 autotune: true          # tune alpha toward target_entropy
-target_entropy: null    # nats; null = -act_dim
-target_entropy_final: null # nats; anneal the target linearly to this over training (null: fixed)
+target_entropy: 0.0     # nats at the start of training (null = -act_dim, SAC's usual fixed target)
+target_entropy_final: -36.0 # nats at the end, reached linearly (-4 per action dim; null: fixed)
 actor_hidden: [32, 32, 32]
 critic1_hidden: [128, 64, 32]
 critic2_hidden: [128, 128, 16]
