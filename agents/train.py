@@ -169,8 +169,12 @@ def _settling_eval(agent: SAC, env: SaccadeVectorEnv) -> float:
 
 
 # -------------------------------------------------------------------------------- training
-def train(cfg: DictConfig, run_dir: str | Path) -> dict:
-    """Train in ``run_dir``; return the last metrics row. Everything is validated first."""
+def train(cfg: DictConfig, run_dir: str | Path, final=None) -> dict:
+    """Train in ``run_dir``; return the last metrics row. Everything is validated first.
+
+    ``final(recorder)`` (``recorder`` may be ``None``) runs at the end, before the recording
+    is closed: :func:`run` puts the final evaluation there, so its chain is recorded too.
+    """
     run_dir = Path(run_dir)
     env_cfg, sac_cfg, tr = build_configs(cfg)
     ckpt_path = run_dir / "checkpoint.pt"
@@ -235,6 +239,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         _write_metrics(run_dir, state["rows"])
         snapshot_due()
         if recorder is not None:
+            recorder.log_curve(state["rows"])  # after a resume, the rows before it too
             _record_fig7(recorder, agent, env, state["episodes"], cfg)
         return row
 
@@ -284,13 +289,33 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         else:
             bar.set_postfix(sacc_s=f"{rate:.0f}", R=f"{np.mean(rew):.3f}")
     bar.close()
-    if recorder is not None:
-        recorder.close()
     summary = state["rows"][-1] if state["rows"] else {}
     (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2))
     plot_learning_curve(run_dir)
     env.close()
+    try:
+        if final is not None:
+            final(recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
     return summary
+
+
+def run(cfg: DictConfig, run_dir: str | Path) -> dict:
+    """Train, then (``eval.enabled``) the final evaluation; return the last metrics row.
+
+    The evaluation's chain also goes into the training recording (and a live viewer).
+    """
+    run_dir = Path(run_dir)
+
+    def final(recorder) -> None:
+        if cfg.eval.enabled:
+            from eyesim import evaluate
+
+            evaluate.evaluate_run(run_dir, cfg, recorder=recorder)
+
+    return train(cfg, run_dir, final=final)
 
 
 def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
@@ -334,16 +359,27 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
 
 
 def _open_recorder(cfg: DictConfig, run_dir: Path):
-    if not cfg.record.enabled:
+    """training.rrd and the live target (``record.live``), checked; ``None`` if neither."""
+    live = cfg.record.get("live", False)
+    if not cfg.record.enabled and not live:
         return None
+    from eyesim import live as live_mod
     from eyesim import recording
 
+    path = run_dir / "training.rrd" if cfg.record.enabled else None
     try:
-        recording.check_writable(run_dir / "training.rrd")
-        recording.check_writable(run_dir / "saccades.rrd")  # written by the final evaluation
-    except recording.RecordingPathError as exc:
+        if path is not None:
+            recording.check_writable(path)
+            recording.check_writable(run_dir / "saccades.rrd")  # written by the final evaluation
+        target = live_mod.open_sinks(
+            live, port=int(cfg.record.get("live_port", live_mod.DEFAULT_PORT)),
+            web_port=int(cfg.record.get("live_web_port", live_mod.DEFAULT_WEB_PORT)))
+    except (recording.RecordingPathError, live_mod.LiveTargetError) as exc:
         raise ConfigError(str(exc)) from exc
-    return recording.Recorder(run_dir / "training.rrd", app_id="eyesim-training")
+    if target is not None:
+        print(target.message, file=sys.stderr)
+    return recording.Recorder(path, app_id="eyesim-training", blueprint="training",
+                              sinks=target.sinks if target is not None else ())
 
 
 def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg) -> None:
@@ -358,7 +394,7 @@ def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg
 def main(cfg: DictConfig) -> float:
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:
-        summary = train(cfg, run_dir)
+        summary = run(cfg, run_dir)
     except ConfigError as exc:
         from hydra.types import RunMode
 
@@ -366,10 +402,6 @@ def main(cfg: DictConfig) -> float:
             raise  # a failed job, recorded by the launcher; the sweep's other jobs go on
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
-    if cfg.eval.enabled:
-        from eyesim import evaluate
-
-        evaluate.evaluate_run(run_dir, cfg)
     print(f"results in {run_dir}")
     return float(summary.get("reward", float("nan")))
 

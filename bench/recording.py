@@ -2,7 +2,9 @@
 
 Timed on synthetic trajectories of the right shapes (no simulation): ``--saccades`` saccades
 of ``--steps`` steps, with goals and pulses, written by :func:`eyesim.recording.record_saccades`
-(column-wise ``send_columns``; scene geometry computed with numpy). Baselines, same run:
+(column-wise ``send_columns``; scene geometry computed with numpy): the scene and the chain
+plots on the ``chain`` timeline, the per-saccade overlay (rotation, speed) on ``time`` and the
+main sequence. Baselines, same run:
 
 (a) naive: eye transform, strings, rods and 13 series (no pulses, no colours) logged with one
     ``rr.log`` per step and entity (``set_time`` per step), on ``--naive`` saccades,

@@ -36,6 +36,10 @@ record:
   enabled: true         # write training.rrd (Fig. 7 goals per evaluation) and saccades.rrd
   every: 2              # log every k-th simulation step
   max_saccades: 200     # saccades of the test sets written to saccades.rrd
+  live: false           # stream training to a viewer: false, spawn, serve (browser), or a
+                        # viewer's address rerun+http://HOST:PORT/proxy (eyesim/live.py)
+  live_port: 9876       # gRPC port for live=spawn / live=serve
+  live_web_port: 9090   # web-viewer port for live=serve
 
 hydra:
   run:

@@ -600,6 +600,8 @@ def evaluate_policy(
     record: bool = False,
     record_max_saccades: int = 200,
     record_every: int = 2,
+    recorder=None,
+    recorder_episode: int | None = None,
     threshold_deg_s: float = 30.0,
     accuracy_limit_deg: float | None = None,
     overshoot_limit_pct: float = 0.5,
@@ -614,7 +616,9 @@ def evaluate_policy(
 
     Writes ``table1.json``, the six figures and ``report.md`` into ``out_dir`` (and
     ``saccades.rrd`` with ``record``: the first ``record_max_saccades`` saccades of the standard
-    set, every ``record_every``-th step). ``snapshots``: (label, policy) pairs of training
+    set, every ``record_every``-th step; the same saccades are also appended to ``recorder``, an
+    open :class:`eyesim.recording.Recorder`, at episode ``recorder_episode``, e.g. a training
+    run's recording and live viewer). ``snapshots``: (label, policy) pairs of training
     stages for Figs. 7 and 10 (default: only ``policy``, labelled "final"). ``weights_label``:
     the row of the paper's Table I to compare with. ``accuracy_limit_deg``: the accuracy
     criterion (default: that row's accuracy error). ``threshold_deg_s``: velocity threshold of
@@ -719,9 +723,9 @@ def evaluate_policy(
         ):
             fig.savefig(out_dir / name, dpi=dpi)
 
-    if record:
-        if not _record(out_dir / "saccades.rrd", std_res, task, record_max_saccades,
-                       record_every):
+    if record or recorder is not None:
+        if not _record(out_dir / "saccades.rrd" if record else None, std_res, task,
+                       record_max_saccades, record_every, recorder, recorder_episode) and record:
             out["files"].remove("saccades.rrd")
 
     write_json(out_dir / "table1.json", out)
@@ -732,9 +736,10 @@ def evaluate_policy(
     return out
 
 
-def _record(path: Path, res: SaccadeResult, task: SaccadeTask, max_saccades: int,
-            every: int) -> bool:
-    """Write the first saccades of a set, with their pulses, to ``path``; False if skipped."""
+def _record(path: Path | None, res: SaccadeResult, task: SaccadeTask, max_saccades: int,
+            every: int, recorder=None, episode: int | None = None) -> bool:
+    """Write the first saccades of a set, with their pulses, to ``path`` (the chain of
+    ``saccades.rrd``) and append them to ``recorder``; False if skipped."""
     try:
         from eyesim import recording
     except ImportError as exc:
@@ -745,8 +750,12 @@ def _record(path: Path, res: SaccadeResult, task: SaccadeTask, max_saccades: int
     traj = res.trajectory[np.arange(n)]
     prm = {k: v[:n] for k, v in res.params.items()}
     pulses = np.radians(pulse.pulse(task.t, traj.u_deg[:, 0], prm["B"], prm["D"], prm["k"]))
-    recording.record_saccades(path, traj, goals_deg=res.goal_deg[:n], pulses=pulses,
-                              every=int(every), app_id="eyesim-evaluation")
+    if path is not None:
+        recording.record_saccades(path, traj, goals_deg=res.goal_deg[:n], pulses=pulses,
+                                  every=int(every), app_id="eyesim-evaluation")
+    if recorder is not None:
+        recorder.log(traj, goals_deg=res.goal_deg[:n], pulses=pulses, every=int(every),
+                     episode=episode, label="final_chain")
     return True
 
 
@@ -806,13 +815,16 @@ def evaluate_run(
     n_mild: int | None = None,
     seed: int | None = None,
     record: bool | None = None,
+    recorder=None,
 ) -> dict:
     """Evaluate the checkpoint of a training run and write the outputs into ``run_dir``.
 
     ``cfg``: the run's Hydra config (default: the one stored in ``checkpoint.pt``). The
     environment is rebuilt with ``agents.train.build_configs``, the policy is the agent's
     deterministic action; ``n_chained``, ``n_mild``, ``seed`` default to ``cfg.eval.*`` and
-    ``record`` to ``cfg.record.enabled``. Returns the content of ``table1.json``.
+    ``record`` to ``cfg.record.enabled``. ``recorder``: an open training recording that also
+    gets the recorded chain (at the checkpoint's episode). Returns the content of
+    ``table1.json``.
     """
     import torch
 
@@ -854,6 +866,7 @@ def evaluate_run(
             notes=notes, record=record,
             record_max_saccades=int(rec.get("max_saccades", 200)),
             record_every=int(rec.get("every", 2)),
+            recorder=recorder, recorder_episode=ck.get("state", {}).get("episodes"),
         )
     finally:
         task.rollout.close()

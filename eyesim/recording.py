@@ -1,4 +1,4 @@
-"""Trajectories -> Rerun recording (``.rrd``): the eye scene and its time series.
+"""Trajectories -> Rerun recording (``.rrd`` file or live viewer): eye scene and time series.
 
 A batch of saccades (:class:`~eyesim.trajectory.Trajectory`) becomes
 
@@ -9,24 +9,36 @@ A batch of saccades (:class:`~eyesim.trajectory.Trajectory`) becomes
   (``world/strings``) and the fixed pulleys (``world/pulleys``). Positions come from the model's
   site and geom frames: rod-frame points turned by :func:`eyesim.plant.motor_quat`, eye-frame
   points by the eye quaternion, world points fixed.
-* time series under ``plots/<group>/<batch>/<name>``: rotation vector ``r_x, r_y, r_z`` (deg,
-  axis * angle) and goal ``r_y, r_z``, eye speed (deg/s), motor angles ``u_H, u_R, u_L`` and
-  pulses ``p_H, p_R, p_L`` (deg), string tensions (N). One entity holds one quantity of a whole
-  batch: each row is one step and carries one value per saccade (one line per saccade).
+* the chain's time series under ``chain/<group>/...``, one value per row on the ``chain``
+  timeline only: eye rotation ``r_x, r_y, r_z`` and goal (deg, axis * angle), eye speed
+  (deg/s), motor angles and pulses (deg), string tensions (N).
+* the per-saccade overlay under ``plots/<group>/<batch>/<name>`` (same quantities): one entity
+  holds one quantity of a whole batch, each row is one step (``time``) and carries one value per
+  saccade (one line per saccade).
+* the main sequence under ``main_sequence/``: peak speed against amplitude of every saccade, a
+  marker on the current one, and the human band of REFERENCE.md, drawn as a 2-D plot (x:
+  amplitude in deg, y: peak speed in deg/s times :data:`SPEED_SCALE`, up).
+* with :meth:`Recorder.log_curve`, the learning curve under ``curve/<group>/<name>`` on the
+  ``episode`` timeline (one row per evaluation, the columns of ``metrics.csv``).
 
-Timelines: ``time`` (duration, time since saccade onset), ``saccade`` (sequence, index of the
-saccade in the file), ``step`` (sequence, logged steps of all saccades one after another, so
-playing it replays the batch) and, when given, ``episode`` (sequence; training snapshots).
-Scene rows carry all of them; time-series rows (which span the batch) carry ``time`` and
-``episode``. Data are sent column-wise (``send_columns``), one chunk per saccade and entity.
+Timelines: ``chain`` (duration: saccade ``k`` of the file at ``k * horizon + t``, horizon =
+the saccade's duration plus one step, so playing it shows the saccades one after another;
+scene, chain plots, goals, main-sequence marker), ``saccade`` (index in the file; the scene
+and goals), ``time`` (time since onset; the overlay only, where every saccade has its own
+line) and, when given, ``episode`` (training snapshots; every row of that batch, and the
+learning curve). Data are sent column-wise (``send_columns``), one chunk per saccade and
+entity for the scene and the chain.
 
-Files carry a default blueprint: the 3-D view beside the time-series views.
+Files carry a default blueprint (:func:`default_blueprint`, :func:`training_blueprint`): the
+chain tab (3-D eye framed on the whole plant, main sequence, scrolling chain plots) on the
+``chain`` timeline, and the per-saccade overlay tab.
 """
 
 from __future__ import annotations
 
 import tempfile
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -38,6 +50,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from eyesim import rotations
+from eyesim.analysis import HUMAN_BAND, main_sequence
 from eyesim.plant import load_model, motor_quat
 from eyesim.trajectory import MOTORS, STRINGS, Trajectory
 
@@ -52,12 +65,13 @@ RODS = "world/rods"
 STRINGS_PATH = "world/strings"
 PULLEYS = "world/pulleys"
 PLOTS = "plots"
-#: Time-series groups (one view each) and the names of their entities.
+MAIN_SEQUENCE = "main_sequence"
+CURVE = "curve"
+#: Per-saccade overlay groups (one view each, timeline ``time``) and their entities' names:
+#: the quantities of the main sequence. The chain plots hold these and the motors, tensions.
 PLOT_GROUPS: dict[str, tuple[str, ...]] = {
     "rotation": ("r_x", "r_y", "r_z", "goal_y", "goal_z"),
     "speed": ("speed",),
-    "motors": tuple(f"u_{m}" for m in MOTORS) + tuple(f"p_{m}" for m in MOTORS),
-    "tension": STRINGS,
 }
 PLOT_TITLES: dict[str, str] = {
     "rotation": "eye rotation r (deg, axis*angle)",
@@ -65,11 +79,43 @@ PLOT_TITLES: dict[str, str] = {
     "motors": "motor angle u, pulse p (deg)",
     "tension": "string tension (N)",
 }
+#: Chain time series (timeline ``chain``, one row per logged step): the values of one row of
+#: ``chain/plant`` (pulses NaN when not given), and the views that show them (the goal,
+#: ``chain/goal``, is drawn with the rotation).
+CHAIN_LINES: tuple[str, ...] = (
+    "r_x", "r_y", "r_z", "speed", *(f"u_{m}" for m in MOTORS), *(f"p_{m}" for m in MOTORS),
+    *STRINGS,
+)
+CHAIN_VIEWS: dict[str, tuple[str, ...]] = {
+    "rotation": ("r_x", "r_y", "r_z"),
+    "speed": ("speed",),
+    "motors": tuple(f"{x}_{m}" for x in "up" for m in MOTORS),
+    "tension": STRINGS,
+}
+CHAIN_PLANT = "chain/plant"
+CHAIN_GOAL = "chain/goal"
+#: Learning-curve groups: entity name -> (view title, the metrics.csv columns it holds);
+#: other numeric columns go to ``other``.
+CURVE_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "reward": ("reward (eq. 7): test set, training batch", ("reward", "train_reward")),
+    "costs": ("costs (eq. 7 terms)", ("cost_accuracy", "cost_energy", "cost_duration",
+                                      "cost_force", "cost_overshoot")),
+    "accuracy": ("accuracy error (deg)", ("accuracy_error_deg",)),
+    "overshoot": ("overshoot (%)", ("overshoot_pct",)),
+    "settling": ("95 % settling time (s)", ("settling_time_s",)),
+    "alpha": ("entropy temperature alpha", ("alpha",)),
+    "losses": ("SAC losses", ("critic_loss", "actor_loss")),
+    "progress": ("gradient updates, wall time (s)", ("updates", "wall_s")),
+}
+#: Main-sequence plot: plot units per deg/s on the y axis (x: 1 unit per deg).
+SPEED_SCALE = 0.1
+MS_AMPLITUDE_MAX = 70.0  # deg, x extent of the axes
+MS_SPEED_MAX = 800.0  # deg/s, y extent of the axes
 
 # ----------------------------------------------------------------------------- timelines
 TIME = "time"
+CHAIN = "chain"
 SACCADE = "saccade"
-STEP = "step"
 EPISODE = "episode"
 
 # ----------------------------------------------------------------------------- colours (RGBA)
@@ -88,6 +134,9 @@ GOAL_COLOR = (230, 160, 20, 255)
 ROD_COLOR = (80, 80, 80, 255)
 PULLEY_COLOR = (100, 100, 200, 255)
 INSERTION_COLOR = (200, 25, 25, 255)
+BAND_COLOR = (218, 218, 218, 255)
+BAND_EDGE_COLOR = (120, 120, 120, 255)
+AXIS_COLOR = (90, 90, 90, 255)
 
 
 class RecordingPathError(OSError):
@@ -365,35 +414,147 @@ def _column(descriptor, batch, per_row: int, rows: int) -> rr.ComponentColumn:
     return rr.ComponentColumn(descriptor, batch, offsets=offsets)
 
 
-def default_blueprint(timeline: str = TIME) -> rrb.Blueprint:
-    """The 3-D eye view beside one time-series view per plot group, on ``timeline``."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin=WORLD, name="eye (head frame)"),
-            rrb.Vertical(
-                *(
-                    rrb.TimeSeriesView(origin=f"{PLOTS}/{g}", name=PLOT_TITLES[g])
-                    for g in PLOT_GROUPS
-                )
-            ),
+def scene_framing(geometry: SceneGeometry, margin: float = 0.9) -> rrb.EyeControls3D:
+    """A 3-D camera (orbit) that frames globe, rods and pulleys from the front-left, above.
+
+    The target is the centre of the points' bounding box at rest (with the goal's reach in
+    front); the distance fits the box's bounding sphere, times ``margin``, into a 60 deg field
+    (the sphere is loose: the points lie near two planes).
+    """
+    pts = geometry.world_points(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(len(MOTORS)))
+    reach = float(np.linalg.norm(geometry.line_of_sight[1]))
+    pts = np.vstack([pts, [[reach, 0.0, 0.0]], geometry.globe_radius * np.eye(3),
+                     -geometry.globe_radius * np.eye(3)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = margin * 0.5 * float(np.linalg.norm(hi - lo))
+    view = np.array([0.75, 0.55, 0.38])
+    view /= np.linalg.norm(view)
+    distance = radius / np.tan(np.radians(30.0))
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + distance * view,
+                             look_target=centre, eye_up=[0.0, 0.0, 1.0])
+
+
+def _scene_view(geometry: SceneGeometry, name: str, margin: float = 0.9) -> rrb.Spatial3DView:
+    return rrb.Spatial3DView(origin=WORLD, name=name,
+                             eye_controls=scene_framing(geometry, margin))
+
+
+def _main_sequence_view(name: str) -> rrb.Spatial2DView:
+    pad = 12.0
+    return rrb.Spatial2DView(
+        origin=MAIN_SEQUENCE, name=name,
+        visual_bounds=rrb.VisualBounds2D(
+            x_range=[-pad, MS_AMPLITUDE_MAX + 4.0],
+            y_range=[-SPEED_SCALE * MS_SPEED_MAX - 6.0, pad]),
+    )
+
+
+def _chain_tab(geometry: SceneGeometry, window_s: float, name: str) -> rrb.Horizontal:
+    """3-D eye and main sequence beside the chain plots, which scroll with the time cursor."""
+    window = rrb.VisibleTimeRange(
+        CHAIN,
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-float(window_s)),
+        end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.1 * float(window_s)),
+    )
+    return rrb.Horizontal(
+        rrb.Vertical(
+            _scene_view(geometry, "eye (head frame)"),
+            _main_sequence_view("main sequence: the current saccade"),
+            row_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=timeline),
+        rrb.Vertical(*(
+            rrb.TimeSeriesView(
+                origin="chain", name=f"chain: {PLOT_TITLES[g]}", time_ranges=window,
+                contents=[CHAIN_PLANT, CHAIN_GOAL] if g == "rotation" else [CHAIN_PLANT],
+                overrides={CHAIN_PLANT: rr.SeriesLines.from_fields(
+                    visible_series=[x in shown for x in CHAIN_LINES])},
+            )
+            for g, shown in CHAIN_VIEWS.items()
+        )),
+        column_shares=[1, 1],
+        name=name,
+    )
+
+
+def _overlay_tab(name: str) -> rrb.Horizontal:
+    """Every saccade from its onset (timeline ``time``), one line each, and the main sequence."""
+    return rrb.Horizontal(
+        rrb.Vertical(*(
+            rrb.TimeSeriesView(origin=f"{PLOTS}/{g}", name=f"overlay: {PLOT_TITLES[g]}")
+            for g in PLOT_GROUPS
+        )),
+        _main_sequence_view("main sequence: peak speed against amplitude, human band"),
+        name=name,
+    )
+
+
+CHAIN_TAB = "chain (timeline chain: press play)"
+OVERLAY_TAB = "per-saccade overlay (timeline time)"
+CURVE_TAB = "learning curve (timeline episode)"
+
+
+def default_blueprint(
+    geometry: SceneGeometry | None = None,
+    timeline: str = CHAIN,
+    *,
+    window_s: float = 3.0,
+    playback_speed: float = 0.25,
+) -> rrb.Blueprint:
+    """Tabs: the chain as a movie (default, on ``timeline``) and the per-saccade overlay.
+
+    ``window_s``: seconds of chain the scrolling plots show before the cursor;
+    ``playback_speed``: the time panel's speed (saccades last tens of ms).
+    """
+    geometry = geometry if geometry is not None else SceneGeometry.from_model(load_model())
+    return rrb.Blueprint(
+        rrb.Tabs(_chain_tab(geometry, window_s, CHAIN_TAB), _overlay_tab(OVERLAY_TAB),
+                 active_tab=0 if timeline == CHAIN else 1),
+        rrb.TimePanel(timeline=timeline, state="collapsed", playback_speed=playback_speed),
+        collapse_panels=True,
+    )
+
+
+def training_blueprint(
+    geometry: SceneGeometry | None = None,
+    *,
+    window_s: float = 3.0,
+    playback_speed: float = 0.25,
+) -> rrb.Blueprint:
+    """Tabs: the learning curve on ``episode`` (default) with the Fig. 7 goals' eye, the chain
+    of every logged saccade, and the per-saccade overlay."""
+    geometry = geometry if geometry is not None else SceneGeometry.from_model(load_model())
+    curve = rrb.Horizontal(
+        rrb.Grid(*(
+            rrb.TimeSeriesView(origin=f"{CURVE}/{g}", name=title)
+            for g, (title, _) in CURVE_GROUPS.items()
+        )),
+        _scene_view(geometry, "Fig. 7 goals at this evaluation", margin=1.6),  # a tall pane
+        column_shares=[3, 2],
+        name=CURVE_TAB,
+    )
+    return rrb.Blueprint(
+        rrb.Tabs(curve, _chain_tab(geometry, window_s, CHAIN_TAB), _overlay_tab(OVERLAY_TAB),
+                 active_tab=0),
+        rrb.TimePanel(timeline=EPISODE, state="collapsed", playback_speed=playback_speed),
         collapse_panels=True,
     )
 
 
 # ----------------------------------------------------------------------------- recorder
 class Recorder:
-    """An open ``.rrd`` recording to which batches of saccades are appended.
+    """An open recording (``.rrd`` file and/or live sinks) to which batches are appended.
 
-    ``path``: the file (checked with :func:`check_writable` first); ``recording``: log into
-    this stream instead of a new one (then ``path`` may be ``None`` and the caller keeps its
-    sinks). ``tension_range``: tensions (N) spanning the string colormap; ``None`` takes
-    ``(0, max)`` of the first batch and keeps it, so later batches are comparable.
-    ``timeline``: the time panel's timeline in the default blueprint. ``goal_length``: how far
-    (m) from the centre goal arrows reach (default: the model's line of sight).
-    ``wire_radius``: line radius (m) of the globe's wireframe; ``series_width``: plot line width
-    (UI points). Other sizes are the model's.
+    ``path``: the file (checked with :func:`check_writable` first); ``sinks``: further Rerun
+    sinks that get the same data (``rr.GrpcSink`` to a viewer, ``rr.GrpcServerSink`` for a
+    browser; see :mod:`eyesim.live`); ``recording``: log into this stream instead of a new one
+    (then ``path`` may be ``None`` and the caller keeps its sinks). ``blueprint``:
+    ``"saccades"`` (:func:`default_blueprint` on ``timeline``), ``"training"``
+    (:func:`training_blueprint`) or a blueprint. ``tension_range``: tensions (N) spanning the
+    string colormap; ``None`` takes ``(0, max)`` of the first batch and keeps it, so later
+    batches are comparable. ``goal_length``: how far (m) from the centre goal arrows reach
+    (default: the model's line of sight). ``wire_radius``: line radius (m) of the globe's
+    wireframe; ``series_width``: plot line width (UI points). Other sizes are the model's.
     """
 
     def __init__(
@@ -403,15 +564,18 @@ class Recorder:
         model: mujoco.MjModel | None = None,
         app_id: str = "eyesim",
         recording: rr.RecordingStream | None = None,
+        sinks: Sequence = (),
+        blueprint: str | rrb.Blueprint = "saccades",
         tension_range: tuple[float, float] | None = None,
         colormap: str = "viridis",
-        timeline: str = TIME,
+        timeline: str = CHAIN,
         goal_length: float | None = None,
         wire_radius: float = 0.0003,
         series_width: float = 1.0,
     ):
-        if path is None and recording is None:
-            raise ValueError("give a path to write or a recording stream to log into")
+        sinks = list(sinks)
+        if path is None and recording is None and not sinks:
+            raise ValueError("give a path to write, sinks or a recording stream to log into")
         self.path = check_writable(path) if path is not None else None
         self.geometry = SceneGeometry.from_model(model if model is not None else load_model())
         self.tension_range = tension_range
@@ -427,8 +591,16 @@ class Recorder:
         self.rec = recording if recording is not None else rr.RecordingStream(
             app_id, recording_id=uuid.uuid4()
         )
-        blueprint = default_blueprint(timeline)
-        if self.path is not None:
+        if isinstance(blueprint, str):
+            if blueprint not in ("saccades", "training"):
+                raise ValueError(f"blueprint must be 'saccades', 'training' or a Blueprint, "
+                                 f"got {blueprint!r}")
+            blueprint = (training_blueprint(self.geometry) if blueprint == "training"
+                         else default_blueprint(self.geometry, timeline))
+        if sinks:
+            files = [rr.FileSink(self.path)] if self.path is not None else []
+            self.rec.set_sinks(*files, *sinks, default_blueprint=blueprint)
+        elif self.path is not None:
             try:
                 self.rec.save(self.path, default_blueprint=blueprint)
             except Exception as exc:  # rerun reports sink failures as RuntimeError
@@ -438,9 +610,13 @@ class Recorder:
         self.n_saccades = 0
         self.n_steps = 0
         self.n_batches = 0
+        self.chain_end = 0.0  # s: where the next saccade starts on the chain timeline
+        self.n_curve_rows = 0
         self._labels: set[str] = set()
+        self._styled: set[str] = set()  # entities whose static style is logged
         self._closed = False
         self._log_static()
+        self._log_main_sequence_frame()
 
     # ------------------------------------------------------------------ static scene
     def _log_static(self) -> None:
@@ -516,11 +692,12 @@ class Recorder:
         self._labels.add(label)
         first = self.n_saccades
         ep = [] if episode is None else [rr.TimeColumn(EPISODE, sequence=np.full(rows, episode))]
+        rel = t - float(traj.t[0])  # time since onset of the logged steps
+        chain0 = self.chain_end + _horizon(traj.t) * np.arange(n)  # saccade starts on the chain
 
-        series = self._log_scene(traj, k, rr.TimeColumn(TIME, duration=t), ep, first)
-        if pulses is not None:
-            for m, name in enumerate(MOTORS):
-                series[f"p_{name}"] = np.degrees(pulses[:, k, m].T)
+        plant = self._log_scene(traj, k, rel, chain0, ep, first, pulses)
+        overlay = _blocked_transpose(plant[..., :4])  # (4, rows, N): r_x, r_y, r_z, speed
+        series = dict(zip(("r_x", "r_y", "r_z", "speed"), overlay, strict=True))
         index = [rr.TimeColumn(TIME, duration=t), *ep]
         for group, names in PLOT_GROUPS.items():
             for name in names:
@@ -528,18 +705,21 @@ class Recorder:
                     self._send_series(f"{PLOTS}/{group}/{label}/{name}", series[name], index,
                                       first)
         if goals_deg is not None:
-            self._log_goals(goals_deg, t, rows, episode, label, first)
+            self._log_goals(goals_deg, t, rel, chain0, episode, label, first)
+        self._log_main_sequence(traj, chain0, episode, label, first)
 
         self.n_saccades += n
         self.n_steps += n * rows
         self.n_batches += 1
+        self.chain_end = float(chain0[-1] + _horizon(traj.t)) if n else self.chain_end
         return label
 
-    def _log_scene(self, traj, k, time_col, ep, first) -> dict[str, np.ndarray]:
-        """Eye transform, strings and rods, one chunk per saccade and entity.
+    def _log_scene(self, traj, k, rel, chain0, ep, first, pulses) -> np.ndarray:
+        """Eye transform, strings, rods and the chain plots, one chunk per saccade and entity.
 
         Works a saccade at a time (its arrays stay in cache, which beats whole-batch numpy
-        here) and returns the time series (rows, N) it derives on the way.
+        here; one chunk of the whole batch would also encode several times slower) and
+        returns the chain's values: (N, rows, len(CHAIN_LINES)), degrees, deg/s and N.
         """
         g, rec = self.geometry, self.rec
         n = traj.n
@@ -556,18 +736,24 @@ class Recorder:
         d_quat = rr.Transform3D.descriptor_quaternion()
         d_strips = rr.LineStrips3D.descriptor_strips()
         d_colors = rr.LineStrips3D.descriptor_colors()
-        rotvec = np.empty((n, rows, 3))
-        speed = np.empty((n, rows))
+        plant = np.empty((n, rows, len(CHAIN_LINES)))
+        if pulses is None:
+            plant[..., 7:10] = np.nan
+        deg = 180.0 / np.pi
         for i in range(n):
             index = [
-                time_col,
                 rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
-                rr.TimeColumn(STEP, sequence=self.n_steps + i * rows + np.arange(rows)),
+                rr.TimeColumn(CHAIN, duration=chain0[i] + rel),
                 *ep,
             ]
             quat = traj.quat[i, k]
-            rotvec[i] = rotations.quat_to_rotvec(quat)
-            speed[i] = np.linalg.norm(traj.omega[i, k], axis=-1)
+            row = plant[i]
+            np.multiply(rotations.quat_to_rotvec(quat), deg, out=row[:, 0:3])
+            np.multiply(np.linalg.norm(traj.omega[i, k], axis=-1), deg, out=row[:, 3])
+            np.multiply(traj.u[i, k], deg, out=row[:, 4:7])
+            if pulses is not None:
+                np.multiply(pulses[i, k], deg, out=row[:, 7:10])
+            row[:, 10:] = traj.tension[i, k]
             eye_q = rotations.quat_mul(eye_rest, quat) if turned else quat
             columns = [_column(d_quat, rr.components.RotationQuatBatch(
                 eye_q[:, [1, 2, 3, 0]].astype(np.float32)), 1, rows)]
@@ -585,24 +771,20 @@ class Recorder:
             rec.send_columns(RODS, indexes=index, columns=[
                 _column(d_strips, _strips(pts[:, n_str:], rod_len), len(rod_len), rows),
             ])
+            self._send_chain(CHAIN_PLANT, row[None], [index[1]], CHAIN_LINES)
+        return plant
 
-        series = {f"r_{a}": np.degrees(rotvec[..., c].T) for c, a in enumerate("xyz")}
-        series["speed"] = np.degrees(speed.T)
-        for m, name in enumerate(MOTORS):
-            series[f"u_{name}"] = np.degrees(traj.u[:, k, m].T)
-        for s, name in enumerate(STRINGS):
-            series[name] = np.ascontiguousarray(traj.tension[:, k, s].T)
-        return series
+    def _log_goals(self, goals_deg, t, rel, chain0, episode, label, first) -> None:
+        """Goal arrows (one per saccade, at its first step) and goal lines in the rotation plots.
 
-    def _log_goals(self, goals_deg, t, rows, episode, label, first) -> None:
-        """Goal arrows (one per saccade, at its first step) and goal lines in the rotation plot."""
+        On the chain the goal is a step: each saccade's goal from its onset to the next one's.
+        """
         n = goals_deg.shape[0]
         d = goal_direction(goals_deg)
         r = self.geometry.globe_radius
         index = [
-            rr.TimeColumn(TIME, duration=np.full(n, t[0])),
             rr.TimeColumn(SACCADE, sequence=first + np.arange(n)),
-            rr.TimeColumn(STEP, sequence=self.n_steps + np.arange(n) * rows),
+            rr.TimeColumn(CHAIN, duration=chain0),
         ]
         if episode is not None:
             index.append(rr.TimeColumn(EPISODE, sequence=np.full(n, episode)))
@@ -616,6 +798,109 @@ class Recorder:
         for c, name in enumerate(("goal_y", "goal_z")):
             self._send_series(f"{PLOTS}/rotation/{label}/{name}",
                               np.tile(goals_deg[:, c], (2, 1)), ends, first)
+        # one point per saccade held until the next (step interpolation), and the last's end
+        on_chain = [rr.TimeColumn(CHAIN, duration=np.append(chain0, chain0[-1] + rel[-1]))]
+        held = np.vstack([goals_deg, goals_deg[-1:]])[:, None]
+        self._send_chain(CHAIN_GOAL, held, on_chain, ("goal_y", "goal_z"),
+                         interpolation=rr.components.InterpolationMode.StepAfter)
+
+    def _send_chain(self, path, values, index, names, interpolation=None) -> None:
+        """One chain entity: ``values`` (N, rows, m) row by row, lines ``names``."""
+        n, rows, m = values.shape
+        if path not in self._styled:
+            self._styled.add(path)
+            self.rec.log(path, rr.SeriesLines(colors=[SERIES_COLORS[x] for x in names],
+                                              widths=self.series_width, names=list(names),
+                                              interpolation_mode=interpolation),
+                         static=True)
+        flat = pa.array(np.ascontiguousarray(values, dtype=float).reshape(-1))
+        self.rec.send_columns(path, indexes=index, columns=[
+            _column(rr.Scalars.descriptor_scalars(), rr.components.ScalarBatch(flat), m, n * rows)
+        ])
+
+    # ------------------------------------------------------------------ main sequence
+    def _log_main_sequence_frame(self) -> None:
+        """Axes with ticks every 10 deg and 100 deg/s, and the human band (static)."""
+        rec, ys = self.rec, SPEED_SCALE
+        a_max, y_max = MS_AMPLITUDE_MAX, ys * MS_SPEED_MAX
+        tick = 1.2
+        xt = np.arange(10.0, a_max + 1e-9, 10.0)
+        yt = np.arange(100.0, MS_SPEED_MAX + 1e-9, 100.0)
+        strips = [[[0.0, 0.0], [a_max, 0.0]], [[0.0, 0.0], [0.0, -y_max]]]
+        strips += [[[x, 0.0], [x, tick]] for x in xt] + [[[0.0, -ys * v], [-tick, -ys * v]]
+                                                        for v in yt]
+        rec.log(f"{MAIN_SEQUENCE}/axes", rr.LineStrips2D(strips, colors=[AXIS_COLOR], radii=0.15,
+                                                         draw_order=5.0), static=True)
+        ticks = [(x, 3.5, f"{x:g}") for x in xt] + [(-5.5, -ys * v, f"{v:g}") for v in yt]
+        ticks += [(0.5 * a_max, 8.0, "amplitude (deg)"), (4.0, -y_max - 4.0, "peak speed (deg/s)")]
+        rec.log(f"{MAIN_SEQUENCE}/axes/labels",
+                rr.Points2D([(x, y) for x, y, _ in ticks], labels=[txt for *_, txt in ticks],
+                            radii=0.01, colors=[AXIS_COLOR], show_labels=True), static=True)
+        (v_lo, v_hi), (c_lo, c_hi) = HUMAN_BAND["vmax_deg_s"], HUMAN_BAND["c_deg"]
+        a = np.linspace(0.0, a_max, 141)
+        low, high = main_sequence(a, v_lo, c_hi), main_sequence(a, v_hi, c_lo)
+        fill = [[[x, -ys * lo], [x, -ys * hi]] for x, lo, hi in zip(a, low, high, strict=True)]
+        rec.log(f"{MAIN_SEQUENCE}/human_band", rr.LineStrips2D(
+            fill, colors=[BAND_COLOR], radii=0.6 * (a[1] - a[0]), draw_order=1.0), static=True)
+        rec.log(f"{MAIN_SEQUENCE}/human_band/edges", rr.LineStrips2D(
+            [np.column_stack([a, -ys * low]), np.column_stack([a, -ys * high])],
+            colors=[BAND_EDGE_COLOR], radii=0.2, draw_order=2.0,
+            labels=[f"human band: Vmax {v_lo:g}-{v_hi:g} deg/s, C {c_lo:g}-{c_hi:g} deg", ""],
+            show_labels=True), static=True)
+
+    def _log_main_sequence(self, traj, chain0, episode, label, first) -> None:
+        """Peak speed against amplitude of the batch's saccades; a marker on the current one."""
+        n = traj.n
+        if n == 0:
+            return
+        ends = rotations.quat_to_rotvec(traj.quat[:, [0, -1]])
+        amplitude = np.degrees(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=-1))
+        omega = traj.omega
+        peak = np.degrees(np.sqrt(np.einsum("ntc,ntc->nt", omega, omega).max(axis=1)))
+        xy = np.column_stack([amplitude, -SPEED_SCALE * peak])
+        self.rec.log(f"{MAIN_SEQUENCE}/{label}", rr.Points2D(
+            xy, radii=0.6, colors=[GAZE_COLOR], draw_order=10.0,
+            labels=[f"#{first + i}: {a:.1f} deg, {v:.0f} deg/s"
+                    for i, (a, v) in enumerate(zip(amplitude, peak, strict=True))],
+            show_labels=False), static=True)
+        index = [rr.TimeColumn(CHAIN, duration=chain0),
+                 rr.TimeColumn(SACCADE, sequence=first + np.arange(n))]
+        if episode is not None:
+            index.append(rr.TimeColumn(EPISODE, sequence=np.full(n, episode)))
+        self.rec.send_columns(f"{MAIN_SEQUENCE}/current", indexes=index,
+                              columns=rr.Points2D.columns(positions=xy))
+        if f"{MAIN_SEQUENCE}/current" not in self._styled:
+            self._styled.add(f"{MAIN_SEQUENCE}/current")
+            self.rec.log(f"{MAIN_SEQUENCE}/current", rr.Points2D.from_fields(
+                radii=1.6, colors=[GOAL_COLOR], draw_order=20.0), static=True)
+
+    # ------------------------------------------------------------------ learning curve
+    def log_curve(self, rows: Sequence[dict], episode_key: str = "episodes") -> int:
+        """Log the learning-curve rows (metrics.csv rows) not logged yet; return how many.
+
+        Each numeric column becomes ``curve/<group>/<column>`` (:data:`CURVE_GROUPS`), one row
+        per evaluation on the ``episode`` timeline at ``row[episode_key]``.
+        """
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        new = list(rows)[self.n_curve_rows:]
+        if not new:
+            return 0
+        group_of = {c: g for g, (_, cols) in CURVE_GROUPS.items() for c in cols}
+        episodes = [int(r[episode_key]) for r in new]
+        names = [c for c in new[0] if c != episode_key
+                 and all(isinstance(r.get(c), (int, float, np.number)) for r in new)]
+        index = [rr.TimeColumn(EPISODE, sequence=episodes)]
+        for c in names:
+            path = f"{CURVE}/{group_of.get(c, 'other')}/{c}"
+            if path not in self._styled:
+                self._styled.add(path)
+                self.rec.log(path, rr.SeriesLines(names=[c], widths=1.5 * self.series_width),
+                             static=True)
+            self.rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(
+                scalars=np.array([float(r[c]) for r in new])))
+        self.n_curve_rows += len(new)
+        return len(new)
 
     def _send_series(self, path, values, index, first) -> None:
         """One entity: row ``k`` of ``values`` (rows, N) holds step k of every saccade."""
@@ -651,6 +936,21 @@ class Recorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _blocked_transpose(x: np.ndarray, block: int = 64) -> np.ndarray:
+    """``x`` (N, rows, m) -> contiguous (m, rows, N), a block of saccades at a time (cache)."""
+    n, rows, m = x.shape
+    out = np.empty((m, rows, n))
+    for s in range(0, n, block):
+        out[:, :, s:s + block] = x[s:s + block].transpose(2, 1, 0)
+    return out
+
+
+def _horizon(t: np.ndarray) -> float:
+    """Chain period of saccades sampled at ``t``: their duration plus one step (s)."""
+    t = np.asarray(t, dtype=float)
+    return float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 1e-3))
 
 
 def _check_every(every) -> int:
@@ -692,6 +992,8 @@ __all__ = [
     "check_writable",
     "colormap_lut",
     "default_blueprint",
+    "scene_framing",
+    "training_blueprint",
     "goal_direction",
     "quat_matrix",
     "record_saccades",

@@ -12,13 +12,17 @@ from collections import defaultdict
 import matplotlib
 import mujoco
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute  # noqa: F401 (pa.compute)
 import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
+from eyesim import metrics
 from eyesim.plant import load_model, motor_quat
 from eyesim.recording import (
+    CHAIN_LINES,
     GOAL,
     PULLEYS,
     RODS,
@@ -28,6 +32,7 @@ from eyesim.recording import (
     SceneGeometry,
     check_writable,
     record_saccades,
+    scene_framing,
 )
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import MOTORS, STRINGS
@@ -72,13 +77,35 @@ def temporal(chunks, entity):
         if static:
             continue
         for name in rb.schema.names:
-            if name != "rerun.controls.RowId":
-                cols[name].extend(rb.column(name).to_pylist())
+            if name == "rerun.controls.RowId":
+                continue
+            col = rb.column(name)
+            if pa.types.is_duration(col.type):  # durations as float seconds (ns exact)
+                col = pa.compute.divide(col.cast(pa.int64()).cast(pa.float64()), 1e9)
+            cols[name].extend(col.to_pylist())
     return cols
 
 
 def seconds(durations):
-    return np.array([d.total_seconds() for d in durations])
+    return np.asarray(durations, dtype=float)
+
+
+def onset_time(cols, dt=None):
+    """Time since onset of each row: its chain time less its saccade's start ``k * H``."""
+    t = seconds(cols["chain"])
+    horizon = T * 1e-3 + 1e-3 if dt is None else dt
+    return t - np.array(cols["saccade"]) * horizon
+
+
+def blueprint_rows(path):
+    """Every blueprint row as {component: first value}, with its entity path."""
+    reader = RrdReader(path)
+    out = []
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        rb = chunk.to_record_batch()
+        names = [n for n in rb.schema.names if n not in ("rerun.controls.RowId", "log_time")]
+        out.append((chunk.entity_path, {n: rb.column(n).to_pylist()[0] for n in names}))
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -95,42 +122,133 @@ def test_file_holds_scene_series_and_blueprint(recorded):
     assert [r.application_id for r in reader.recordings()] == ["eyesim"]
     expected = {
         "/world/eye", "/world/eye/globe", "/world/eye/line_of_sight", "/" + GOAL, "/" + RODS,
-        "/" + STRINGS_PATH, "/" + PULLEYS,
+        "/" + STRINGS_PATH, "/" + PULLEYS, "/chain/plant", "/chain/goal",
         *(f"/plots/rotation/batch_0/{c}" for c in ("r_x", "r_y", "r_z", "goal_y", "goal_z")),
         "/plots/speed/batch_0/speed",
-        *(f"/plots/motors/batch_0/{p}_{m}" for p in "up" for m in MOTORS),
-        *(f"/plots/tension/batch_0/{s}" for s in STRINGS),
+        "/main_sequence/batch_0", "/main_sequence/current", "/main_sequence/human_band",
     }
     assert expected <= set(chunks)
-    # the blueprint: a 3-D view of the world and one time-series view per plot group
-    views = {}
-    for chunk in reader.stream(store=reader.blueprints()[0]):
-        rb = chunk.to_record_batch()
-        if "ViewBlueprint:class_identifier" in rb.schema.names:
-            kind = rb.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
-            origin = rb.column("ViewBlueprint:space_origin").to_pylist()[0][0]
-            views[origin] = kind
-    assert views == {
-        "world": "3D", "plots/rotation": "TimeSeries", "plots/speed": "TimeSeries",
-        "plots/motors": "TimeSeries", "plots/tension": "TimeSeries",
-    }
+    # the blueprint: chain tab (3-D, main sequence, four chain plots) and overlay tab
+    views = []
+    panel = {}
+    for entity, row in blueprint_rows(path):
+        if "ViewBlueprint:class_identifier" in row:
+            views.append((row["ViewBlueprint:class_identifier"][0],
+                          row["ViewBlueprint:space_origin"][0]))
+        if entity == "/time_panel":
+            panel = row
+    assert sorted(views) == sorted([
+        ("3D", "world"), ("2D", "main_sequence"), ("2D", "main_sequence"),
+        *[("TimeSeries", "chain")] * 4, ("TimeSeries", "plots/rotation"),
+        ("TimeSeries", "plots/speed"),
+    ])
+    assert panel["TimePanelBlueprint:timeline"] == ["chain"]
+
+
+def test_chain_timeline_is_continuous(recorded, traj):
+    """Saccade k sits in [k H, (k + 1) H) on ``chain``: times increase strictly across them."""
+    _, chunks = recorded
+    horizon = traj.t[-1] + traj.dt
+    for entity in ("/world/eye", "/" + STRINGS_PATH, "/chain/plant"):
+        chain = seconds(temporal(chunks, entity)["chain"])
+        assert len(chain) == N * (T + 1)
+        order = np.sort(chain)
+        assert np.all(np.diff(order) > 0)
+        for i in range(N):
+            mine = order[i * (T + 1):(i + 1) * (T + 1)]
+            assert i * horizon - 1e-9 <= mine[0] and mine[-1] < (i + 1) * horizon
+            np.testing.assert_allclose(mine - i * horizon, traj.t, atol=2e-9)
+    eye = temporal(chunks, "/world/eye")
+    sac = np.array(eye["saccade"])
+    chain = seconds(eye["chain"])
+    for i in range(N):
+        inside = (chain >= i * horizon) & (chain < (i + 1) * horizon)
+        assert np.all(sac[inside] == i)
+    goal = temporal(chunks, "/" + GOAL)
+    np.testing.assert_allclose(seconds(goal["chain"]), np.arange(N) * horizon, atol=2e-9)
+
+
+def test_chain_plots_hold_the_plant(recorded, traj):
+    _, chunks = recorded
+    plant = temporal(chunks, "/chain/plant")
+    order = np.argsort(seconds(plant["chain"]))
+    values = np.array(plant["Scalars:scalars"])[order].reshape(N, T + 1, len(CHAIN_LINES))
+    scipy_rv = Rotation.from_quat(traj.quat.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_rotvec()
+    np.testing.assert_allclose(values[..., :3], np.degrees(scipy_rv).reshape(N, T + 1, 3),
+                               atol=1e-9)
+    np.testing.assert_allclose(values[..., 3], np.degrees(np.linalg.norm(traj.omega, axis=-1)))
+    p_r = CHAIN_LINES.index("p_R")
+    np.testing.assert_allclose(values[..., p_r], np.degrees(0.1 * traj.u[:, :, 1]))
+    so = CHAIN_LINES.index("SO")
+    np.testing.assert_allclose(values[..., so], traj.tension[:, :, STRINGS.index("SO")])
+    goal = temporal(chunks, "/chain/goal")
+    np.testing.assert_allclose(np.array(goal["Scalars:scalars"]), np.vstack([GOALS, GOALS[-1:]]))
+
+
+def test_main_sequence_points(recorded, traj):
+    """x = amplitude (deg), y = -peak speed * SPEED_SCALE; a marker per saccade on the chain."""
+    from eyesim.recording import SPEED_SCALE
+
+    _, chunks = recorded
+    static = [rb for is_static, rb in chunks["/main_sequence/batch_0"] if is_static]
+    xy = np.array(static[-1].column("Points2D:positions").to_pylist()[0])
+    np.testing.assert_allclose(xy[:, 0], metrics.amplitude(traj.rotvec_deg), rtol=1e-6)
+    np.testing.assert_allclose(-xy[:, 1] / SPEED_SCALE, metrics.peak_velocity(np.degrees(
+        traj.omega)), rtol=1e-6)
+    current = temporal(chunks, "/main_sequence/current")
+    assert current["saccade"] == list(range(N))
+    np.testing.assert_allclose(np.array([p[0] for p in current["Points2D:positions"]]), xy,
+                               rtol=1e-6)
+
+
+def test_3d_view_frames_the_whole_plant(model):
+    """Every point of the plant, rods turned +-30 deg, lies inside the camera's 60 deg cone."""
+    geometry = SceneGeometry.from_model(model)
+    eye = scene_framing(geometry)
+    pos = np.array(eye.position.as_arrow_array().to_pylist()[0])
+    target = np.array(eye.look_target.as_arrow_array().to_pylist()[0])
+    axis = (target - pos) / np.linalg.norm(target - pos)
+    pts = [geometry.world_points(np.array([1.0, 0.0, 0.0, 0.0]), u)
+           for u in np.radians([[0, 0, 0], [30, 30, 30], [-30, -30, -30], [30, -30, 30]])]
+    pts = np.vstack([*pts, geometry.globe_radius * np.vstack([np.eye(3), -np.eye(3)])])
+    rays = (pts - pos) / np.linalg.norm(pts - pos, axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(rays @ axis, -1, 1))).max() < 30.0
+    # and not from so far that the plant is a speck: the nearest point within 4 sizes
+    size = np.ptp(pts, axis=0).max()
+    assert np.linalg.norm(pts - pos, axis=1).min() < 4 * size
+
+
+def test_learning_curve_rows(model, tmp_path):
+    path = tmp_path / "curve.rrd"
+    rows = [{"episodes": 0, "reward": -3.0, "alpha": 0.2, "critic_loss": float("nan")},
+            {"episodes": 256, "reward": -1.5, "alpha": 0.1, "critic_loss": 0.5}]
+    with Recorder(path, model=model, blueprint="training") as rec:
+        assert rec.log_curve(rows[:1]) == 1
+        assert rec.log_curve(rows) == 1  # only the new one
+        assert rec.log_curve(rows) == 0
+    chunks = read(path)
+    reward = temporal(chunks, "/curve/reward/reward")
+    assert reward["episode"] == [0, 256]
+    assert [v[0] for v in reward["Scalars:scalars"]] == [-3.0, -1.5]
+    loss = [v[0] for v in temporal(chunks, "/curve/losses/critic_loss")["Scalars:scalars"]]
+    assert np.isnan(loss[0]) and loss[1] == 0.5
+    panel = dict(blueprint_rows(path))["/time_panel"]
+    assert panel["TimePanelBlueprint:timeline"] == ["episode"]
 
 
 def test_one_time_point_per_step_and_orientation_matches(recorded, traj):
     _, chunks = recorded
     eye = temporal(chunks, "/world/eye")
     sac = np.array(eye["saccade"])
-    t = seconds(eye["time"])
+    t = onset_time(eye, traj.t[-1] + traj.dt)
     quat = np.array([q[0] for q in eye["Transform3D:quaternion"]])  # xyzw
     assert len(sac) == N * (T + 1)
     for i in range(N):
         mine = sac == i
         order = np.argsort(t[mine])
-        np.testing.assert_allclose(t[mine][order], traj.t, atol=1e-9)
+        np.testing.assert_allclose(t[mine][order], traj.t, atol=2e-9)
         wxyz = quat[mine][order][:, [3, 0, 1, 2]]
         np.testing.assert_allclose(wxyz, traj.quat[i], atol=2e-7)
-    steps = np.array(eye["step"])
-    assert sorted(steps) == list(range(N * (T + 1)))
 
 
 def test_strings_and_rods_match_mujoco(recorded, traj, model):
@@ -146,7 +264,7 @@ def test_strings_and_rods_match_mujoco(recorded, traj, model):
         ten = model.tendon(s).id
         wraps = range(model.tendon_adr[ten], model.tendon_adr[ten] + model.tendon_num[ten])
         sites[s] = [int(model.wrap_objid[w]) for w in wraps]
-    sac, t = np.array(strings["saccade"]), seconds(strings["time"])
+    sac, t = np.array(strings["saccade"]), onset_time(strings)
     for i in range(N):
         for k in (0, 37, T):
             row = int(np.flatnonzero((sac == i) & np.isclose(t, traj.t[k]))[0])
@@ -192,10 +310,8 @@ def test_series_values(recorded, traj):
     scipy_rv = Rotation.from_quat(traj.quat.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_rotvec()
     np.testing.assert_allclose(values.T, np.degrees(scipy_rv[:, 1]).reshape(N, T + 1),
                                atol=1e-9)
-    tension = np.array(temporal(chunks, "/plots/tension/batch_0/SO")["Scalars:scalars"])
-    np.testing.assert_allclose(tension.T, traj.tension[:, :, STRINGS.index("SO")])
-    pulse = np.array(temporal(chunks, "/plots/motors/batch_0/p_R")["Scalars:scalars"])
-    np.testing.assert_allclose(pulse.T, np.degrees(0.1 * traj.u[:, :, 1]))
+    speed = np.array(temporal(chunks, "/plots/speed/batch_0/speed")["Scalars:scalars"])
+    np.testing.assert_allclose(speed.T, np.degrees(np.linalg.norm(traj.omega, axis=-1)))
     goal = np.array(temporal(chunks, "/plots/rotation/batch_0/goal_z")["Scalars:scalars"])
     np.testing.assert_allclose(goal, np.tile(GOALS[:, 1], (2, 1)))
 
@@ -219,7 +335,7 @@ def _packed(rgba) -> int:
 
 def _color_at(strings, traj, flat_index):
     i, k, s = np.unravel_index(flat_index, traj.tension.shape)
-    sac, t = np.array(strings["saccade"]), seconds(strings["time"])
+    sac, t = np.array(strings["saccade"]), onset_time(strings)
     row = int(np.flatnonzero((sac == i) & np.isclose(t, traj.t[k]))[0])
     return strings["LineStrips3D:colors"][row][s]
 
@@ -242,9 +358,9 @@ def test_every_decimates(traj, model, tmp_path):
     path = record_saccades(tmp_path / "d.rrd", traj, model=model, every=7)
     chunks = read(path)
     eye = temporal(chunks, "/world/eye")
-    sac, t = np.array(eye["saccade"]), seconds(eye["time"])
+    sac, t = np.array(eye["saccade"]), onset_time(eye)
     for i in range(N):
-        np.testing.assert_allclose(np.sort(t[sac == i]), traj.t[::7], atol=1e-9)
+        np.testing.assert_allclose(np.sort(t[sac == i]), traj.t[::7], atol=2e-9)
     r_x = temporal(chunks, "/plots/rotation/batch_0/r_x")
     np.testing.assert_allclose(seconds(r_x["time"]), traj.t[::7], atol=1e-9)
     with pytest.raises(ValueError, match="every"):
@@ -264,7 +380,9 @@ def test_recorder_appends_episodes(traj, model, tmp_path):
     ep = np.array(eye["episode"])
     assert np.all(ep[np.array(eye["saccade"]) < 2] == 10)
     assert np.all(ep[np.array(eye["saccade"]) >= 2] == 20)
-    assert sorted(eye["step"]) == list(range(4 * rows))
+    chain = np.sort(seconds(eye["chain"]))  # the second batch continues the chain
+    assert len(chain) == 4 * rows and np.all(np.diff(chain) > 0)
+    assert chain[-1] == pytest.approx(3 * (T * 1e-3 + 1e-3) + traj.t[::50][-1])
     for e in (10, 20):
         r_y = temporal(chunks, f"/plots/rotation/episode_{e}/r_y")
         assert r_y["episode"] == [e] * rows

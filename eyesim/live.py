@@ -1,0 +1,168 @@
+"""Live streaming of a training run to a Rerun viewer (``record.live``).
+
+``record.live`` is one of
+
+* ``false`` (default): nothing is streamed; the run writes its ``.rrd`` files only.
+* ``"spawn"``: start a native Rerun viewer on this machine (as ``rr.spawn`` does) and stream
+  to it (a viewer already listening on ``record.live_port`` is reused).
+* ``"serve"``: host a gRPC server and a web viewer for a browser (``rr.GrpcServerSink`` and
+  ``rr.serve_web_viewer``), e.g. on a headless machine; the address to open is printed.
+* a viewer's address, ``rerun+http://HOST:PORT/proxy`` (``HOST:PORT`` or ``PORT`` are short
+  for it): stream to a viewer or ``rerun --serve-grpc`` already running (``rr.GrpcSink``).
+
+:func:`open_sinks` checks the target first (a TCP connection to the viewer, or that the ports
+to serve on are free) and raises :class:`LiveTargetError` naming the address, so a run stops
+before training rather than stream into nothing.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import quote, urlsplit
+
+import rerun as rr
+
+DEFAULT_PORT = 9876  # Rerun's gRPC port
+DEFAULT_WEB_PORT = 9090  # Rerun's web-viewer port
+OFF = {"", "false", "off", "none", "no", "0"}
+
+
+class LiveTargetError(ConnectionError):
+    """The live target cannot be used; the message names its address and what to do."""
+
+
+@dataclass
+class LiveTarget:
+    """Where a run streams: ``mode`` ``"connect"``, ``"spawn"`` or ``"serve"``; ``url``."""
+
+    mode: str
+    url: str
+    web_port: int = DEFAULT_WEB_PORT
+    sinks: list = field(default_factory=list)
+    message: str = ""
+
+
+def grpc_url(host: str, port: int) -> str:
+    """The address a Rerun SDK or viewer uses for a gRPC server at ``host:port``."""
+    return f"rerun+http://{host}:{int(port)}/proxy"
+
+
+def parse(value, port: int = DEFAULT_PORT) -> tuple[str, str] | None:
+    """``record.live`` -> ``(mode, url)``, or ``None`` when off. Raises ``ValueError``."""
+    if value is None or value is False:
+        return None
+    text = str(value).strip()
+    if text.lower() in OFF:
+        return None
+    if text in ("spawn", "serve"):
+        return text, grpc_url("127.0.0.1", port)
+    if text.isdigit():
+        return "connect", grpc_url("127.0.0.1", int(text))
+    if "://" not in text:
+        host, sep, p = text.rpartition(":")
+        if not sep or not p.isdigit() or not host:
+            raise ValueError(f"record.live must be false, 'spawn', 'serve' or a viewer address "
+                             f"(rerun+http://HOST:PORT/proxy, HOST:PORT), got {value!r}")
+        return "connect", grpc_url(host, int(p))
+    parts = urlsplit(text)
+    if parts.scheme not in ("rerun", "rerun+http", "rerun+https") or parts.port is None:
+        raise ValueError(f"record.live: a viewer address looks like "
+                         f"rerun+http://HOST:PORT/proxy, got {value!r}")
+    return "connect", text
+
+
+def _host_port(url: str) -> tuple[str, int]:
+    parts = urlsplit(url)
+    return parts.hostname or "127.0.0.1", int(parts.port or DEFAULT_PORT)
+
+
+def reachable(url: str, timeout_s: float = 2.0) -> str | None:
+    """``None`` if a TCP connection to the server of ``url`` opens, else the reason."""
+    host, port = _host_port(url)
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
+
+
+def _port_free(port: int) -> str | None:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("0.0.0.0", int(port)))  # noqa: S104 (the server binds all interfaces)
+        except OSError as exc:
+            return exc.strerror or str(exc)
+    return None
+
+
+def _rerun_executable() -> str | None:
+    """The ``rerun`` next to this Python (a virtual environment's), else the one on PATH."""
+    here = Path(sys.executable).parent / "rerun"
+    return str(here) if here.is_file() else shutil.which("rerun")
+
+
+def open_sinks(value, *, port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_PORT,
+               timeout_s: float = 5.0) -> LiveTarget | None:
+    """Check the live target ``value`` (``record.live``) and make its Rerun sinks.
+
+    ``port``: gRPC port to spawn or serve on; ``web_port``: the web viewer's (``"serve"``).
+    Returns ``None`` when off. Raises :class:`LiveTargetError` naming the address.
+    """
+    try:
+        parsed = parse(value, port)
+    except ValueError as exc:
+        raise LiveTargetError(str(exc)) from None
+    if parsed is None:
+        return None
+    mode, url = parsed
+    if mode == "connect":
+        why = reachable(url)
+        if why is not None:
+            raise LiveTargetError(
+                f"record.live: no Rerun viewer reachable at {url} ({why}); start one there "
+                f"(`rerun`, or `rerun --serve-web` for a browser) or set record.live=false")
+        return LiveTarget(mode, url, sinks=[rr.GrpcSink(url)],
+                          message=f"streaming live to the Rerun viewer at {url}")
+    if mode == "spawn":
+        exe = _rerun_executable()
+        if exe is None:
+            raise LiveTargetError(f"record.live=spawn: no `rerun` executable to start a viewer "
+                                  f"at {url}")
+        if reachable(url, timeout_s=0.5) is not None:  # else: a viewer is already there
+            # what rr.spawn does (it needs a global recording): a detached viewer process
+            subprocess.Popen([exe, "--port", str(int(port)), "--expect-data-soon"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+            deadline = time.monotonic() + timeout_s
+            while reachable(url, timeout_s=0.5) is not None:
+                if time.monotonic() > deadline:
+                    raise LiveTargetError(
+                        f"record.live=spawn: the viewer did not come up at {url} within "
+                        f"{timeout_s:g} s (no display? use record.live=serve and a browser)")
+                time.sleep(0.2)
+        return LiveTarget(mode, url, sinks=[rr.GrpcSink(url)],
+                          message=f"streaming live to the Rerun viewer at {url}")
+    # serve: a gRPC server in this process and a web viewer that connects to it
+    for p, what in ((port, "gRPC"), (web_port, "web viewer")):
+        why = _port_free(p)
+        if why is not None:
+            raise LiveTargetError(f"record.live=serve: cannot serve the {what} on port {p} "
+                                  f"(0.0.0.0:{p}: {why}); free it or choose "
+                                  f"record.live_port / record.live_web_port")
+    server = rr.GrpcServerSink(port=int(port))
+    url = grpc_url("localhost", port)  # the server listens on every interface
+    rr.serve_web_viewer(web_port=int(web_port), open_browser=False, connect_to=url)
+    page = f"http://localhost:{int(web_port)}/?url={quote(url, safe='')}"
+    return LiveTarget(mode, url, web_port=int(web_port), sinks=[server],
+                      message=f"serving the live recording: open {page} in a browser "
+                              f"(gRPC {url})")
+
+
+__all__ = ["LiveTarget", "LiveTargetError", "grpc_url", "open_sinks", "parse", "reachable"]
