@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.recording
 	$(BIN)/python -m bench.optimal
 	$(BIN)/python -m bench.learning_curve
+	$(BIN)/python -m bench.learning
 
 sweep: $(STAMP)
 	$(BIN)/python -m agents.train --multirun $(SWEEP) $(ARGS)

@@ -91,7 +91,8 @@ class ConfigError(ValueError):
 # ------------------------------------------------------------------------- configuration
 TOP_KEYS = {"agent", "env", "reward", "train", "eval", "record", "seed", "resume"}
 EVAL_KEYS = {"enabled": bool, "n_chained": int, "n_mild": int, "seed": int}
-RECORD_KEYS = {"enabled": bool, "every": int, "max_saccades": int}
+RECORD_KEYS = {"enabled": bool, "every": int, "max_saccades": int, "live": None,
+               "live_port": int, "live_web_port": int}  # live: checked by eyesim.live
 
 
 def _plain(node) -> dict:
@@ -147,7 +148,7 @@ def _check_types(section: str, given: dict, cls) -> None:
 def _check_section(section: str, given: dict, kinds: dict) -> None:
     _check_keys(section, given, kinds)
     for key, kind in kinds.items():
-        if key in given:
+        if key in given and kind is not None:
             check = _flag if kind is bool else _integer
             check(given[key], f"{section}.{key}")
 
@@ -302,9 +303,11 @@ def _settling_eval(agent: SAC, env: SaccadeVectorEnv) -> float:
 
 
 # -------------------------------------------------------------------------------- training
-def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
+def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dict:
     """Train in ``run_dir``; return the last metrics row. Everything is validated first.
 
+    ``final(recorder)`` (``recorder`` may be ``None``) runs at the end, before the recording
+    is closed: :func:`run` puts the final evaluation there, so its chain is recorded too.
     ``on_eval(agent, task, row)``, if given, is called at every evaluation (after the row is
     made, before it is written) and may add columns to the row (e.g. a benchmark's own).
     """
@@ -375,6 +378,7 @@ def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
         _write_metrics(run_dir, state["rows"])
         snapshot_due()
         if recorder is not None:
+            recorder.log_curve(state["rows"])  # after a resume, the rows before it too
             _record_fig7(recorder, agent, env, state["episodes"], cfg)
         return row
 
@@ -404,23 +408,36 @@ def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
     # a one-batch lag, deterministic. They are always flushed before an evaluation.
     pool = ThreadPoolExecutor(max_workers=1) if tr["overlap"] else None
     pending = 0
+    # where this session's wall time goes (s): acting, simulating (with overlap: waiting for
+    # the simulation once the updates are done), updating, evaluating, checkpointing
+    prof = dict.fromkeys(("act", "simulate", "update", "buffer", "evaluate", "checkpoint"), 0.0)
+
+    def timed(key: str, t_prev: float) -> float:
+        now = time.perf_counter()
+        prof[key] += now - t_prev
+        return now
+
     while state["episodes"] < total:
-        t0 = time.perf_counter()
+        t0 = t = time.perf_counter()
         if state["episodes"] < int(tr["random_episodes"]):
             action = explore.uniform(-1.0, 1.0, size=(env.num_envs, ACT_DIM))
         else:
             action = agent.act(obs)
+        t = timed("act", t)
         if pool is not None:
             future = pool.submit(env.step, action)
             run_updates(pending)
             pending = 0
+            t = timed("update", t)
             next_obs, rew, _, _, info = future.result()
         else:
             next_obs, rew, _, _, info = env.step(action)
+        t = timed("simulate", t)
         buffer.add_batch(obs, action, critic_target(rew, tr), info["final_obs"],
                          np.ones(env.num_envs))
         obs = next_obs
         state["episodes"] += env.num_envs
+        t = timed("buffer", t)
         if len(buffer) >= int(tr["learning_starts"]):
             debt += env.num_envs * float(tr["updates_per_saccade"])
             n_up = int(debt)
@@ -431,14 +448,18 @@ def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
                 pending = n_up
             else:
                 run_updates(n_up)
+        t = timed("update", t)
         bar.update(env.num_envs)
         rate = env.num_envs / max(time.perf_counter() - t0, 1e-9)
         if state["episodes"] >= state["next_eval"] or state["episodes"] >= total:
             run_updates(pending)
             pending = 0
+            t = timed("update", t)
             row = evaluation(float(np.mean(rew)))
             state["next_eval"] += int(tr["eval_every"])
+            t = timed("evaluate", t)
             checkpoint()
+            timed("checkpoint", t)
             bar.set_postfix(sacc_s=f"{rate:.0f}", R=f"{row['reward']:.3f}",
                             acc=f"{row['accuracy_error_deg']:.2f}deg")
         else:
@@ -446,13 +467,34 @@ def train(cfg: DictConfig, run_dir: str | Path, on_eval=None) -> dict:
     if pool is not None:
         pool.shutdown()
     bar.close()
-    if recorder is not None:
-        recorder.close()
-    summary = state["rows"][-1] if state["rows"] else {}
+    summary = dict(state["rows"][-1]) if state["rows"] else {}
+    summary["profile_s"] = {k: round(v, 3) for k, v in prof.items()}  # this session only
     (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2))
     plot_learning_curve(run_dir)
     env.close()
+    try:
+        if final is not None:
+            final(recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
     return summary
+
+
+def run(cfg: DictConfig, run_dir: str | Path) -> dict:
+    """Train, then (``eval.enabled``) the final evaluation; return the last metrics row.
+
+    The evaluation's chain also goes into the training recording (and a live viewer).
+    """
+    run_dir = Path(run_dir)
+
+    def final(recorder) -> None:
+        if cfg.eval.enabled:
+            from eyesim import evaluate
+
+            evaluate.evaluate_run(run_dir, cfg, recorder=recorder)
+
+    return train(cfg, run_dir, final=final)
 
 
 def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
@@ -508,11 +550,27 @@ def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
 
 
 def _open_recorder(cfg: DictConfig, run_dir: Path):
-    if not cfg.record.enabled:
+    """training.rrd and the live target (``record.live``), checked; ``None`` if neither."""
+    live = cfg.record.get("live", False)
+    if not cfg.record.enabled and not live:
         return None
+    from eyesim import live as live_mod
     from eyesim import recording
 
-    return recording.Recorder(run_dir / "training.rrd", app_id="eyesim-training")
+    path = run_dir / "training.rrd" if cfg.record.enabled else None
+    try:
+        if path is not None:
+            recording.check_writable(path)
+            recording.check_writable(run_dir / "saccades.rrd")  # written by the final evaluation
+        target = live_mod.open_sinks(
+            live, port=int(cfg.record.get("live_port", live_mod.DEFAULT_PORT)),
+            web_port=int(cfg.record.get("live_web_port", live_mod.DEFAULT_WEB_PORT)))
+    except (recording.RecordingPathError, live_mod.LiveTargetError) as exc:
+        raise ConfigError(str(exc)) from exc
+    if target is not None:
+        print(target.message, file=sys.stderr)
+    return recording.Recorder(path, app_id="eyesim-training", blueprint="training",
+                              sinks=target.sinks if target is not None else ())
 
 
 def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg) -> None:
@@ -527,7 +585,7 @@ def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg
 def main(cfg: DictConfig) -> float:
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:
-        summary = train(cfg, run_dir)
+        summary = run(cfg, run_dir)
     except (ConfigError, CheckpointError) as exc:
         from hydra.types import RunMode
 
@@ -535,10 +593,6 @@ def main(cfg: DictConfig) -> float:
             raise  # a failed job, recorded by the launcher; the sweep's other jobs go on
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
-    if cfg.eval.enabled:
-        from eyesim import evaluate
-
-        evaluate.evaluate_run(run_dir, cfg)
     print(f"results in {run_dir}")
     return float(summary.get("reward", float("nan")))
 
