@@ -467,9 +467,10 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     if pool is not None:
         pool.shutdown()
     bar.close()
-    summary = dict(state["rows"][-1]) if state["rows"] else {}
-    summary["profile_s"] = {k: round(v, 3) for k, v in prof.items()}  # this session only
-    (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    summary = state["rows"][-1] if state["rows"] else {}
+    profile = {k: round(v, 3) for k, v in prof.items()}  # this session's seconds only
+    (run_dir / "train_summary.json").write_text(json.dumps({**summary, "profile_s": profile},
+                                                           indent=2))
     plot_learning_curve(run_dir)
     env.close()
     try:

@@ -11,9 +11,9 @@ seed: 0                 # seeds the env chains, the agent and the test sets' pol
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
 
 train:
-  episodes: 30000       # training budget, saccades (one saccade = one episode; whole batches)
+  episodes: 60000       # training budget, saccades (one saccade = one episode; whole batches)
   batch_envs: 128       # saccades simulated per batch (vector env size)
-  updates_per_saccade: 0.5    # gradient updates per collected saccade
+  updates_per_saccade: 1.0    # gradient updates per collected saccade
   lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
   overlap: true         # simulate the next batch while the last one's updates run (one-batch lag)
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
@@ -21,7 +21,7 @@ train:
   buffer_size: 300000   # replay capacity, saccades
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)
   reward_eps: 0.01      # offset of the log transform (cost units of eq. 7)
-  eval_every: 2000      # saccades between evaluations (metrics.csv rows, checkpoint)
+  eval_every: 4000      # saccades between evaluations (metrics.csv rows, checkpoint)
   eval_chains: 8        # quick evaluation: parallel chains ...
   eval_saccades: 32     # ... of this many chained saccades each (fixed seed)
   snapshot_fractions: [0.0, 0.1, 0.25, 0.5, 1.0]  # keep actor snapshots (Fig. 7) at these

@@ -1,7 +1,8 @@
 # @package _global_
 # The learner as the paper describes it and as eyesim first ran it: eq. 6's linear action map,
-# SAC's usual fixed target entropy (-act_dim), no overlap of simulation and learning. Same
-# networks, reward, episodes and batch as the default. `make train ARGS="preset=paper"`.
+# SAC's usual fixed target entropy (-act_dim), 0.5 updates per saccade on 30,000 saccades, no
+# overlap of simulation and learning. Same networks, reward and batch as the default.
+# `make train ARGS="preset=paper"`.
 env:
   B_scale: linear
   k_scale: linear
@@ -10,4 +11,7 @@ agent:
   target_entropy_final: null
   actor_q: min
 train:
+  episodes: 30000
+  updates_per_saccade: 0.5
+  eval_every: 2000
   overlap: false
