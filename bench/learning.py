@@ -8,7 +8,8 @@ and at every evaluation the policy is measured on fixed yardsticks:
   ``--n-random`` saccades from settled eccentric starts with goals drawn as in training). The
   optimum is found once per benchmark run (``eyesim.optimal.optimise_many``, batched).
 * **accuracy** (deg) and **C** (deg, the main sequence's saturation constant, fitted on a
-  300-saccade chained set) and the **95 % settling time** (s, Fig. 7 goals), all deterministic.
+  300-saccade chained set), the **95 % settling time** (s) and the **straightness** of the
+  oblique Figs. 7/10 saccades from primary (``analysis.straightness``), all deterministic.
 
 Writes ``bench/out/learning.csv`` (one row per preset, seed and evaluation: episodes, wall
 seconds, gap, accuracy, C, settling) and ``learning.png`` (each figure against episodes and
@@ -64,7 +65,8 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
     fig7, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
     return {"gap": float(np.mean(r_opt - r_pol)),
             "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
-            "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"]))}
+            "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"])),
+            "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
 
 
 def reached(row: dict) -> bool:

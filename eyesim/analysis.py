@@ -568,3 +568,16 @@ def cross_coupling(
         nearer="cos" if rms_cos < rms_one else "one",
     )
     return out
+
+
+def straightness(traj: Trajectory) -> np.ndarray:
+    """Curvature of each saccade's 2-D path: the largest distance of (r_y, r_z)(t) from the
+    straight line through its start and end point, over the amplitude (0 = straight; an L-shaped
+    oblique path, one component first, reaches about 0.35-0.5). Axis*angle; ``(N,)``."""
+    p = traj.rotvec[..., 1:3]
+    chord = p[:, -1] - p[:, 0]
+    amp = np.linalg.norm(chord, axis=-1)
+    unit = chord / np.maximum(amp, 1e-12)[:, None]
+    rel = p - p[:, :1]
+    cross = rel[..., 0] * unit[:, None, 1] - rel[..., 1] * unit[:, None, 0]
+    return np.where(amp > 0, np.abs(cross).max(axis=-1) / np.maximum(amp, 1e-12), np.nan)

@@ -364,3 +364,25 @@ def test_reference_tables_shape():
         assert set(row) == cols
     for low, high in analysis.HUMAN_BAND.values():
         assert low < high
+
+
+def test_straightness_of_straight_bent_and_l_shaped_paths():
+    from eyesim.analysis import straightness
+    from eyesim.trajectory import Trajectory
+
+    t = np.linspace(0.0, 1.0, 201)
+    s = 0.5 - 0.5 * np.cos(np.pi * t)  # 0 -> 1
+    straight = np.stack([0.2 * s, 0.2 * s], -1)
+    l_shape = np.stack([0.2 * np.clip(2 * s, 0, 1), 0.2 * np.clip(2 * s - 1, 0, 1)], -1)
+    paths = np.stack([straight, l_shape])  # (2, T, 2) as (r_y, r_z) rad
+    rotvec = np.concatenate([np.zeros(paths.shape[:-1] + (1,)), paths], -1)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    axis = rotvec / np.maximum(angle, 1e-12)
+    quat = np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], -1)
+    z = np.zeros(quat.shape[:-1] + (3,))
+    traj = Trajectory(t=t, quat=quat, omega=z, u=z, length=np.zeros(quat.shape[:-1] + (6,)),
+                      tension=np.zeros(quat.shape[:-1] + (6,)))
+    st = straightness(traj)
+    assert st[0] < 1e-9
+    # the corner (0.2, 0) is 0.2 / sqrt(2) from the diagonal of length 0.2 sqrt(2): 0.5
+    assert st[1] == pytest.approx(0.5, rel=1e-3)
