@@ -70,16 +70,22 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
 def load_run_config(stored: dict) -> DictConfig:
-    """A run's stored config merged over today's defaults (keys added since keep defaults)."""
+    """A run's stored config merged over today's defaults (keys added since keep defaults).
+
+    A run stored before the learner presets (its ``env`` has no ``k_scale``) was trained by
+    the paper's learner, so its missing keys come from ``preset=paper``: an old run is read,
+    evaluated and resumed as it was trained, not with today's default action map.
+    """
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     stored = {k: v for k, v in stored.items() if k != "hydra"}
+    overrides = [] if "k_scale" in (stored.get("env") or {}) else ["preset=paper"]
     if GlobalHydra.instance().is_initialized():
-        base = compose("config")
+        base = compose("config", overrides=overrides)
     else:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            base = compose("config")
+            base = compose("config", overrides=overrides)
     OmegaConf.set_struct(base, False)
     return OmegaConf.merge(base, OmegaConf.create(stored))
 

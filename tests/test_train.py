@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 from hydra import compose, initialize_config_dir
 
 from agents import train as train_mod
@@ -203,3 +204,19 @@ def test_unwritable_output_fails_before_training(tmp_path, blocker):
         train_mod.train(cfg, run_dir)
     assert not list(tmp_path.rglob("checkpoint.pt"))
     assert not list(tmp_path.rglob("metrics.csv"))
+
+
+def test_run_stored_before_the_presets_is_read_with_the_paper_learner():
+    """A config saved before env.k_scale existed loads with the paper preset's missing keys
+    (the linear action map it was trained with), a current one with its own."""
+    old = OmegaConf.to_container(make_cfg(["preset=paper"]), resolve=True)
+    for key in ("k_scale", "B_scale"):
+        del old["env"][key]
+    for key in ("target_entropy_final", "actor_q"):
+        del old["agent"][key]
+    del old["train"]["overlap"]
+    cfg = train_mod.load_run_config(old)
+    assert cfg.env.k_scale == "linear" and cfg.agent.target_entropy_final is None
+    assert cfg.train.overlap is False
+    new = OmegaConf.to_container(make_cfg([]), resolve=True)
+    assert train_mod.load_run_config(new).env.k_scale == new["env"]["k_scale"]
