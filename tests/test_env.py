@@ -345,3 +345,28 @@ def test_log_k_scale_gives_slow_vertical_gains_more_of_the_box():
 def test_unknown_action_scale_is_refused():
     with pytest.raises(ValueError, match="k_scale"):
         SaccadeConfig(k_scale="sqrt")
+
+
+def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
+    """nthread=2 splits commands, tensions, metrics and costs into row chunks on threads
+    (BatchRollout.map_rows); every saccade's numbers equal the one-chunk run's exactly."""
+    out = {}
+    for nt in (1, 2):
+        task = SaccadeTask(SaccadeConfig(nthread=nt, horizon_s=0.3))
+        rng = np.random.default_rng(4)
+        n = 40
+        act = rng.uniform(-1, 1, (n, 9))
+        quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        res = task.step(act, quat, np.zeros((n, 3)), rng.uniform(-10, 10, (n, 3)),
+                        rng.uniform(-20, 20, (n, 2)))
+        out[nt] = res
+        task.rollout.close()
+    a, b = out[1], out[2]
+    np.testing.assert_array_equal(a.reward, b.reward)
+    for key in a.costs:
+        np.testing.assert_array_equal(a.costs[key], b.costs[key])
+    for key in a.metrics:
+        np.testing.assert_array_equal(a.metrics[key], b.metrics[key])
+    np.testing.assert_array_equal(a.trajectory.rotvec, b.trajectory.rotvec)
+    np.testing.assert_array_equal(a.trajectory.tension, b.trajectory.tension)
+    np.testing.assert_array_equal(a.trajectory.u, b.trajectory.u)
