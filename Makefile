@@ -7,7 +7,7 @@ RUN     ?=
 ARGS    ?=
 SWEEP   ?= reward=full,no_force,no_overshoot,no_energy seed=0,1,2
 
-.PHONY: setup train test lint bench sweep report replay optimal clean
+.PHONY: setup train test lint bench sweep tune report replay optimal clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -24,7 +24,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q $(ARGS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check eyesim agents tests bench
+	$(BIN)/ruff check eyesim agents tests bench hydra_plugins
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.rollout
@@ -35,6 +35,9 @@ bench: $(STAMP)
 
 sweep: $(STAMP)
 	$(BIN)/python -m agents.train --multirun $(SWEEP) $(ARGS)
+
+tune: $(STAMP)
+	$(BIN)/python -m eyesim.tune --multirun $(ARGS)
 
 report: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make report RUN=path/to/run_dir" && exit 2)

@@ -568,3 +568,87 @@ def cross_coupling(
         nearer="cos" if rms_cos < rms_one else "one",
     )
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# One human-likeness score
+# ---------------------------------------------------------------------------------------
+
+#: Accuracy criterion of the score (deg): the paper's full-reward accuracy (Table I), the same
+#: for every reward so that scores of different weights compare.
+SCORE_ACCURACY_LIMIT_DEG = PAPER_TABLE1["full"]["accuracy_error_deg"]
+#: Overshoot criterion of the score (%): the report's tolerance (no published human band).
+SCORE_OVERSHOOT_LIMIT_PCT = 0.5
+#: The term of a property that could not be measured (a failed fit): one band width outside.
+SCORE_NA_TERM = 1.0
+
+#: The score's terms: name -> (key path in table1.json, band). Cross-coupling is the ratio
+#: rms_to_cos / rms_to_one of :func:`cross_coupling` with the band (0, 1]: nearer to
+#: cos(direction) than to independent components.
+SCORE_TERMS: dict[str, tuple[tuple[str, ...], tuple[float, float]]] = {
+    "vmax_deg_s": (("main_sequence", "vmax"), HUMAN_BAND["vmax_deg_s"]),
+    "c_deg": (("main_sequence", "c"), HUMAN_BAND["c_deg"]),
+    "d0_ms": (("duration", "d0_ms"), HUMAN_BAND["d0_ms"]),
+    "d_ms_per_deg": (("duration", "d_ms_per_deg"), HUMAN_BAND["d_ms_per_deg"]),
+    "skewness_small": (("skewness", "mean_small"), HUMAN_BAND["skewness_small"]),
+    "skewness_large": (("skewness", "mean_large"), HUMAN_BAND["skewness_large"]),
+    "cross_coupling": (("cross_coupling", "rms_ratio"), (0.0, 1.0)),
+    "listing_thickness_deg": (("listing_fit_sd_deg",), HUMAN_BAND["listing_sd_deg"]),
+    "transient_torsion_deg": (("transient_torsion", "p95_deg"),
+                              HUMAN_BAND["transient_torsion_deg"]),
+    "accuracy_error_deg": (("accuracy_error_deg",), (0.0, SCORE_ACCURACY_LIMIT_DEG)),
+    "overshoot_pct": (("overshoot_pct",), (0.0, SCORE_OVERSHOOT_LIMIT_PCT)),
+}
+
+
+def band_distance(value, low: float, high: float) -> float:
+    """Normalised distance outside ``[low, high]``: ``max(low - x, x - high, 0) / w``.
+
+    ``w = high - low`` for a two-sided band and ``high`` for a one-sided one (``low <= 0``);
+    0 inside the band, 1 one band width (or one limit) outside; :data:`SCORE_NA_TERM` for
+    None / NaN.
+    """
+    if value is None or not np.isfinite(float(value)):
+        return SCORE_NA_TERM
+    x = float(value)
+    width = high - low if low > 0 else high
+    return max(low - x, x - high, 0.0) / width
+
+
+def _lookup(d, path):
+    for key in path:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(key)
+    return d
+
+
+def human_likeness(figures: dict, cross_coupling_fit: dict | None = None) -> dict:
+    """The human-likeness score ``S = sum_i max(lo_i - x_i, x_i - hi_i, 0) / w_i``.
+
+    One term per property of :data:`SCORE_TERMS` (:func:`band_distance`): main sequence
+    Vmax and C, duration D0 and slope d, skewness of small and of large saccades,
+    cross-coupling, Listing's plane thickness, transient torsion, accuracy and overshoot.
+    ``S = 0`` when every property lies inside its band. ``figures``: one test set's figures as
+    in ``table1.json`` (the standard set: ``main_sequence``, ``duration``, ...);
+    ``cross_coupling_fit``: :func:`cross_coupling`'s result (else ``figures["cross_coupling"]``).
+    Returns ``score``, ``terms``, ``values``, ``bands``, ``n_outside``, ``n_na``.
+    """
+    cc = cross_coupling_fit if cross_coupling_fit is not None else figures.get("cross_coupling")
+    ratio = None
+    if isinstance(cc, dict) and cc.get("rms_to_cos") is not None and cc.get("rms_to_one"):
+        ratio = float(cc["rms_to_cos"]) / float(cc["rms_to_one"])
+    source = {**figures, "cross_coupling": {"rms_ratio": ratio}}
+    values, terms = {}, {}
+    for name, (path, (lo, hi)) in SCORE_TERMS.items():
+        v = _lookup(source, path)
+        values[name] = None if v is None or not np.isfinite(float(v)) else float(v)
+        terms[name] = band_distance(v, lo, hi)
+    return {
+        "score": float(sum(terms.values())),
+        "terms": terms,
+        "values": values,
+        "bands": {name: list(band) for name, (_, band) in SCORE_TERMS.items()},
+        "n_outside": int(sum(1 for n, t in terms.items() if t > 0 and values[n] is not None)),
+        "n_na": int(sum(1 for v in values.values() if v is None)),
+    }

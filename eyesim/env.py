@@ -74,6 +74,9 @@ class SaccadeConfig:
     #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.
     B_scale: str = "linear"
     k_scale: str = "linear"
+    #: pulse shape of eq. 3 (:data:`eyesim.pulse.PULSE_SHAPES`): "paper" (A t^2 e^{-Bt}) or a
+    #: gamma pulse "gamma3" / "gamma4" with the same peak time 2/B and a faster decay
+    pulse: str = "paper"
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
@@ -92,6 +95,7 @@ class SaccadeConfig:
             if getattr(self, name) not in ACTION_SCALES:
                 raise ValueError(f"{name} must be one of {ACTION_SCALES}, "
                                  f"got {getattr(self, name)!r}")
+        pulse.get_shape(self.pulse)  # ValueError naming the choices
         for f in fields(self):  # every plain number: finite (NaN passes a '> 0' test)
             v = getattr(self, f.name)
             if isinstance(f.default, float) and not (_is_real(v) and math.isfinite(v)):
@@ -196,8 +200,15 @@ class SaccadeTask:
         return 2.0 * frac - 1.0
 
     def commands(self, u0_deg, B, D_deg, k) -> np.ndarray:
-        """Motor commands u(t) (N, T+1, 3) in rad from pulse-step parameters (eq. 4)."""
-        return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
+        """Motor commands u(t) (N, T+1, 3) in rad from pulse-step parameters (eq. 4, or the
+        closed form of the configured ``pulse`` shape)."""
+        if self.config.pulse == "paper":
+            return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
+        return np.radians(pulse.get_shape(self.config.pulse).command(self.t, u0_deg, B, D_deg, k))
+
+    def pulses(self, u0_deg, B, D_deg, k) -> np.ndarray:
+        """The pulse p(t) alone (N, T+1, 3) in deg, of the configured shape (eq. 3)."""
+        return pulse.get_shape(self.config.pulse).pulse(self.t, u0_deg, B, D_deg, k)
 
     # ------------------------------------------------------------- simulate
     def run(
@@ -222,13 +233,22 @@ class SaccadeTask:
         traj = self.rollout.simulate(u, quat0, omega0)
         rotvec = np.empty(traj.quat.shape[:-1] + (3,))
 
+        w = self.config.weights
+
         def score(rows):  # metrics and costs of saccades ``rows``, on views of traj
             part = traj.rows(rows)
-            met = metrics.saccade_metrics(part, goal_deg[rows])
+            met = metrics.saccade_metrics(part, goal_deg[rows],
+                                          threshold_deg_s=w.duration_threshold_deg_s)
+            if w.duration == "movement":  # eqs. 9-10 on the movement-based duration
+                t_d = met["movement_duration_s"]
+                t_energy = np.where(np.isnan(met["movement_onset_s"]), 0.0,
+                                    met["movement_offset_s"])
+            else:
+                t_d, t_energy = met["settling_time_s"], None
             costs = reward.saccade_costs(
                 part, np.radians(goal_deg[rows]), u0_deg[rows], B[rows], D[rows], k[rows],
-                beta=self.config.weights.beta, t_d=met["settling_time_s"],
-                overshoot=met["overshoot_pct"] / 100.0,
+                beta=w.beta, t_d=t_d, overshoot=met["overshoot_pct"] / 100.0,
+                duration=w.duration, t_energy=t_energy, shape=self.config.pulse,
             )
             rotvec[rows] = part.rotvec
             return met, costs

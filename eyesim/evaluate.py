@@ -86,7 +86,8 @@ def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> s
     """
     from omegaconf import OmegaConf
 
-    target = np.array([getattr(weights, f) for f in RewardWeights.__dataclass_fields__])
+    numeric = [f for f in RewardWeights.__dataclass_fields__ if f != "duration"]
+    target = np.array([getattr(weights, f) for f in numeric])
     for path in sorted(Path(conf_dir).glob("*.yaml")):
         if path.stem not in PAPER_TABLE1:
             continue
@@ -94,8 +95,9 @@ def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> s
             preset = RewardWeights(**OmegaConf.to_container(OmegaConf.load(path)))
         except (TypeError, ValueError):
             continue
-        values = np.array([getattr(preset, f) for f in RewardWeights.__dataclass_fields__])
-        if np.allclose(values, target, rtol=1e-9, atol=0.0):
+        values = np.array([getattr(preset, f) for f in numeric])
+        if preset.duration == weights.duration and np.allclose(values, target, rtol=1e-9,
+                                                               atol=0.0):
             return path.stem
     return None
 
@@ -106,7 +108,7 @@ def step_only_commands(task: SaccadeTask, u0_deg, B, D_deg, k) -> np.ndarray:
     That is the pulse-step of eq. 4 minus the pulse p(t) of eq. 3, with the same D and k,
     so it still ends at ``D``; parameters (N, 3) in MOTORS order, result (N, T+1, 3).
     """
-    p = pulse.pulse(task.t, u0_deg, B, D_deg, k)
+    p = task.pulses(u0_deg, B, D_deg, k)
     return task.commands(u0_deg, B, D_deg, k) - np.radians(p)
 
 
@@ -152,6 +154,7 @@ def _set_figures(res: SaccadeResult, threshold_deg_s: float, skew_small_max_deg:
                               met["overshoot_pct"], res.costs["energy"], traj)
     row["energy_unit"] = ENERGY_UNIT
     keep = ~np.asarray(res.diverged, bool)
+    row["movement_duration_s"] = analysis._nanmean(met["movement_duration_s"][keep])
     sub = traj[keep]
     amp = met["amplitude_deg"][keep]
     peak = met["peak_velocity_deg_s"][keep]
@@ -487,6 +490,9 @@ def _report(out: dict, limits: dict, title: str, notes: Sequence[str]) -> str:
             f"<= {acc:.2f} deg (the paper's value; no human figure)", "accuracy_error_deg"),
         row("95% settling time (s)", ["settling_time_s"], _fmt(paper["settling_time_s"]),
             "none (95% settling is not the human duration measure)", None),
+        row(f"movement duration (s), eye speed above {_fmt(limits['movement_threshold_deg_s'], 0)}"
+            " deg/s, first onset to last offset", ["movement_duration_s"], "-",
+            "none (the D = D0 + d A fit below is held against the human band)", None, 3),
         row("mean r_x, fixed plane r_x = 0 (ER deg)", ["listing_mean_er_deg"],
             _fmt(paper["listing_mean_deg"]), "none", None),
         row("mean r_x, fixed plane r_x = 0 (deg)", ["listing_mean_deg"], "-", "none", None),
@@ -553,6 +559,23 @@ def _report(out: dict, limits: dict, title: str, notes: Sequence[str]) -> str:
         "The +-0.05 skewness bands are this project's tolerance around Collewijn's figures.",
         "",
     ]
+    hl = out["human_likeness"]
+    lines += [
+        "## Human-likeness score",
+        "",
+        f"**S = {_fmt(hl['score'], 3)}** (standard set; 0 = every property inside its band; "
+        f"{hl['n_outside']} outside, {hl['n_na']} not measured). Each term is the distance "
+        "outside the band divided by the band width (by the limit for a one-sided band); a "
+        f"property that could not be measured counts {analysis.SCORE_NA_TERM:g} (README).",
+        "",
+        "| property | value | band | term |",
+        "|---|---|---|---|",
+    ]
+    for name, term in hl["terms"].items():
+        lo, hi = hl["bands"][name]
+        band = f"<= {hi:g}" if lo <= 0 else f"{lo:g}-{hi:g}"
+        lines.append(f"| {name} | {_fmt(hl['values'][name], 3)} | {band} | {_fmt(term, 3)} |")
+    lines.append("")
     cc = out["cross_coupling"]
     lines += [
         "## Cross-coupling (Fig. 11)",
@@ -635,7 +658,8 @@ def evaluate_policy(
               "overshoot_limit_pct": float(overshoot_limit_pct),
               "threshold_deg_s": float(threshold_deg_s),
               "skew_small_max_deg": float(skew_small_max_deg),
-              "skew_large_min_deg": float(skew_large_min_deg)}
+              "skew_large_min_deg": float(skew_large_min_deg),
+              "movement_threshold_deg_s": float(task.config.weights.duration_threshold_deg_s)}
     snapshots = list(snapshots) if snapshots else [("final", policy)]
     cfg = task.config
 
@@ -684,6 +708,7 @@ def evaluate_policy(
     if mild is not None:
         verdicts["mild"] = _verdicts(mild, accuracy_limit_deg, overshoot_limit_pct)
     verdicts["cross_coupling"] = {"cos": "inside", "one": "outside"}.get(cc["nearer"], "n/a")
+    human = analysis.human_likeness(jsonable(standard), jsonable(cc))
 
     out = dict(standard)  # the standard set's figures at the top level
     out.update(
@@ -701,6 +726,8 @@ def evaluate_policy(
         pulse_vs_step=pulse_vs_step,
         training_stages=[label for label, _ in stages],
         verdicts=verdicts,
+        score=human["score"],
+        human_likeness=human,
         files=[f for f in OUTPUTS if figures or f not in FIGURES]
         + (["saccades.rrd"] if record else []),
     )

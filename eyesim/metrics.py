@@ -60,6 +60,46 @@ def _settling_from_displacement(t, a, band, atol):
     return np.where(np.isnan(a_f[..., 0]), np.nan, t[idx])
 
 
+def movement_times(t: np.ndarray, speed: np.ndarray, threshold: float = 30.0):
+    """Movement onset and offset by a speed threshold (human saccade studies; REFERENCE.md).
+
+    Onset: the first up-crossing of ``threshold`` (``t[0]`` if the trace starts above it);
+    offset: the *last* down-crossing (``t[-1]`` if still above at the end), so a return
+    movement after an overshoot belongs to the saccade. Both linearly interpolated between
+    samples. ``speed`` ``(..., T)`` and ``threshold`` in one unit (e.g. deg/s); NaN for
+    traces that never exceed the threshold or are not finite. ``-> (onset, offset)``, s.
+    """
+    t = np.asarray(t, dtype=float)
+    s = np.asarray(speed, dtype=float)
+    n = s.shape[-1]
+    above = s > threshold
+    moved = above.any(axis=-1) & np.all(np.isfinite(s), axis=-1)
+    k = np.argmax(above, axis=-1)  # first sample above
+    j = n - 1 - np.argmax(above[..., ::-1], axis=-1)  # last sample above
+    take = np.take_along_axis
+    kp, jn = np.maximum(k - 1, 0), np.minimum(j + 1, n - 1)
+    s_kp, s_k = take(s, kp[..., None], -1)[..., 0], take(s, k[..., None], -1)[..., 0]
+    s_j, s_jn = take(s, j[..., None], -1)[..., 0], take(s, jn[..., None], -1)[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f_on = np.where(k > 0, (threshold - s_kp) / (s_k - s_kp), 0.0)
+        f_off = np.where(jn > j, (s_j - threshold) / (s_j - s_jn), 0.0)
+    onset = t[kp] + f_on * (t[k] - t[kp])
+    offset = t[j] + f_off * (t[jn] - t[j])
+    return np.where(moved, onset, np.nan), np.where(moved, offset, np.nan)
+
+
+def movement_duration(t: np.ndarray, speed: np.ndarray, threshold: float = 30.0):
+    """Movement-based duration ``offset - onset`` of :func:`movement_times` (s), ``(...)``.
+
+    0 for a trace that never exceeds ``threshold`` (no movement; finite, so that a reward
+    built on it stays finite), NaN for a non-finite trace.
+    """
+    onset, offset = movement_times(t, speed, threshold)
+    s = np.asarray(speed, dtype=float)
+    return np.where(np.isnan(onset), np.where(np.all(np.isfinite(s), axis=-1), 0.0, np.nan),
+                    offset - onset)
+
+
 def overshoot(v: np.ndarray, atol: float = 1e-9) -> np.ndarray:
     """Overshoot ``max_t a(t) / a_f - 1`` as a fraction (paper eq. 12): ``(..., T, 3) -> (...)``.
 
@@ -161,7 +201,8 @@ def torsion_final(v: np.ndarray) -> np.ndarray:
 
 
 def saccade_metrics(
-    traj: Trajectory, goal_deg: np.ndarray, band: float = 0.05, atol_deg: float = 1e-9
+    traj: Trajectory, goal_deg: np.ndarray, band: float = 0.05, atol_deg: float = 1e-9,
+    threshold_deg_s: float = 30.0,
 ) -> dict[str, np.ndarray]:
     """Per-saccade figures of a trajectory batch, each an array (N,).
 
@@ -175,6 +216,8 @@ def saccade_metrics(
     """
     v = traj.rotvec_deg
     a = displacement(v)  # once: amplitude, settling and overshoot all read it
+    spd = np.degrees(speed(traj.omega))
+    onset, offset = movement_times(traj.t, spd, threshold_deg_s)
     return {
         "amplitude_deg": a[..., -1],
         "settling_time_s": _settling_from_displacement(traj.t, a, band, atol_deg),
@@ -186,4 +229,8 @@ def saccade_metrics(
         ),
         "torsion_transient_deg": torsion_during(v),
         "torsion_final_deg": torsion_final(v),
+        "movement_onset_s": onset,
+        "movement_offset_s": offset,
+        "movement_duration_s": np.where(np.isnan(onset) & np.all(np.isfinite(spd), axis=-1),
+                                        0.0, offset - onset),
     }

@@ -21,6 +21,8 @@ the parameters' shape ``(..., M)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import gammainc
@@ -99,3 +101,114 @@ def pulse_step_energy(u0, B, D, k, t_end=np.inf) -> np.ndarray:
     return A**2 * (
         4.0 * _moment(2, B, t_end) + 4.0 * c * _moment(3, B, t_end) + c**2 * _moment(4, B, t_end)
     )
+
+
+# ---------------------------------------------------------------------------------------
+# Gamma pulses of higher order: the same peak time, a faster decay (paper Sec. VI-A)
+# ---------------------------------------------------------------------------------------
+#
+# ``p_n(t) = A t^n e^{-b t}`` with ``b = n B / 2``: for every order ``n`` the pulse peaks at
+# ``t = n / b = 2 / B``, where eq. 3's (n = 2) does, so ``B`` keeps its meaning and its range,
+# but the tail decays ``n / 2`` times faster. With ``I(t) = int_0^t p_n = A n! / b^{n+1}
+# P(n+1, b t)`` (``P`` the regularised lower incomplete gamma function), eq. 2 gives
+#
+#     u(t) = u0 + p_n(t) + k I(t),   u(inf) = u0 + k A n! / b^{n+1} = D
+#     =>  A = (D - u0) b^{n+1} / (k n!)                                       (eq. 5 for n)
+#     u(t) = u0 + (D - u0) [P(n+1, b t) + b^{n+1} t^n e^{-b t} / (k n!)]
+#     du/dt = A e^{-b t} (n t^{n-1} + (k - b) t^n)
+#
+# n = 2 reproduces eqs. 3-5 exactly (up to rounding); the "paper" shape below still uses the
+# functions above, bit for bit.
+
+
+def _rate(B, order: int):
+    return 0.5 * order * B
+
+
+def gamma_pulse_amplitude(u0, B, D, k, order: int) -> np.ndarray:
+    """``A = (D - u0) b^{n+1} / (k n!)``, ``b = n B / 2``: ``u(inf) = D`` (eq. 5 for order n)."""
+    u0, B, D, k = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (u0, B, D, k)))
+    b = _rate(B, order)
+    return (D - u0) * b ** (order + 1) / (k * math.factorial(order))
+
+
+def gamma_pulse(t, u0, B, D, k, order: int) -> np.ndarray:
+    """Pulse ``p_n(t) = A t^n exp(-n B t / 2)`` (eq. 3 for ``order = 2``); see above."""
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    return gamma_pulse_amplitude(u0, B, D, k, order) * t**order * np.exp(-_rate(B, order) * t)
+
+
+def gamma_pulse_step(t, u0, B, D, k, order: int) -> np.ndarray:
+    """Motor command ``u(t) = u0 + (D - u0) [P(n+1, bt) + b^{n+1} t^n e^{-bt} / (k n!)]``.
+
+    The closed form of eq. 2 with the order-``n`` pulse; ``u(0) = u0``, ``u(inf) = D``.
+    """
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    b = _rate(B, order)
+    bt = b * t
+    direct = b * bt**order * np.exp(-bt) / (k * math.factorial(order))
+    return u0 + (D - u0) * (gammainc(order + 1, bt) + direct)
+
+
+def gamma_pulse_step_velocity(t, u0, B, D, k, order: int) -> np.ndarray:
+    """Motor velocity ``du/dt = A e^{-bt} (n t^{n-1} + (k - b) t^n)`` (eq. 2, order n)."""
+    t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
+    b = _rate(B, order)
+    A = gamma_pulse_amplitude(u0, B, D, k, order)
+    return A * np.exp(-b * t) * (order * t ** (order - 1) + (k - b) * t**order)
+
+
+def gamma_pulse_step_energy(u0, B, D, k, order: int, t_end=np.inf) -> np.ndarray:
+    """``int_0^t_end (du/dt)^2 dt = A^2 (n^2 J_{2n-2} + 2 n c J_{2n-1} + c^2 J_{2n})``.
+
+    ``c = k - b``, ``J_m = int_0^t_end t^m e^{-2bt} dt`` in closed form (:func:`_moment` with
+    rate ``b``), also for ``t_end = inf``; shapes and units as :func:`pulse_step_energy`.
+    """
+    u0, B, D, k, t_end = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (u0, B, D, k, t_end))
+    )
+    b = _rate(B, order)
+    A = gamma_pulse_amplitude(u0, B, D, k, order)
+    c = k - b
+    n = order
+    return A**2 * (n * n * _moment(2 * n - 2, b, t_end) + 2.0 * n * c * _moment(2 * n - 1, b, t_end)
+                   + c * c * _moment(2 * n, b, t_end))
+
+
+@dataclass(frozen=True)
+class PulseShape:
+    """One pulse shape's closed forms, each with the signature of the eq. 3 functions."""
+
+    name: str
+    order: int
+    pulse: Callable
+    command: Callable
+    velocity: Callable
+    energy: Callable  # (u0, B, D, k, t_end=inf)
+
+
+def _gamma_shape(name: str, order: int) -> PulseShape:
+    return PulseShape(
+        name, order,
+        pulse=lambda t, u0, B, D, k: gamma_pulse(t, u0, B, D, k, order),
+        command=lambda t, u0, B, D, k: gamma_pulse_step(t, u0, B, D, k, order),
+        velocity=lambda t, u0, B, D, k: gamma_pulse_step_velocity(t, u0, B, D, k, order),
+        energy=lambda u0, B, D, k, t_end=np.inf: gamma_pulse_step_energy(u0, B, D, k, order,
+                                                                         t_end),
+    )
+
+
+#: ``env.pulse`` choices: the paper's ``A t^2 e^{-Bt}`` (eqs. 3-5, the default) and gamma
+#: pulses of order 3 and 4 with the same peak time 2/B and a 1.5x / 2x faster decay.
+PULSE_SHAPES: dict[str, PulseShape] = {
+    "paper": PulseShape("paper", 2, pulse, pulse_step, pulse_step_velocity, pulse_step_energy),
+    "gamma3": _gamma_shape("gamma3", 3),
+    "gamma4": _gamma_shape("gamma4", 4),
+}
+
+
+def get_shape(name: str) -> PulseShape:
+    """The :class:`PulseShape` called ``name``; ValueError naming the choices otherwise."""
+    if not isinstance(name, str) or name not in PULSE_SHAPES:
+        raise ValueError(f"pulse must be one of {sorted(PULSE_SHAPES)}, got {name!r}")
+    return PULSE_SHAPES[name]

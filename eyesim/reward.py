@@ -8,6 +8,7 @@ cost       definition                                            unit
 accuracy   (r_y^D - r_y^f)^2 + (r_z^D - r_z^f)^2, eq. 8           rad^2
 energy     int_0^t_d sum_m (du_m/dt)^2 dt, eq. 9                  deg^2 / s
 duration   1 - 1 / (1 + beta t_d), eq. 10, t_d = 95% settling     1
+           (or, ``duration="movement"``, the speed-threshold duration)
 force      sum_m (T_m,a - T_m,b)^2 at the final orientation, 11   N^2
 overshoot  |r|^max / |r|^f - 1 (eye displacement), eq. 12         1
 ========== ===================================================== ============
@@ -26,6 +27,11 @@ from eyesim import metrics, pulse
 from eyesim.trajectory import ANTAGONISTS, Trajectory
 
 COST_NAMES = ("accuracy", "energy", "duration", "force", "overshoot")
+#: ``reward.duration`` choices: the paper's 95 % settling time (eq. 10's t_d, the default) or
+#: the movement-based duration, offset - onset of the eye speed against a threshold
+#: (:func:`eyesim.metrics.movement_times`); with "movement" the energy of eq. 9 is integrated
+#: from 0 to the movement offset.
+DURATIONS = ("settling", "movement")
 
 
 @dataclass(frozen=True)
@@ -38,11 +44,22 @@ class RewardWeights:
     lambda_f: float = 2.0  # force, per N^2
     lambda_o: float = 1.0  # overshoot, dimensionless
     beta: float = 0.6  # temporal discount rate of eq. 10, 1/s
+    duration: str = "settling"  # t_d of eqs. 9-10: "settling" (95 %) or "movement"
+    duration_threshold_deg_s: float = 30.0  # speed threshold of the movement duration, deg/s
 
     def __post_init__(self) -> None:
+        if not isinstance(self.duration, str) or self.duration not in DURATIONS:
+            raise ValueError(f"reward duration must be one of {list(DURATIONS)}, "
+                             f"got {self.duration!r}")
         for name, value in asdict(self).items():
-            if not np.isfinite(value) or value < 0:
+            if name == "duration":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+                    or not np.isfinite(value) or value < 0:
                 raise ValueError(f"reward weight {name} must be finite and >= 0, got {value}")
+        if not self.duration_threshold_deg_s > 0:
+            raise ValueError("reward weight duration_threshold_deg_s must be > 0, got "
+                             f"{self.duration_threshold_deg_s}")
 
     def as_array(self) -> np.ndarray:
         """Weights in the order of :data:`COST_NAMES`."""
@@ -59,18 +76,21 @@ def accuracy_cost(rotvec_final: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return np.sum(d * d, axis=-1)
 
 
-def energy_cost(u0_deg, B, D_deg, k, t_d) -> np.ndarray:
+def energy_cost(u0_deg, B, D_deg, k, t_d, shape: str = "paper") -> np.ndarray:
     """Eq. 9: integral to the settling time ``t_d`` of the summed squared motor velocities.
 
-    Closed form of the pulse-step command (eq. 4); motors on the last axis of the parameters,
-    angles in degrees, so the result is in deg^2/s.
+    Closed form of the pulse-step command (eq. 4; another ``shape`` of
+    :data:`eyesim.pulse.PULSE_SHAPES`: its own closed form); motors on the last axis of the
+    parameters, angles in degrees, so the result is in deg^2/s.
     """
     t_end = np.asarray(t_d, dtype=float)[..., None]
-    return np.sum(pulse.pulse_step_energy(u0_deg, B, D_deg, k, t_end=t_end), axis=-1)
+    energy = pulse.pulse_step_energy if shape == "paper" else pulse.get_shape(shape).energy
+    return np.sum(energy(u0_deg, B, D_deg, k, t_end=t_end), axis=-1)
 
 
 def duration_cost(t_d, beta: float = 0.6) -> np.ndarray:
-    """Eq. 10: hyperbolic discount of the 95% settling time ``t_d`` (s), ``beta`` in 1/s."""
+    """Eq. 10: hyperbolic discount of the duration ``t_d`` (s; 95% settling time in the paper),
+    ``beta`` in 1/s."""
     t_d = np.asarray(t_d, dtype=float)
     return 1.0 - 1.0 / (1.0 + beta * t_d)
 
@@ -90,20 +110,35 @@ def overshoot_cost(rotvec: np.ndarray) -> np.ndarray:
 
 def saccade_costs(
     traj: Trajectory, goal: np.ndarray, u0_deg, B, D_deg, k, beta: float = 0.6, t_d=None,
-    overshoot=None,
+    overshoot=None, duration: str = "settling", t_energy=None, shape: str = "paper",
+    threshold_deg_s: float = 30.0,
 ) -> dict[str, np.ndarray]:
     """All five costs (N,) of a batch of simulated saccades (see the module table for units).
 
     ``goal`` (N, 2) rad; pulse-step parameters (N, 3) per motor in the order of ``traj.u``;
-    ``t_d`` the 95% settling times (s) and ``overshoot`` (fraction) when the caller has
-    them already (from :func:`eyesim.metrics.saccade_metrics`).
+    ``t_d`` the durations (s) of the chosen ``duration`` (:data:`DURATIONS`: 95% settling
+    times, or movement durations offset - onset) and ``overshoot`` (fraction) when the caller
+    has them already (from :func:`eyesim.metrics.saccade_metrics`); ``t_energy`` the end of
+    eq. 9's integral (default ``t_d`` for settling, the movement offset for "movement").
+    ``shape``: the pulse shape of the commands (:func:`eyesim.pulse.get_shape`).
     """
     rotvec = traj.rotvec
+    if duration not in DURATIONS:
+        raise ValueError(f"duration must be one of {list(DURATIONS)}, got {duration!r}")
+    if duration == "movement" and (t_d is None or t_energy is None):
+        spd = np.degrees(metrics.speed(traj.omega))
+        onset, offset = metrics.movement_times(traj.t, spd, threshold_deg_s)
+        if t_d is None:
+            t_d = metrics.movement_duration(traj.t, spd, threshold_deg_s)
+        if t_energy is None:
+            t_energy = np.where(np.isnan(onset), 0.0, offset)
     if t_d is None:
         t_d = metrics.settling_time(traj.t, rotvec)
+    if t_energy is None:
+        t_energy = t_d
     return {
         "accuracy": accuracy_cost(rotvec[:, -1], goal),
-        "energy": energy_cost(u0_deg, B, D_deg, k, t_d),
+        "energy": energy_cost(u0_deg, B, D_deg, k, t_energy, shape),
         "duration": duration_cost(t_d, beta),
         "force": force_cost(traj.tension[:, -1]),
         "overshoot": overshoot_cost(rotvec) if overshoot is None else np.asarray(overshoot),

@@ -127,3 +127,88 @@ def test_energy_broadcasting_per_saccade_duration():
     for i, m in np.ndindex(5, 3):
         ref = ps.pulse_step_energy(u0[i, m], B[i, m], D[i, m], k[i, m], t_end[i, 0])
         assert e[i, m] == pytest.approx(float(ref), rel=1e-14)
+
+
+# ----------------------------------------------------------------- the other pulse shapes
+SHAPES = [name for name in ps.PULSE_SHAPES if name != "paper"]
+
+
+def gamma_definition(t, u0, B, D, k, order):
+    """p_n(t) = A t^n exp(-n B t / 2), A = (D - u0) b^(n+1) / (k n!), written out here."""
+    b = 0.5 * order * B
+    A = (D - u0) * b ** (order + 1) / (k * np.prod(np.arange(1, order + 1)))
+    return A * t**order * np.exp(-b * t)
+
+
+def test_paper_shape_is_eq3_functions_unchanged():
+    shape = ps.get_shape("paper")
+    assert shape.command is ps.pulse_step and shape.energy is ps.pulse_step_energy
+    assert shape.pulse is ps.pulse and shape.velocity is ps.pulse_step_velocity
+
+
+@pytest.mark.parametrize("u0,B,D,k", CASES)
+def test_gamma2_reproduces_eq3(u0, B, D, k):
+    t = np.linspace(0.0, 10.0 / B, 60)
+    np.testing.assert_allclose(ps.gamma_pulse_step(t, u0, B, D, k, 2),
+                               ps.pulse_step(t, u0, B, D, k), rtol=0, atol=1e-10)
+    assert ps.gamma_pulse_step_energy(u0, B, D, k, 2, 3.0 / B) == pytest.approx(
+        float(ps.pulse_step_energy(u0, B, D, k, 3.0 / B)), rel=1e-10)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+@pytest.mark.parametrize("u0,B,D,k", CASES)
+def test_shape_command_equals_integrated_eq2(name, u0, B, D, k):
+    """u = p + k int p + u0, int p by an adaptive ODE solver on the definition of p."""
+    order = ps.get_shape(name).order
+    t = np.linspace(0.0, 10.0 / B, 150)
+    sol = solve_ivp(lambda s, y: [gamma_definition(s, u0, B, D, k, order)], (0.0, t[-1]), [0.0],
+                    t_eval=t, method="DOP853", rtol=1e-12, atol=1e-14)
+    u_num = gamma_definition(t, u0, B, D, k, order) + k * sol.y[0] + u0
+    shape = ps.get_shape(name)
+    np.testing.assert_allclose(shape.command(t, u0, B, D, k), u_num, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(shape.pulse(t, u0, B, D, k),
+                               gamma_definition(t, u0, B, D, k, order), rtol=1e-12, atol=1e-300)
+    assert shape.command(0.0, u0, B, D, k) == pytest.approx(u0, abs=1e-12)
+    assert shape.command(80.0 / B, u0, B, D, k) == pytest.approx(D, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+@pytest.mark.parametrize("u0,B,D,k", CASES)
+def test_shape_velocity_and_energy(name, u0, B, D, k):
+    shape = ps.get_shape(name)
+    t = np.linspace(0.01 / B, 10.0 / B, 80)
+    h = 1e-4 / B
+    du = (shape.command(t + h, u0, B, D, k) - shape.command(t - h, u0, B, D, k)) / (2 * h)
+    vel = shape.velocity(t, u0, B, D, k)
+    np.testing.assert_allclose(vel, du, rtol=0, atol=1e-6 * np.abs(vel).max())
+    assert shape.velocity(0.0, u0, B, D, k) == 0.0
+    for t_end in (0.05 / B, 1.0 / B, 40.0 / B):
+        num, _ = quad(lambda s: shape.velocity(s, u0, B, D, k) ** 2, 0.0, t_end,
+                      epsabs=0, epsrel=1e-12, limit=200)
+        assert shape.energy(u0, B, D, k, t_end) == pytest.approx(num, rel=1e-8)
+    full, _ = quad(lambda s: shape.velocity(s, u0, B, D, k) ** 2, 0.0, np.inf, epsabs=0,
+                   epsrel=1e-10, limit=400)
+    assert shape.energy(u0, B, D, k) == pytest.approx(full, rel=1e-7)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+def test_shape_peaks_at_2_over_B_and_decays_faster(name):
+    B, t = 50.0, np.linspace(0.0, 0.5, 50001)
+    p = ps.get_shape(name).pulse(t, 0.0, B, 10.0, 5.0)
+    assert t[np.argmax(p)] == pytest.approx(2.0 / B, abs=2e-5)
+    paper = ps.pulse(t, 0.0, B, 10.0, 5.0)
+    late = t > 6.0 / B  # the tail, relative to each pulse's peak
+    assert np.all(p[late] / p.max() < paper[late] / paper.max())
+
+
+def test_shape_shapes_broadcast():
+    shape = ps.get_shape("gamma4")
+    u = shape.command(np.linspace(0, 0.2, 11), np.zeros((4, 3)), 80.0, 10.0, 5.0)
+    assert u.shape == (4, 11, 3)
+    assert shape.energy(np.zeros((4, 3)), 80.0, 10.0, 5.0, np.full((4, 1), 0.1)).shape == (4, 3)
+
+
+@pytest.mark.parametrize("bad", ["gamma5", "", None, 2])
+def test_unknown_shape_is_named(bad):
+    with pytest.raises(ValueError, match="pulse must be one of"):
+        ps.get_shape(bad)

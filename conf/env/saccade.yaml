@@ -16,3 +16,5 @@ nthread: null               # rollout threads; null = one per core
 model_path: null            # MJCF file; null = models/eye3.xml
 B_scale: linear             # action -> B: "linear" (eq. 6) or "log" (log-uniform, same range)
 k_scale: log                # action -> k: "log" (log-uniform, same range) or "linear" (eq. 6)
+pulse: paper                # pulse shape (eq. 3): "paper" A t^2 e^{-Bt}, or "gamma3" / "gamma4": same peak
+                            # time 2/B, 1.5x / 2x faster decay (eyesim/pulse.py)

@@ -5,3 +5,5 @@ lambda_d: 1.0     # duration, dimensionless (1 - 1/(1 + beta t_d))
 lambda_f: 0.0     # force, per N^2 (antagonist tension difference, squared)
 lambda_o: 1.0     # overshoot, dimensionless (max/final displacement - 1)
 beta: 0.6         # temporal discount rate of the duration cost, 1/s
+duration: settling          # t_d of eqs. 9-10: "settling" (95 %) or "movement" (speed threshold)
+duration_threshold_deg_s: 30.0  # speed threshold of the movement duration, deg/s

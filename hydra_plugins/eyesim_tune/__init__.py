@@ -1,0 +1,1 @@
+"""eyesim's Hydra plugins: the tuning sweeper (eyesim/tune.py)."""
