@@ -9,7 +9,7 @@ defaults:
   - _self_
 
 train:
-  episodes: 12000       # training saccades per trial (make train: 30000)
+  episodes: 30000       # training saccades per trial, as `make train`
   progress: false
 eval:
   n_chained: 500        # the standard chained test set, shortened (make train: 1000)

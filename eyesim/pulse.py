@@ -16,6 +16,10 @@ saccades by motors). With a time array ``t`` of shape ``(T,)`` the time function
 ``(..., T, M)``: time before the motor axis, as in ``Trajectory.u`` ``(N, T+1, 3)``.
 With all parameters scalar they return ``t``'s shape; with a scalar ``t`` they return
 the parameters' shape ``(..., M)``.
+
+Other shapes (``env.pulse``, :data:`PULSE_SHAPES`): gamma pulses ``A t^n exp(-n B t / 2)``
+of order 3 and 4, with the same peak time ``2/B`` and a faster decay (the paper's open
+problem, Sec. VI-A), each with its closed-form command, velocity and energy.
 """
 
 from __future__ import annotations

@@ -64,6 +64,10 @@ def test_two_trials_end_to_end_then_resume(tmp_path):
     assert rows[2]["failure"] == "interrupted"
     assert (sweep / "3" / "trial.json").is_file()  # numbering went on
     assert rows[3]["reward.lambda_e"] != rows[1]["reward.lambda_e"]  # no repeated proposal
+    # the same study with another budget is refused: it would mix two searches
+    p = run_tune(sweep, "hydra.sweeper.n_trials=5", "train.episodes=64")
+    assert p.returncode == 2 and "resume it with the same overrides" in p.stderr
+    assert not (sweep / "4").exists()
 
 
 def test_a_failed_trial_is_recorded_and_the_search_goes_on(tmp_path):

@@ -13,6 +13,7 @@ from typing import Any
 from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
+from agents.sweep_checks import NTHREAD_KEY
 from eyesim.tune import SearchSpaceError, _parse, check_search_space, write_table
 
 log = logging.getLogger(__name__)
@@ -53,6 +54,14 @@ class TuneSweeper(OptunaSweeper):
                                     sampler=optuna.samplers.RandomSampler(),
                                     directions=impl._get_directions(), load_if_exists=True)
         trials = study.get_trials(deepcopy=False)
+        setup = sorted(o for o in given if not o.startswith(NTHREAD_KEY + "="))
+        stored = study.user_attrs.get("setup")
+        if trials and stored is not None and stored != setup:
+            print(f"error: study {study.study_name} in {impl.storage} was run with "
+                  f"{stored}, this search gives {setup}: resume it with the same overrides, "
+                  "or start another study (hydra.sweeper.study_name=...)", file=sys.stderr)
+            raise SystemExit(2)
+        study.set_user_attr("setup", setup)
         for t in trials:  # left running by an interrupted search
             if t.state == optuna.trial.TrialState.RUNNING:
                 study._storage.set_trial_user_attr(t._trial_id, "failure", "interrupted")
