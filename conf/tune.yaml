@@ -8,8 +8,10 @@ defaults:
   - override hydra/sweeper: tune      # conf/hydra/sweeper/tune.yaml (Optuna)
   - _self_
 
-train:
-  episodes: 30000       # training saccades per trial, as `make train`
+train:                  # the budget measured for ~30 min (README), pinned here whatever the
+                        # learner defaults of `make train` (conf/config.yaml) become
+  episodes: 30000       # training saccades per trial
+  updates_per_saccade: 0.5    # gradient updates per collected saccade
   progress: false
 eval:
   n_chained: 500        # the standard chained test set, shortened (make train: 1000)
