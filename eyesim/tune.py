@@ -99,8 +99,8 @@ def check_search_space(overrides: list[str]) -> list[tuple[str, list[str]]]:
     return out
 
 
-# -------------------------------------------------------------------------- the sweeper
 # ------------------------------------------------------------------------ the callback
+# (the sweeper itself: hydra_plugins/eyesim_tune/tune_sweeper.py, where Hydra looks for it)
 class TuneChecks(SweepChecks):
     """The sweep callback of ``make train`` (error.txt per failed job, threads per job) for
     the tuning search: the jobs are checked by :class:`TuneSweeper`, no ablation table."""
