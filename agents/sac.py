@@ -52,12 +52,20 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 class NonFiniteLossError(FloatingPointError):
-    """A loss became NaN or infinite; raised before any optimiser step of that update."""
+    """A loss became NaN or infinite in :meth:`SAC.update`; that update is not completed.
 
-    def __init__(self, loss: str, update: int):
-        super().__init__(f"non-finite {loss} at update {update}")
+    ``stepped`` names the optimisers that had already stepped in it: none for ``critic_loss``
+    (checked before any step), ``("critic",)`` for ``actor_loss``: that loss is taken against
+    the freshly stepped critics, so it cannot be checked earlier without another forward pass.
+    The actor's weights, the temperature, the target critics and ``n_updates`` are unchanged.
+    """
+
+    def __init__(self, loss: str, update: int, stepped: tuple[str, ...] = ()):
+        done = f" (already stepped: {', '.join(stepped)})" if stepped else ""
+        super().__init__(f"non-finite {loss} at update {update}{done}")
         self.loss = loss
         self.update = update
+        self.stepped = tuple(stepped)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -513,9 +521,9 @@ class SAC:
 
     # ------------------------------------------------------------------ learning
 
-    def _check(self, loss: torch.Tensor, name: str) -> None:
+    def _check(self, loss: torch.Tensor, name: str, stepped: tuple[str, ...] = ()) -> None:
         if not math.isfinite(loss.item()):  # the one sync the guard needs
-            raise NonFiniteLossError(name, self.n_updates)
+            raise NonFiniteLossError(name, self.n_updates, stepped)
 
     def update(self, batch: Batch | Sequence[torch.Tensor], return_info: bool = True
                ) -> dict[str, float] | None:
@@ -558,7 +566,7 @@ class SAC:
             q_pi = (torch.min(q1_pi, q2_pi) if cfg.actor_q == "min"
                     else torch.add(q1_pi, q2_pi).mul_(0.5))
         actor_loss = (alpha * logp - q_pi).mean()
-        self._check(actor_loss, "actor_loss")
+        self._check(actor_loss, "actor_loss", stepped=("critic",))
         self.actor_flat.grad.zero_()
         actor_loss.backward()
         self.actor_opt.step()

@@ -24,7 +24,6 @@ of :func:`preflight` also runs from the Hydra callback ``on_run_start``, before 
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import sys
@@ -50,6 +49,7 @@ from agents.checkpoint import (
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
+from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
 from eyesim.reward import RewardWeights
 
@@ -340,7 +340,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
                                   f"({type(exc).__name__}: {exc})") from None
         obs = ck["obs"]
         state = ck["state"]
-    recorder = _open_recorder(cfg, run_dir)
+    recorder = _open_recorder(cfg, run_dir, env.task.rollout.model)
     total = -(-int(tr["episodes"]) // env.num_envs) * env.num_envs  # whole batches, rounded up
     fractions = sorted(float(f) for f in tr["snapshot_fractions"])
     snap_dir = run_dir / "snapshots"
@@ -398,7 +398,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
                 out = agent.update(batch, return_info=(j == n_up - 1))
             except NonFiniteLossError as exc:
                 bar.close()
-                raise NonFiniteLossError(exc.loss, state["updates"]) from exc
+                raise NonFiniteLossError(exc.loss, state["updates"], exc.stepped) from exc
             state["updates"] += 1
             if out is not None:
                 last_info = out
@@ -469,8 +469,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     bar.close()
     summary = state["rows"][-1] if state["rows"] else {}
     profile = {k: round(v, 3) for k, v in prof.items()}  # this session's seconds only
-    (run_dir / "train_summary.json").write_text(json.dumps({**summary, "profile_s": profile},
-                                                           indent=2))
+    write_json(run_dir / "train_summary.json", {**summary, "profile_s": profile})
     plot_learning_curve(run_dir)
     env.close()
     try:
@@ -509,7 +508,8 @@ def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
 
 def plot_learning_curve(run_dir: Path) -> Path | None:
     """learning_curve.png: accuracy error and reward against episodes and wall-clock seconds."""
-    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
     if not rows:
         return None
     import matplotlib
@@ -550,7 +550,7 @@ def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
         raise ConfigError(str(exc)) from exc
 
 
-def _open_recorder(cfg: DictConfig, run_dir: Path):
+def _open_recorder(cfg: DictConfig, run_dir: Path, model=None):
     """training.rrd and the live target (``record.live``), checked; ``None`` if neither."""
     live = cfg.record.get("live", False)
     if not cfg.record.enabled and not live:
@@ -570,7 +570,8 @@ def _open_recorder(cfg: DictConfig, run_dir: Path):
         raise ConfigError(str(exc)) from exc
     if target is not None:
         print(target.message, file=sys.stderr)
-    return recording.Recorder(path, app_id="eyesim-training", blueprint="training",
+    return recording.Recorder(path, model=model, app_id="eyesim-training",
+                              blueprint="training",
                               sinks=target.sinks if target is not None else ())
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, replace
 
 import gymnasium as gym
 import numpy as np
@@ -277,6 +277,10 @@ def equilibrium_quat(
     return traj.quat[:, -1]
 
 
+#: Goal draws per saccade before :meth:`SaccadeBatch.draw_goals` gives up.
+GOAL_DRAWS = 10_000
+
+
 class SaccadeBatch:
     """The chain state of ``n`` independent saccade sequences, each with its own RNG.
 
@@ -307,16 +311,25 @@ class SaccadeBatch:
         self.u_deg[mask] = 0.0
 
     def draw_goals(self, idx) -> None:
-        """REFERENCE.md: yaw, pitch uniform in +-range, redrawn until 3-60 deg from the start."""
+        """REFERENCE.md: yaw, pitch uniform in +-range, redrawn until 3-60 deg from the start.
+
+        Raises ValueError, naming the settings, when :data:`GOAL_DRAWS` draws find no such goal.
+        """
         cfg = self.config
         start = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
         for i in np.atleast_1d(idx):
             rng = self.rngs[i]
-            for _ in range(10_000):
+            for _ in range(GOAL_DRAWS):
                 g = rng.uniform(-cfg.goal_range_deg, cfg.goal_range_deg, size=2)
                 dist = np.hypot(*(g - start[i]))
                 if cfg.min_amplitude_deg <= dist <= cfg.max_amplitude_deg:
                     break
+            else:
+                raise ValueError(
+                    f"no goal within goal_range_deg={cfg.goal_range_deg} lies "
+                    f"min_amplitude_deg={cfg.min_amplitude_deg} to max_amplitude_deg="
+                    f"{cfg.max_amplitude_deg} from the start (r_y, r_z) = "
+                    f"({start[i, 0]:.1f}, {start[i, 1]:.1f}) deg after {GOAL_DRAWS} draws")
             self.goal_deg[i] = g
 
     def apply_options(self, i: int, options: dict | None) -> bool:
@@ -461,6 +474,15 @@ def check_options(options, cfg: SaccadeConfig) -> dict | None:
     return out
 
 
+def _with_overrides(config: SaccadeConfig | dict | None, overrides: dict) -> SaccadeConfig:
+    """``config`` (a SaccadeConfig, a mapping or None) with keyword ``overrides`` applied."""
+    if isinstance(config, SaccadeConfig):
+        if not overrides:
+            return config
+        config = {f.name: getattr(config, f.name) for f in fields(config)}  # shallow
+    return SaccadeConfig.from_dict({**(config or {}), **overrides})
+
+
 def _spaces(cfg: SaccadeConfig) -> tuple[spaces.Box, spaces.Box]:
     obs = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(ACT_DIM,), dtype=np.float32)
@@ -473,10 +495,7 @@ class SaccadeEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, config: SaccadeConfig | dict | None = None, **overrides):
-        if isinstance(config, dict) or config is None:
-            config = SaccadeConfig.from_dict({**(config or {}), **overrides})
-        elif overrides:
-            config = SaccadeConfig.from_dict({**asdict(config), **overrides})
+        config = _with_overrides(config, overrides)
         if config.nthread is None:  # one saccade per call: threads would only cost
             config = replace(config, nthread=1)
         self.config = config
@@ -523,8 +542,7 @@ class SaccadeVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, config: SaccadeConfig | dict | None = None,
                  **overrides):
-        if isinstance(config, dict) or config is None:
-            config = SaccadeConfig.from_dict({**(config or {}), **overrides})
+        config = _with_overrides(config, overrides)
         self.config = config
         self.num_envs = int(num_envs)
         self.task = SaccadeTask(config)

@@ -752,7 +752,8 @@ def _record(path: Path | None, res: SaccadeResult, task: SaccadeTask, max_saccad
     pulses = np.radians(pulse.pulse(task.t, traj.u_deg[:, 0], prm["B"], prm["D"], prm["k"]))
     if path is not None:
         recording.record_saccades(path, traj, goals_deg=res.goal_deg[:n], pulses=pulses,
-                                  every=int(every), app_id="eyesim-evaluation")
+                                  every=int(every), app_id="eyesim-evaluation",
+                                  model=task.rollout.model)
     if recorder is not None:
         recorder.log(traj, goals_deg=res.goal_deg[:n], pulses=pulses, every=int(every),
                      episode=episode, label="final_chain")

@@ -35,10 +35,37 @@ def load_model(path: str | Path = MODEL_PATH) -> mujoco.MjModel:
         model = mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with its parser's message
         raise ModelLoadError(f"MuJoCo could not load {path}: {exc}") from exc
-    for name in ("eye",):
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
-            raise ModelLoadError(f"{path} has no ball joint named {name!r}")
+    missing = missing_names(model)
+    if missing:
+        raise ModelLoadError(f"{path} lacks what the eye plant needs: {', '.join(missing)}")
     return model
+
+
+def required_names() -> dict[str, tuple[str, ...]]:
+    """Names the plant, the rollout and the recorder read from a model, by object kind."""
+    return {
+        "joint": ("eye",),
+        "body": ("eyeball", *(f"rod_{m}" for m in MOTORS)),
+        "tendon": STRINGS,
+        "sensor": (*(f"len_{s}" for s in STRINGS), "eye_quat", "eye_angvel"),
+        "geom": ("globe", "line_of_sight"),
+    }
+
+
+def missing_names(model: mujoco.MjModel) -> list[str]:
+    """``"kind name"`` for every required name the model lacks, and rods that are not mocap."""
+    kinds = {"joint": mujoco.mjtObj.mjOBJ_JOINT, "body": mujoco.mjtObj.mjOBJ_BODY,
+             "tendon": mujoco.mjtObj.mjOBJ_TENDON, "sensor": mujoco.mjtObj.mjOBJ_SENSOR,
+             "geom": mujoco.mjtObj.mjOBJ_GEOM}
+    missing = []
+    for kind, names in required_names().items():
+        for name in names:
+            i = mujoco.mj_name2id(model, kinds[kind], name)
+            if i < 0:
+                missing.append(f"{kind} {name!r}")
+            elif name.startswith("rod_") and model.body_mocapid[i] < 0:
+                missing.append(f"mocap body {name!r} (it is not mocap)")
+    return missing
 
 
 def motor_quat(u: np.ndarray) -> np.ndarray:
