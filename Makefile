@@ -39,7 +39,7 @@ sweep: $(STAMP)
 
 report: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make report RUN=path/to/run_dir" && exit 2)
-	$(BIN)/python -m eyesim.evaluate run_dir=$(RUN)
+	$(BIN)/python -m agents.evaluate run_dir=$(RUN)
 
 replay: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make replay RUN=path/to/run_dir" && exit 2)
@@ -47,7 +47,7 @@ replay: $(STAMP)
 
 optimal: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make optimal RUN=path/to/run_dir" && exit 2)
-	$(BIN)/python -m eyesim.optimal run_dir=$(RUN)
+	$(BIN)/python -m agents.optimal run_dir=$(RUN)
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

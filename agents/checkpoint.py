@@ -1,6 +1,7 @@
 """Checkpoints of a training run: crash-safe writes, checked loads, and what a resume may change.
 
-* :func:`save_atomic` writes ``<name>.tmp``, flushes it to disk and renames it over the target.
+* :func:`save_atomic` writes ``<name>.tmp``, flushes it to disk and renames it over the target
+  (:func:`eyesim.atomic.write_atomic`).
   With ``keep_previous`` the file being replaced is first linked (or copied) to
   ``checkpoint.prev.pt``: a kill at any moment leaves ``checkpoint.pt`` the old or the new
   complete file, and the one before it beside it.
@@ -15,12 +16,12 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from eyesim.atomic import write_atomic
 
 #: Config keys (or sections, as prefixes) that may differ between a run and its resume.
 ALLOWED_ON_RESUME = ("resume", "train.episodes", "train.progress", "train.torch_threads",
@@ -40,34 +41,11 @@ def previous_path(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.prev{path.suffix}")
 
 
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def save_atomic(obj, path: str | Path, keep_previous: bool = False) -> None:
-    """``torch.save`` to a temporary file beside ``path``, then rename it over ``path``."""
+    """``torch.save`` to a temporary file beside ``path``, flushed, then renamed over it."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    _fsync(tmp)
-    if keep_previous and path.is_file():
-        prev = previous_path(path)
-        prev_tmp = prev.with_name(prev.name + ".tmp")
-        prev_tmp.unlink(missing_ok=True)
-        try:
-            os.link(path, prev_tmp)  # no copy; the old file stays at path until the last rename
-        except OSError:
-            shutil.copyfile(path, prev_tmp)
-        os.replace(prev_tmp, prev)
-    os.replace(tmp, path)
-    try:
-        _fsync(path.parent)
-    except OSError:  # some file systems cannot sync a directory
-        pass
+    write_atomic(path, lambda tmp: torch.save(obj, tmp), sync=True,
+                 previous=previous_path(path) if keep_previous else None)
 
 
 def _reason(exc: BaseException) -> str:

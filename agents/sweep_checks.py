@@ -18,7 +18,7 @@
 * A job that raises (``on_job_end``) leaves ``error.txt`` (its traceback) in its run directory;
   the other jobs go on (Hydra keeps the exception and raises it when all jobs are done).
 * At the end, also when a job failed (then from an exit hook), the sweep directory gets
-  ``ablation.md`` / ``ablation.csv`` (:func:`eyesim.ablation.write_ablation`), missing runs
+  ``ablation.md`` / ``ablation.csv`` (:func:`agents.ablation.write_ablation`), missing runs
   listed.
 """
 
@@ -37,7 +37,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf, flag_override, open_dict
 
-from eyesim import ablation
+from agents import ablation
 
 log = logging.getLogger(__name__)
 NTHREAD_KEY = "env.nthread"

@@ -4,7 +4,7 @@ Loop: collect ``train.batch_envs`` chained saccades in one batched rollout (vect
 store (state, action, critic target) -> ``updates_per_saccade`` gradient updates per saccade
 -> every ``eval_every`` saccades: a quick deterministic evaluation on a fixed chained test set
 (a row of ``metrics.csv``), Fig. 7 snapshots, and an atomic ``checkpoint.pt``. At the end the
-full evaluation of ``eyesim.evaluate`` writes table1.json, the figures and report.md.
+full evaluation of ``agents.evaluate`` writes table1.json, the figures and report.md.
 
 Critic target: by default ``-log(cost + eps)`` with ``cost = -R`` of eq. 7 (``train.
 reward_transform=log``): costs span four decades (0.03 for a good saccade, 100 for a miss), and
@@ -48,6 +48,7 @@ from agents.checkpoint import (
 )
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
+from eyesim.atomic import write_atomic
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
 from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
@@ -66,7 +67,10 @@ METRIC_FIELDS = [
 ]
 
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+#: The Hydra configs: package data of an installed agents (``agents/conf``), else the
+#: checkout's ``conf/`` folder beside the package.
+CONF_DIR = next(p for p in (Path(__file__).resolve().parent / "conf",
+                            Path(__file__).resolve().parent.parent / "conf") if p.is_dir())
 
 
 def load_run_config(stored: dict) -> DictConfig:
@@ -490,20 +494,21 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
 
     def final(recorder) -> None:
         if cfg.eval.enabled:
-            from eyesim import evaluate
+            from agents.evaluate import evaluate_run
 
-            evaluate.evaluate_run(run_dir, cfg, recorder=recorder)
+            evaluate_run(run_dir, cfg, recorder=recorder)
 
     return train(cfg, run_dir, final=final)
 
 
 def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
-    tmp = run_dir / "metrics.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, run_dir / "metrics.csv")
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+
+    write_atomic(run_dir / "metrics.csv", write)
 
 
 def plot_learning_curve(run_dir: Path) -> Path | None:
@@ -583,7 +588,7 @@ def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg
 
 
 # ------------------------------------------------------------------------------------ main
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:

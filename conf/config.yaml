@@ -58,4 +58,4 @@ hydra:
     sweep_checks:         # --multirun only: validate every job first, write ablation.md at the end
       _target_: agents.sweep_checks.SweepChecks
       job_nthread: auto   # env.nthread per job unless given: the launcher's cpus_per_task, else 1
-      ablation: true      # write <sweep dir>/ablation.md and ablation.csv (eyesim.ablation)
+      ablation: true      # write <sweep dir>/ablation.md and ablation.csv (agents.ablation)

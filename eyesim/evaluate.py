@@ -1,7 +1,8 @@
-"""Checkpoint -> the test sets of REFERENCE.md -> table1.json, Figs. 7-12 and report.md.
+"""A policy -> the test sets of REFERENCE.md -> table1.json, Figs. 7-12 and report.md.
 
-``python -m eyesim.evaluate run_dir=PATH [n_chained=N] [n_mild=N] [seed=S] [record=BOOL]``
-(also ``make report RUN=PATH``; training calls :func:`evaluate_run` at its end).
+:func:`evaluate_policy` takes a policy callable (obs -> action) and a task; a training run's
+checkpoint is evaluated by ``python -m agents.evaluate run_dir=PATH`` (``make report``,
+:func:`agents.evaluate.evaluate_run`, also called at the end of training).
 
 Test sets (fixed seeds, :mod:`eyesim.testsets`):
 
@@ -22,7 +23,6 @@ In ``table1.json`` a figure that could not be computed (NaN) is ``null``.
 
 from __future__ import annotations
 
-import sys
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -37,12 +37,9 @@ from eyesim import analysis, metrics, pulse, testsets
 from eyesim.analysis import HUMAN_BAND, PAPER_TABLE1
 from eyesim.env import SaccadeResult, SaccadeTask
 from eyesim.jsonio import jsonable, write_json
-from eyesim.reward import RewardWeights
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
-#: Folder of the Hydra reward presets (their names are the rows of ``PAPER_TABLE1``).
-REWARD_CONF_DIR = Path(__file__).resolve().parents[1] / "conf" / "reward"
 #: Unit of the energy cost (eq. 9, reference code): integrated squared motor velocity.
 ENERGY_UNIT = "deg^2/s"
 FIGURES = (
@@ -76,28 +73,6 @@ def _band_text(band: tuple[float, float], unit: str, digits: int = 2) -> str:
     if lo <= 0:
         return f"<= {hi:.{digits}f} {unit}".rstrip()
     return f"{lo:.{digits}f}-{hi:.{digits}f} {unit}".rstrip()
-
-
-def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> str | None:
-    """Name of the reward preset (``conf/reward/<name>.yaml``) whose weights equal ``weights``.
-
-    Only presets that are rows of the paper's Table I (``PAPER_TABLE1``) count; ``None`` when
-    no preset matches.
-    """
-    from omegaconf import OmegaConf
-
-    target = np.array([getattr(weights, f) for f in RewardWeights.__dataclass_fields__])
-    for path in sorted(Path(conf_dir).glob("*.yaml")):
-        if path.stem not in PAPER_TABLE1:
-            continue
-        try:
-            preset = RewardWeights(**OmegaConf.to_container(OmegaConf.load(path)))
-        except (TypeError, ValueError):
-            continue
-        values = np.array([getattr(preset, f) for f in RewardWeights.__dataclass_fields__])
-        if np.allclose(values, target, rtol=1e-9, atol=0.0):
-            return path.stem
-    return None
 
 
 def step_only_commands(task: SaccadeTask, u0_deg, B, D_deg, k) -> np.ndarray:
@@ -760,38 +735,7 @@ def _record(path: Path | None, res: SaccadeResult, task: SaccadeTask, max_saccad
     return True
 
 
-# ------------------------------------------------------------------------------ from a run
-def _actor_policy(actor) -> Policy:
-    import torch
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            o = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
-            return actor.deterministic(o).cpu().numpy()
-
-    return act
-
-
-def load_snapshots(run_dir: str | Path, agent_config) -> list[tuple[str, Policy]]:
-    """Deterministic policies of ``run_dir/snapshots/actor_*.pt``, sorted by episode."""
-    import torch
-
-    from agents.sac import Actor
-    from eyesim.env import ACT_DIM, OBS_DIM
-
-    found = []
-    for path in sorted(Path(run_dir).glob("snapshots/actor_*.pt")):
-        snap = torch.load(path, map_location="cpu", weights_only=True)
-        actor = Actor(OBS_DIM, ACT_DIM, agent_config.actor_hidden, agent_config.log_std_min,
-                      agent_config.log_std_max)
-        actor.load_state_dict(snap["actor"])
-        actor.eval()
-        found.append((int(snap["episodes"]), actor))
-    found.sort(key=lambda x: x[0])
-    return [(f"{ep} episodes", _actor_policy(actor)) for ep, actor in found]
-
-
-#: Sections other commands add to report.md (``eyesim.optimal``), kept when it is rewritten.
+#: Sections other commands add to report.md (``agents.optimal``), kept when it is rewritten.
 KEPT_SECTIONS = (("<!-- optimal:begin -->", "<!-- optimal:end -->"),)
 
 
@@ -806,134 +750,3 @@ def _kept_sections(report: Path) -> str:
         if b >= 0 and e > b:
             kept.append(text[b : e + len(end)] + "\n")
     return "".join(kept)
-
-
-def evaluate_run(
-    run_dir: str | Path,
-    cfg=None,
-    *,
-    n_chained: int | None = None,
-    n_mild: int | None = None,
-    seed: int | None = None,
-    record: bool | None = None,
-    recorder=None,
-) -> dict:
-    """Evaluate the checkpoint of a training run and write the outputs into ``run_dir``.
-
-    ``cfg``: the run's Hydra config (default: the one stored in ``checkpoint.pt``). The
-    environment is rebuilt with ``agents.train.build_configs``, the policy is the agent's
-    deterministic action; ``n_chained``, ``n_mild``, ``seed`` default to ``cfg.eval.*`` and
-    ``record`` to ``cfg.record.enabled``. ``recorder``: an open training recording that also
-    gets the recorded chain (at the checkpoint's episode). Returns the content of
-    ``table1.json``.
-    """
-    from agents.checkpoint import CheckpointError, load_checkpoint
-    from agents.sac import SAC
-    from agents.train import build_configs, load_run_config
-
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise FileNotFoundError(f"run directory {run_dir} does not exist")
-    ckpt_path = run_dir / "checkpoint.pt"
-    if not ckpt_path.is_file():
-        raise FileNotFoundError(f"no checkpoint.pt in run directory {run_dir} "
-                                f"(expected {ckpt_path})")
-    ck = load_checkpoint(ckpt_path, required=("agent", "config"))  # CheckpointError: one line
-    if cfg is None:
-        cfg = load_run_config(ck["config"])
-    env_cfg, _, _ = build_configs(cfg)
-    ev = cfg.get("eval") or {}
-    rec = cfg.get("record") or {}
-    n_chained = int(ev.get("n_chained", 1000) if n_chained is None else n_chained)
-    n_mild = int(ev.get("n_mild", 300) if n_mild is None else n_mild)
-    seed = int(ev.get("seed", 2024) if seed is None else seed)
-    record = bool(rec.get("enabled", False) if record is None else record)
-
-    try:
-        agent = SAC.from_state_dict(ck["agent"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"{ckpt_path} holds no usable agent ({type(exc).__name__}: "
-                              f"{exc})") from None
-    preset = reward_preset(env_cfg.weights)
-    notes = [f"Run: `{run_dir}`, checkpoint after "
-             f"{ck.get('state', {}).get('episodes', '?')} training episodes."]
-    if preset is None:
-        notes.append("The reward weights match no preset of conf/reward; the paper column is "
-                     "the full-reward row.")
-    task = SaccadeTask(env_cfg)
-    try:
-        return evaluate_policy(
-            lambda o: agent.act(o, deterministic=True), task, run_dir,
-            n_chained=n_chained, n_mild=n_mild, seed=seed,
-            snapshots=load_snapshots(run_dir, agent.config) or None,
-            weights_label=preset or "full", title=f"eyesim evaluation of {run_dir.name}",
-            notes=notes, record=record,
-            record_max_saccades=int(rec.get("max_saccades", 200)),
-            record_every=int(rec.get("every", 2)),
-            recorder=recorder, recorder_episode=ck.get("state", {}).get("episodes"),
-        )
-    finally:
-        task.rollout.close()
-
-
-# ------------------------------------------------------------------------------------ CLI
-_CLI_KEYS = {"run_dir": str, "n_chained": int, "n_mild": int, "seed": int, "record": bool}
-
-
-def _parse_bool(s: str) -> bool:
-    low = s.strip().lower()
-    if low in ("1", "true", "yes", "on"):
-        return True
-    if low in ("0", "false", "no", "off"):
-        return False
-    raise ValueError(f"not a boolean: {s!r}")
-
-
-def parse_args(argv: Sequence[str]) -> dict:
-    """``key=value`` arguments (keys of ``_CLI_KEYS``) -> typed dict; ValueError when bad."""
-    args: dict = {}
-    for item in argv:
-        key, sep, value = item.partition("=")
-        key = key.lstrip("+").strip()
-        if not sep or key not in _CLI_KEYS:
-            raise ValueError(f"bad argument {item!r}: use key=value with key one of "
-                             f"{sorted(_CLI_KEYS)}")
-        kind = _CLI_KEYS[key]
-        try:
-            args[key] = _parse_bool(value) if kind is bool else kind(value)
-        except ValueError as exc:
-            raise ValueError(f"bad value for {key}: {value!r} ({exc})") from None
-    if "run_dir" not in args:
-        raise ValueError("missing run_dir=PATH (the training run directory)")
-    return args
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    usage = "usage: python -m eyesim.evaluate run_dir=PATH [n_chained=N] [n_mild=N] [seed=S] " \
-            "[record=true|false]"
-    try:
-        args = parse_args(argv)
-    except ValueError as exc:
-        print(f"error: {exc}\n{usage}", file=sys.stderr)
-        return 2
-    run_dir = Path(args.pop("run_dir"))
-    from agents.checkpoint import CheckpointError
-    from agents.train import ConfigError
-
-    try:
-        out = evaluate_run(run_dir, **args)
-    except (FileNotFoundError, CheckpointError, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(f"evaluation written to {run_dir.resolve()}:")
-    for name in out["files"]:
-        print(f"  {run_dir / name}")
-    v = out["verdicts"]["standard"]
-    print(f"accuracy error {_fmt(out['accuracy_error_deg'])} deg ({v['accuracy_error_deg']}); "
-          f"see {run_dir / 'report.md'}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

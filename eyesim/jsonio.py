@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+
+from eyesim.atomic import write_atomic
 
 
 def jsonable(x):
@@ -29,8 +30,5 @@ def jsonable(x):
 
 def write_json(path: str | Path, obj, indent: int = 2) -> Path:
     """Write ``jsonable(obj)`` as strict JSON, atomically (temporary file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(obj), indent=indent, allow_nan=False) + "\n")
-    os.replace(tmp, path)
-    return path
+    text = json.dumps(jsonable(obj), indent=indent, allow_nan=False) + "\n"
+    return write_atomic(path, text)

@@ -16,9 +16,10 @@ on the same plant and the same reward:
 * :func:`saccade_properties` / :func:`coupling`: whether saccades (optimal or learned) show
   the main sequence, component cross-coupling (Fig. 11) and Listing's law, which puts the
   reward itself to the test, not only the learner.
-* ``python -m eyesim.optimal run_dir=PATH [key=value ...]`` (``make optimal RUN=PATH``):
-  writes ``optimal.json`` and the section of ``report.md`` between
-  ``<!-- optimal:begin -->`` and ``<!-- optimal:end -->``.
+* :func:`report_section` / :func:`write_report_section`: the section of ``report.md``
+  between ``<!-- optimal:begin -->`` and ``<!-- optimal:end -->``; a training run is
+  compared by ``python -m agents.optimal run_dir=PATH [key=value ...]`` (``make optimal``),
+  which writes ``optimal.json`` and that section.
 
 A negative gap (the policy beats the optimiser) means the optimiser did not converge; it is
 counted and listed in the report, never clipped.
@@ -27,18 +28,18 @@ counted and listed in the report, never clipped.
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cma
 import numpy as np
 
 from eyesim import analysis, testsets
-from eyesim.env import ACT_DIM, OBS_DIM, SaccadeResult, SaccadeTask
-from eyesim.jsonio import jsonable, write_json
+from eyesim.atomic import write_atomic
+from eyesim.env import ACT_DIM, SaccadeResult, SaccadeTask
+from eyesim.jsonio import jsonable
 from eyesim.reward import COST_NAMES
 from eyesim.trajectory import Trajectory
 
@@ -540,7 +541,7 @@ def coupling(traj: Trajectory, goals_deg, horizontal_deg: float) -> dict:
 
 @dataclass
 class OptimalConfig:
-    """Options of ``python -m eyesim.optimal`` (``key=value`` on the command line)."""
+    """Options of ``python -m agents.optimal`` (``key=value`` on the command line)."""
 
     run_dir: str = ""  # training run with checkpoint.pt (required)
     out: str = ""  # JSON output (default: <run_dir>/optimal.json)
@@ -557,62 +558,6 @@ class OptimalConfig:
                                                                      20.0])  # ... and these
     progress: bool = True  # progress bar
     cma: CMAConfig = field(default_factory=CMAConfig)
-
-
-def load_policies(run_dir: str | Path):
-    """(env config, trained policy, untrained policy, run config dict) of a training run.
-
-    Policies are deterministic actors (``SAC.act(obs, deterministic=True)``); the untrained
-    one is a freshly initialised SAC with the run's agent config and seed.
-    """
-    from agents.checkpoint import load_checkpoint
-    from agents.sac import SAC, SACConfig
-    from agents.train import build_configs, load_run_config
-
-    path = Path(run_dir) / "checkpoint.pt"
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    ck = load_checkpoint(path, required=("agent", "config"))  # CheckpointError: one line
-    run_cfg = ck["config"]
-    env_cfg, _, _ = build_configs(load_run_config(run_cfg))
-    state = ck["agent"]
-    sac_cfg = SACConfig(**{**state["config"], "device": "cpu"})
-    trained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
-    trained.actor.load_state_dict(state["actor"])
-    untrained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
-    return (env_cfg, lambda o: trained.act(o, deterministic=True),
-            lambda o: untrained.act(o, deterministic=True), run_cfg)
-
-
-def run(cfg: OptimalConfig) -> dict:
-    """Everything of the CLI; returns the JSON document that was written."""
-    if not cfg.run_dir:
-        raise ValueError("run_dir=PATH is required")
-    run_dir = Path(cfg.run_dir)
-    env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
-    if cfg.horizon_s > 0:
-        env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s)
-    seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
-                                                                                       2024))
-    task = SaccadeTask(env_cfg)
-    t0 = time.perf_counter()
-    saccades = test_set(policy, task, cfg.n_chained, seed, cfg.fig_goals, cfg.mild)
-    comp = compare(task, saccades, policy, untrained, cfg.cma, cfg.start, cfg.progress)
-    doc = {
-        "settings": {**asdict(cfg), "chain_seed": seed, "horizon_s": env_cfg.horizon_s,
-                     "weights": asdict(env_cfg.weights)},
-        "summary": comp.summary(),
-        "saccades": comp.records(),
-    }
-    if cfg.properties:
-        doc["properties"] = properties(task, comp, policy, untrained, cfg)
-    doc["wall_s"] = time.perf_counter() - t0
-    out = Path(cfg.out) if cfg.out else run_dir / "optimal.json"
-    write_json(out, doc, indent=1)
-    if cfg.report:
-        write_report_section(run_dir / "report.md", report_section(doc))
-    task.rollout.close()
-    return doc
 
 
 def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
@@ -642,13 +587,6 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
 # ---------------------------------------------------------------------------------------
 # Output
 # ---------------------------------------------------------------------------------------
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _f(x, fmt: str = ".4f") -> str:
@@ -776,35 +714,4 @@ def write_report_section(path: str | Path, section: str) -> None:
     else:
         text = text + ("\n" if text and not text.endswith("\n") else "") \
             + ("\n" if text else "") + section
-    _write_atomic(path, text)
-
-
-def parse_args(argv: list[str]) -> OptimalConfig:
-    """``key=value`` arguments (dotted for ``cma.*``) merged over :class:`OptimalConfig`."""
-    from omegaconf import OmegaConf
-
-    base = OmegaConf.structured(OptimalConfig)
-    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(argv)))
-    d = OmegaConf.to_container(merged)
-    d["cma"] = CMAConfig(**d["cma"])
-    return OptimalConfig(**d)
-
-
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        cfg = parse_args(argv)
-        doc = run(cfg)
-    except (ValueError, KeyError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    s = doc["summary"]
-    print(f"{s['n']} saccades: reward policy {s['reward_policy']:.4f}, untrained "
-          f"{s['reward_untrained']:.4f}, optimum {s['reward_optimum']:.4f}; gap {s['gap']:.4f} "
-          f"= {s['gap_fraction']:.3f} of the untrained gap; not converged: "
-          f"{s['n_not_converged']}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    write_atomic(path, text, mkdir=True)

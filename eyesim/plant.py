@@ -15,7 +15,11 @@ import numpy as np
 from eyesim import rotations
 from eyesim.trajectory import MOTORS, STRINGS
 
-MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "eye3.xml"
+#: The MJCF models: package data of an installed eyesim (``eyesim/models``), else the checkout's
+#: ``models/`` folder beside the package.
+MODELS_DIR = next(p for p in (Path(__file__).resolve().parent / "models",
+                              Path(__file__).resolve().parent.parent / "models") if p.is_dir())
+MODEL_PATH = MODELS_DIR / "eye3.xml"
 
 #: Rotation axis of each motor's rod in the head frame (PLANT.md: H about +z, R and L about +y).
 MOTOR_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])

@@ -11,6 +11,8 @@ import pytest
 from matplotlib import image as mpimg
 from scipy import integrate
 
+from agents import evaluate as evaluate_cli
+from agents.runs import reward_preset
 from eyesim import evaluate, pulse
 from eyesim.env import SaccadeTask
 from eyesim.reward import RewardWeights
@@ -60,7 +62,7 @@ def _accuracy_row(report: str) -> str:
 
 # ------------------------------------------------------------------------- a trained run
 def test_evaluate_run_writes_every_file(tiny_run):
-    out = evaluate.evaluate_run(tiny_run, n_chained=60, n_mild=30)
+    out = evaluate_cli.evaluate_run(tiny_run, n_chained=60, n_mild=30)
 
     for name in evaluate.OUTPUTS:
         assert (tiny_run / name).is_file(), name
@@ -91,16 +93,16 @@ def test_evaluate_run_writes_every_file(tiny_run):
 
 def test_cli_names_a_missing_run_dir(tmp_path, capsys):
     missing = tmp_path / "no_such_run"
-    assert evaluate.main([f"run_dir={missing}"]) == 2
+    assert evaluate_cli.main([f"run_dir={missing}"]) == 2
     assert str(missing) in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
-    assert evaluate.main([f"run_dir={tmp_path / 'empty'}"]) == 2
+    assert evaluate_cli.main([f"run_dir={tmp_path / 'empty'}"]) == 2
     assert "checkpoint.pt" in capsys.readouterr().err
-    assert evaluate.main(["n_chained=5"]) == 2
+    assert evaluate_cli.main(["n_chained=5"]) == 2
     assert "run_dir" in capsys.readouterr().err
     with pytest.raises(ValueError, match="n_chaned"):
-        evaluate.parse_args(["run_dir=x", "n_chaned=5"])
-    assert evaluate.parse_args(["run_dir=x", "n_mild=7", "record=false"]) == {
+        evaluate_cli.parse_args(["run_dir=x", "n_chaned=5"])
+    assert evaluate_cli.parse_args(["run_dir=x", "n_mild=7", "record=false"]) == {
         "run_dir": "x", "n_mild": 7, "record": False}
 
 
@@ -192,8 +194,8 @@ def test_step_only_command_is_the_integrated_pulse(task):
 
 
 def test_reward_preset_names_the_table_row():
-    assert evaluate.reward_preset(RewardWeights()) == "full"
-    assert evaluate.reward_preset(RewardWeights(lambda_f=0.0)) == "no_force"
-    assert evaluate.reward_preset(RewardWeights(lambda_o=0.0)) == "no_overshoot"
-    assert evaluate.reward_preset(RewardWeights(lambda_e=0.0)) == "no_energy"
-    assert evaluate.reward_preset(RewardWeights(lambda_a=7.0)) is None
+    assert reward_preset(RewardWeights()) == "full"
+    assert reward_preset(RewardWeights(lambda_f=0.0)) == "no_force"
+    assert reward_preset(RewardWeights(lambda_o=0.0)) == "no_overshoot"
+    assert reward_preset(RewardWeights(lambda_e=0.0)) == "no_energy"
+    assert reward_preset(RewardWeights(lambda_a=7.0)) is None

@@ -7,12 +7,14 @@ Every reward below that the tests compare with is recomputed here with ``Saccade
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
+from agents import optimal as optimal_cli
 from eyesim import optimal, testsets
 from eyesim.env import SaccadeConfig, SaccadeTask
 
@@ -151,7 +153,7 @@ def test_bad_cma_config_is_rejected():
 
 
 def test_untrained_policy_has_larger_gap_than_trained(run_dir):
-    env_cfg, policy, untrained, _ = optimal.load_policies(run_dir)
+    env_cfg, policy, untrained, _ = optimal_cli.load_policies(run_dir)
     task = SaccadeTask(env_cfg)
     saccades = optimal.SaccadeSet.concatenate([
         optimal.primary_set([(0.0, 15.0), (10.0, 10.0)], "primary"),
@@ -197,7 +199,7 @@ def test_negative_gap_is_flagged_not_hidden(task):
     assert comp.not_converged.tolist() == [True]
     s = comp.summary()
     assert s["n_not_converged"] == 1 and s["gap"] < 0
-    doc = {"settings": {**optimal.asdict(optimal.OptimalConfig()), "chain_seed": 2024,
+    doc = {"settings": {**asdict(optimal.OptimalConfig()), "chain_seed": 2024,
                         "horizon_s": 0.8, "n_chained": 0},
            "summary": s, "saccades": comp.records()}
     text = optimal.report_section(doc)
@@ -213,7 +215,7 @@ def test_cli_writes_json_and_report_section(run_dir):
     report = run_dir / "report.md"
     report.write_text("# Run report\n\nother section\n\n" + optimal.REPORT_BEGIN
                       + "\nstale\n" + optimal.REPORT_END + "\n\n## after\n")
-    rc = optimal.main([f"run_dir={run_dir}", "n_chained=2", "cma.budget=24",
+    rc = optimal_cli.main([f"run_dir={run_dir}", "n_chained=2", "cma.budget=24",
                        "fig11_vertical_deg=[-10,0,10]", "progress=false"])
     assert rc == 0
     doc = json.loads((run_dir / "optimal.json").read_text(),
@@ -229,7 +231,7 @@ def test_cli_writes_json_and_report_section(run_dir):
         assert set(r["costs"]["optimum"]) == {"accuracy", "energy", "duration", "force",
                                               "overshoot"}
     # the Fig. 7 records are the trained policy's own saccades from primary position
-    env_cfg, policy, _, _ = optimal.load_policies(run_dir)
+    env_cfg, policy, _, _ = optimal_cli.load_policies(run_dir)
     task = SaccadeTask(env_cfg)
     res, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
     np.testing.assert_allclose([r["reward_policy"] for r in recs[:3]], res.reward)
@@ -261,7 +263,7 @@ def test_report_section_is_appended_then_replaced(tmp_path):
 
 
 def test_cli_rejects_bad_arguments(tmp_path, capsys):
-    assert optimal.main(["run_dir=" + str(tmp_path), "bogus=1"]) == 2
-    assert optimal.main(["run_dir=" + str(tmp_path)]) == 2  # no checkpoint
+    assert optimal_cli.main(["run_dir=" + str(tmp_path), "bogus=1"]) == 2
+    assert optimal_cli.main(["run_dir=" + str(tmp_path)]) == 2  # no checkpoint
     assert "checkpoint" in capsys.readouterr().err
-    assert optimal.main([]) == 2
+    assert optimal_cli.main([]) == 2

@@ -20,9 +20,10 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from agents import checkpoint as ckpt_mod
+from agents import evaluate
 from agents import train as train_mod
 from agents.checkpoint import CheckpointError, load_checkpoint, resume_changes, save_atomic
-from eyesim import evaluate
+from eyesim import atomic as atomic_mod
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python").exists() \
@@ -60,7 +61,7 @@ def copy_run(base_run, tmp_path) -> Path:
 
 def kill_at_checkpoint(monkeypatch, n: int, before_rename: bool = False):
     """Make the ``n``-th checkpoint write raise KeyboardInterrupt (after it, or inside it)."""
-    real_save, real_replace = train_mod.save_atomic, ckpt_mod.os.replace
+    real_save, real_replace = train_mod.save_atomic, atomic_mod.os.replace
     count = {"n": 0}
 
     def replace(src, dst):
@@ -77,7 +78,7 @@ def kill_at_checkpoint(monkeypatch, n: int, before_rename: bool = False):
 
     monkeypatch.setattr(train_mod, "save_atomic", save)
     if before_rename:
-        monkeypatch.setattr(ckpt_mod.os, "replace", replace)
+        monkeypatch.setattr(atomic_mod.os, "replace", replace)
 
 
 # ------------------------------------------------------------------ defect 1: changed config
@@ -193,7 +194,7 @@ def test_damaged_checkpoint_cli_exits_2_with_one_line(cli_run, tmp_path):
     shutil.copytree(cli_run, run)
     (run / "checkpoint.pt").write_bytes(b"not a checkpoint")
     for proc in (cli("resume=true", f"hydra.run.dir={run}"),
-                 cli(f"run_dir={run}", module="eyesim.evaluate")):
+                 cli(f"run_dir={run}", module="agents.evaluate")):
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1, proc.stderr
         assert str(run / "checkpoint.pt") in lines[0]
@@ -215,7 +216,7 @@ def test_fault_inside_the_write_keeps_the_previous_checkpoint(tmp_path, monkeypa
     path = tmp_path / "checkpoint.pt"
     save_atomic({"v": 1}, path, keep_previous=True)
     save_atomic({"v": 2}, path, keep_previous=True)
-    real_replace = ckpt_mod.os.replace
+    real_replace = atomic_mod.os.replace
 
     def replace(src, dst):
         target = "checkpoint.prev.pt.tmp" if phase == "prev_rename" else "checkpoint.pt.tmp"
@@ -230,7 +231,7 @@ def test_fault_inside_the_write_keeps_the_previous_checkpoint(tmp_path, monkeypa
     if phase == "write":
         monkeypatch.setattr(ckpt_mod.torch, "save", save)
     else:
-        monkeypatch.setattr(ckpt_mod.os, "replace", replace)
+        monkeypatch.setattr(atomic_mod.os, "replace", replace)
     with pytest.raises(KeyboardInterrupt):
         save_atomic({"v": 3}, path, keep_previous=True)
     monkeypatch.undo()

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from eyesim import ablation
+from agents import ablation
 
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"

@@ -2,7 +2,7 @@
 #   python -m agents.train --multirun hydra/launcher=slurm \
 #       reward=full,no_force,no_overshoot,no_energy seed=0,1,2
 # The command blocks until the array is done (run it in tmux/screen on the login node), then
-# writes ablation.md; else `python -m eyesim.ablation sweep_dir=multirun/<date>/<time>`.
+# writes ablation.md; else `python -m agents.ablation sweep_dir=multirun/<date>/<time>`.
 # The sweep directory must be on a file system the compute nodes share.
 # EDIT the lines marked EDIT for your cluster. Every key: hydra_submitit_launcher's
 # SlurmQueueConf (`python -m agents.train hydra/launcher=slurm --cfg hydra -p hydra.launcher`).

@@ -1,8 +1,8 @@
 """Aggregate a Hydra multirun of ``agents.train`` into the paper's Table I with spread.
 
-``python -m eyesim.ablation sweep_dir=PATH [out_dir=PATH]`` (the sweep writes it itself at its
+``python -m agents.ablation sweep_dir=PATH [out_dir=PATH]`` (the sweep writes it itself at its
 end, through ``agents.sweep_checks``). Every run directory under ``sweep_dir`` (one holding
-``.hydra/overrides.yaml``) is one job; its ``table1.json`` (``eyesim.evaluate``) holds its
+``.hydra/overrides.yaml``) is one job; its ``table1.json`` (``agents.evaluate``) holds its
 Table I row. Runs are grouped by their overrides without the seed, so a group is one reward
 preset (``reward=no_force``) or one swept value (``reward.lambda_f=4``); each Table I column
 is reported as mean +- SD over the group's seeds (sample SD, ddof 1), with the paper's row
@@ -21,7 +21,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from eyesim.analysis import PAPER_TABLE1
+from eyesim.atomic import write_atomic
 
 #: Table I columns of ``table1.json`` (``analysis.table1_row``): accuracy error, 95% settling
 #: time, Listing's plane (distance to r_x = 0 and its SD, in Euler-Rodrigues and axis * angle
@@ -129,7 +129,7 @@ def _preset_of(config: dict) -> str | None:
     reward = config.get("reward") if isinstance(config, dict) else None
     if not isinstance(reward, dict):
         return None
-    from eyesim.evaluate import reward_preset
+    from agents.runs import reward_preset
     from eyesim.reward import RewardWeights
 
     try:
@@ -383,12 +383,6 @@ def to_csv(groups: Sequence[Group], columns: Sequence[str] = TABLE1_COLUMNS) -> 
     return buf.getvalue()
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_ablation(sweep_dir: str | Path, out_dir: str | Path | None = None,
                    columns: Sequence[str] = TABLE1_COLUMNS,
                    seed_keys: Sequence[str] = SEED_KEYS, digits: int = 3) -> list[Group]:
@@ -407,13 +401,13 @@ def write_ablation(sweep_dir: str | Path, out_dir: str | Path | None = None,
     groups = group_runs(runs, columns, seed_keys)
     out_dir = Path(out_dir) if out_dir is not None else sweep_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    _write_atomic(out_dir / "ablation.md", to_markdown(sweep_dir, groups, columns, digits))
-    _write_atomic(out_dir / "ablation.csv", to_csv(groups, columns))
+    write_atomic(out_dir / "ablation.md", to_markdown(sweep_dir, groups, columns, digits))
+    write_atomic(out_dir / "ablation.csv", to_csv(groups, columns))
     return groups
 
 
 # ------------------------------------------------------------------------------------ CLI
-USAGE = "usage: python -m eyesim.ablation sweep_dir=PATH [out_dir=PATH]"
+USAGE = "usage: python -m agents.ablation sweep_dir=PATH [out_dir=PATH]"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

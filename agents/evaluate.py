@@ -1,0 +1,124 @@
+"""Evaluate a training run's checkpoint: ``python -m agents.evaluate run_dir=PATH [...]``.
+
+``[n_chained=N] [n_mild=N] [seed=S] [record=BOOL]`` (also ``make report RUN=PATH``; training
+calls :func:`evaluate_run` at its end). The run is loaded by :func:`agents.runs.load_run`; the
+test sets, figures and report are :func:`eyesim.evaluate.evaluate_policy`'s.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from agents.checkpoint import CheckpointError
+from agents.runs import load_run, reward_preset
+from agents.train import ConfigError
+from eyesim import evaluate
+from eyesim.env import SaccadeTask
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    cfg=None,
+    *,
+    n_chained: int | None = None,
+    n_mild: int | None = None,
+    seed: int | None = None,
+    record: bool | None = None,
+    recorder=None,
+) -> dict:
+    """Evaluate the checkpoint of a training run and write the outputs into ``run_dir``.
+
+    ``cfg``: the run's Hydra config (default: the one stored in ``checkpoint.pt``).
+    ``n_chained``, ``n_mild``, ``seed`` default to ``cfg.eval.*`` and ``record`` to
+    ``cfg.record.enabled``. ``recorder``: an open training recording that also gets the
+    recorded chain (at the checkpoint's episode). Returns the content of ``table1.json``.
+    """
+    run = load_run(run_dir, cfg)
+    cfg, run_dir = run.cfg, run.run_dir
+    ev = cfg.get("eval") or {}
+    rec = cfg.get("record") or {}
+    n_chained = int(ev.get("n_chained", 1000) if n_chained is None else n_chained)
+    n_mild = int(ev.get("n_mild", 300) if n_mild is None else n_mild)
+    seed = int(ev.get("seed", 2024) if seed is None else seed)
+    record = bool(rec.get("enabled", False) if record is None else record)
+    preset = reward_preset(run.env_config.weights)
+    notes = [f"Run: `{run_dir}`, checkpoint after {run.episodes} training episodes."]
+    if preset is None:
+        notes.append("The reward weights match no preset of conf/reward; the paper column is "
+                     "the full-reward row.")
+    task = SaccadeTask(run.env_config)
+    try:
+        return evaluate.evaluate_policy(
+            run.policy(), task, run_dir,
+            n_chained=n_chained, n_mild=n_mild, seed=seed,
+            snapshots=run.snapshots() or None,
+            weights_label=preset or "full", title=f"eyesim evaluation of {run_dir.name}",
+            notes=notes, record=record,
+            record_max_saccades=int(rec.get("max_saccades", 200)),
+            record_every=int(rec.get("every", 2)),
+            recorder=recorder, recorder_episode=run.checkpoint.get("state", {}).get("episodes"),
+        )
+    finally:
+        task.rollout.close()
+
+
+# ------------------------------------------------------------------------------------ CLI
+_CLI_KEYS = {"run_dir": str, "n_chained": int, "n_mild": int, "seed": int, "record": bool}
+USAGE = ("usage: python -m agents.evaluate run_dir=PATH [n_chained=N] [n_mild=N] [seed=S] "
+         "[record=true|false]")
+
+
+def _parse_bool(s: str) -> bool:
+    low = s.strip().lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"not a boolean: {s!r}")
+
+
+def parse_args(argv: Sequence[str]) -> dict:
+    """``key=value`` arguments (keys of ``_CLI_KEYS``) -> typed dict; ValueError when bad."""
+    args: dict = {}
+    for item in argv:
+        key, sep, value = item.partition("=")
+        key = key.lstrip("+").strip()
+        if not sep or key not in _CLI_KEYS:
+            raise ValueError(f"bad argument {item!r}: use key=value with key one of "
+                             f"{sorted(_CLI_KEYS)}")
+        kind = _CLI_KEYS[key]
+        try:
+            args[key] = _parse_bool(value) if kind is bool else kind(value)
+        except ValueError as exc:
+            raise ValueError(f"bad value for {key}: {value!r} ({exc})") from None
+    if "run_dir" not in args:
+        raise ValueError("missing run_dir=PATH (the training run directory)")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = parse_args(argv)
+    except ValueError as exc:
+        print(f"error: {exc}\n{USAGE}", file=sys.stderr)
+        return 2
+    run_dir = Path(args.pop("run_dir"))
+    try:
+        out = evaluate_run(run_dir, **args)
+    except (FileNotFoundError, CheckpointError, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"evaluation written to {run_dir.resolve()}:")
+    for name in out["files"]:
+        print(f"  {run_dir / name}")
+    v = out["verdicts"]["standard"]
+    print(f"accuracy error {evaluate._fmt(out['accuracy_error_deg'])} deg "
+          f"({v['accuracy_error_deg']}); see {run_dir / 'report.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,92 @@
+"""A training run against the reward's optimum: ``python -m agents.optimal run_dir=PATH``.
+
+``[key=value ...]`` are the fields of :class:`eyesim.optimal.OptimalConfig` (dotted for
+``cma.*``; also ``make optimal RUN=PATH``). Writes ``optimal.json`` and the section of
+``report.md`` (:func:`eyesim.optimal.report_section`). The run is loaded by
+:func:`agents.runs.load_run`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from agents.runs import load_run
+from eyesim import optimal as opt
+from eyesim.env import SaccadeTask
+from eyesim.jsonio import write_json
+from eyesim.optimal import CMAConfig, OptimalConfig
+
+
+def load_policies(run_dir: str | Path):
+    """(env config, trained policy, untrained policy, run config) of a training run.
+
+    Policies are deterministic; the untrained one is a freshly initialised SAC with the run's
+    agent config and seed.
+    """
+    run = load_run(run_dir)
+    return run.env_config, run.policy(), run.untrained_policy(), run.cfg
+
+
+def run(cfg: OptimalConfig) -> dict:
+    """Everything of the CLI; returns the JSON document that was written."""
+    if not cfg.run_dir:
+        raise ValueError("run_dir=PATH is required")
+    run_dir = Path(cfg.run_dir)
+    env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
+    if cfg.horizon_s > 0:
+        env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s)
+    seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
+                                                                                       2024))
+    task = SaccadeTask(env_cfg)
+    t0 = time.perf_counter()
+    saccades = opt.test_set(policy, task, cfg.n_chained, seed, cfg.fig_goals, cfg.mild)
+    comp = opt.compare(task, saccades, policy, untrained, cfg.cma, cfg.start, cfg.progress)
+    doc = {
+        "settings": {**asdict(cfg), "chain_seed": seed, "horizon_s": env_cfg.horizon_s,
+                     "weights": asdict(env_cfg.weights)},
+        "summary": comp.summary(),
+        "saccades": comp.records(),
+    }
+    if cfg.properties:
+        doc["properties"] = opt.properties(task, comp, policy, untrained, cfg)
+    doc["wall_s"] = time.perf_counter() - t0
+    out = Path(cfg.out) if cfg.out else run_dir / "optimal.json"
+    write_json(out, doc, indent=1)
+    if cfg.report:
+        opt.write_report_section(run_dir / "report.md", opt.report_section(doc))
+    task.rollout.close()
+    return doc
+
+
+def parse_args(argv: list[str]) -> OptimalConfig:
+    """``key=value`` arguments (dotted for ``cma.*``) merged over :class:`OptimalConfig`."""
+    base = OmegaConf.structured(OptimalConfig)
+    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(argv)))
+    d = OmegaConf.to_container(merged)
+    d["cma"] = CMAConfig(**d["cma"])
+    return OptimalConfig(**d)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        cfg = parse_args(argv)
+        doc = run(cfg)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    s = doc["summary"]
+    print(f"{s['n']} saccades: reward policy {s['reward_policy']:.4f}, untrained "
+          f"{s['reward_untrained']:.4f}, optimum {s['reward_optimum']:.4f}; gap {s['gap']:.4f} "
+          f"= {s['gap_fraction']:.3f} of the untrained gap; not converged: "
+          f"{s['n_not_converged']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
