@@ -4,7 +4,7 @@ Loop: collect ``train.batch_envs`` chained saccades in one batched rollout (vect
 store (state, action, critic target) -> ``updates_per_saccade`` gradient updates per saccade
 -> every ``eval_every`` saccades: a quick deterministic evaluation on a fixed chained test set
 (a row of ``metrics.csv``), Fig. 7 snapshots, and an atomic ``checkpoint.pt``. At the end the
-full evaluation of ``eyesim.evaluate`` writes table1.json, the figures and report.md.
+full evaluation of ``agents.evaluate`` writes table1.json, the figures and report.md.
 
 Critic target: by default ``-log(cost + eps)`` with ``cost = -R`` of eq. 7 (``train.
 reward_transform=log``): costs span four decades (0.03 for a good saccade, 100 for a miss), and
@@ -24,7 +24,6 @@ of :func:`preflight` also runs from the Hydra callback ``on_run_start``, before 
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import sys
@@ -49,7 +48,9 @@ from agents.checkpoint import (
 )
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
+from eyesim.atomic import write_atomic
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
+from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
 from eyesim.reward import RewardWeights
 
@@ -66,7 +67,10 @@ METRIC_FIELDS = [
 ]
 
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+#: The Hydra configs: package data of an installed agents (``agents/conf``), else the
+#: checkout's ``conf/`` folder beside the package.
+CONF_DIR = next(p for p in (Path(__file__).resolve().parent / "conf",
+                            Path(__file__).resolve().parent.parent / "conf") if p.is_dir())
 
 
 def load_run_config(stored: dict) -> DictConfig:
@@ -346,7 +350,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
                                   f"({type(exc).__name__}: {exc})") from None
         obs = ck["obs"]
         state = ck["state"]
-    recorder = _open_recorder(cfg, run_dir)
+    recorder = _open_recorder(cfg, run_dir, env.task.rollout.model)
     total = -(-int(tr["episodes"]) // env.num_envs) * env.num_envs  # whole batches, rounded up
     fractions = sorted(float(f) for f in tr["snapshot_fractions"])
     snap_dir = run_dir / "snapshots"
@@ -404,7 +408,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
                 out = agent.update(batch, return_info=(j == n_up - 1))
             except NonFiniteLossError as exc:
                 bar.close()
-                raise NonFiniteLossError(exc.loss, state["updates"]) from exc
+                raise NonFiniteLossError(exc.loss, state["updates"], exc.stepped) from exc
             state["updates"] += 1
             if out is not None:
                 last_info = out
@@ -475,8 +479,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     bar.close()
     summary = state["rows"][-1] if state["rows"] else {}
     profile = {k: round(v, 3) for k, v in prof.items()}  # this session's seconds only
-    (run_dir / "train_summary.json").write_text(json.dumps({**summary, "profile_s": profile},
-                                                           indent=2))
+    write_json(run_dir / "train_summary.json", {**summary, "profile_s": profile})
     plot_learning_curve(run_dir)
     env.close()
     try:
@@ -497,25 +500,27 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
 
     def final(recorder) -> None:
         if cfg.eval.enabled:
-            from eyesim import evaluate
+            from agents.evaluate import evaluate_run
 
-            evaluate.evaluate_run(run_dir, cfg, recorder=recorder)
+            evaluate_run(run_dir, cfg, recorder=recorder)
 
     return train(cfg, run_dir, final=final)
 
 
 def _write_metrics(run_dir: Path, rows: list[dict]) -> None:
-    tmp = run_dir / "metrics.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, run_dir / "metrics.csv")
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+
+    write_atomic(run_dir / "metrics.csv", write)
 
 
 def plot_learning_curve(run_dir: Path) -> Path | None:
     """learning_curve.png: accuracy error and reward against episodes and wall-clock seconds."""
-    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
     if not rows:
         return None
     import matplotlib
@@ -556,7 +561,7 @@ def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
         raise ConfigError(str(exc)) from exc
 
 
-def _open_recorder(cfg: DictConfig, run_dir: Path):
+def _open_recorder(cfg: DictConfig, run_dir: Path, model=None):
     """training.rrd and the live target (``record.live``), checked; ``None`` if neither."""
     live = cfg.record.get("live", False)
     if not cfg.record.enabled and not live:
@@ -576,7 +581,8 @@ def _open_recorder(cfg: DictConfig, run_dir: Path):
         raise ConfigError(str(exc)) from exc
     if target is not None:
         print(target.message, file=sys.stderr)
-    return recording.Recorder(path, app_id="eyesim-training", blueprint="training",
+    return recording.Recorder(path, model=model, app_id="eyesim-training",
+                              blueprint="training",
                               sinks=target.sinks if target is not None else ())
 
 
@@ -588,7 +594,7 @@ def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg
 
 
 # ------------------------------------------------------------------------------------ main
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:

@@ -138,6 +138,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--n-random", type=int, default=24)
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
+    ap.add_argument("--keep", action="store_true",
+                    help="keep the rows of an existing learning.csv and skip their runs")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
@@ -151,15 +153,24 @@ def main() -> None:
     print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f} "
           f"({time.perf_counter() - t0:.0f} s)")
     rows = []
+    if args.keep and (OUT / "learning.csv").is_file():
+        with open(OUT / "learning.csv") as fh:
+            rows = [{k: (v if k == "preset" else float(v)) for k, v in r.items()}
+                    for r in csv.DictReader(fh)]
+        for r in rows:
+            r["seed"] = int(r["seed"])
+    done = {(r["preset"], r["seed"]) for r in rows}
     for preset in args.presets.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
+            if (preset, seed) in done:
+                continue
             rows += run_one(preset, seed, args.overrides, stick, r_opt)
             last = rows[-1]
             print(f"{preset} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s  "
                   f"gap {last['gap']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
                   f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s", flush=True)
             with open(OUT / "learning.csv", "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan")
                 w.writeheader()
                 w.writerows(rows)
             plot(rows, OUT / "learning.png")

@@ -1,5 +1,5 @@
-# `make tune` = python -m eyesim.tune --multirun: reward weights chosen by the human-likeness
-# score (eyesim/tune.py). Everything of `make train` (conf/config.yaml) with a budget per
+# `make tune` = python -m agents.tune --multirun: reward weights chosen by the human-likeness
+# score (agents/tune.py). Everything of `make train` (conf/config.yaml) with a budget per
 # trial that lets the whole search (16 trials, 2 at a time) finish in about 30 minutes on
 # this project's 2-core machine. Overrides as for `make train`, e.g.
 #   make tune ARGS="env.pulse=gamma4 reward.duration=movement"
@@ -25,4 +25,4 @@ hydra:
     subdir: ${hydra.job.num}                         # = the trial number
   callbacks:
     sweep_checks:
-      _target_: eyesim.tune.TuneChecks   # error.txt per failed trial, env.nthread per trial
+      _target_: agents.tune.TuneChecks   # error.txt per failed trial, env.nthread per trial

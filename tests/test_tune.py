@@ -1,4 +1,4 @@
-"""`make tune` (eyesim/tune.py): the Optuna search of the reward weights by the score."""
+"""`make tune` (agents/tune.py): the Optuna search of the reward weights by the score."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from eyesim import tune
+from agents import tune
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["hydra/launcher=basic", "train.episodes=128", "train.batch_envs=64",
@@ -20,7 +20,7 @@ TINY = ["hydra/launcher=basic", "train.episodes=128", "train.batch_envs=64",
 
 
 def run_tune(sweep_dir: Path, *args: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "eyesim.tune", "--multirun", f"hydra.sweep.dir={sweep_dir}",
+    cmd = [sys.executable, "-m", "agents.tune", "--multirun", f"hydra.sweep.dir={sweep_dir}",
            *TINY, *args]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)

@@ -1,1 +1,1 @@
-"""eyesim's Hydra plugins: the tuning sweeper (eyesim/tune.py)."""
+"""eyesim's Hydra plugins: the tuning sweeper (agents/tune.py)."""

@@ -1,5 +1,5 @@
 """The tuning sweeper of ``make tune``: hydra-optuna-sweeper's OptunaSweeper plus what a long
-search on a small machine needs (eyesim/tune.py has the whole story; Hydra only instantiates
+search on a small machine needs (agents/tune.py has the whole story; Hydra only instantiates
 sweepers defined under ``hydra_plugins``, hence this module)."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
 from agents.sweep_checks import NTHREAD_KEY
-from eyesim.tune import SearchSpaceError, _parse, check_search_space, write_table
+from agents.tune import SearchSpaceError, _parse, check_search_space, write_table
 
 log = logging.getLogger(__name__)
 

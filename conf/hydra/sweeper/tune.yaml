@@ -1,7 +1,7 @@
-# The tuning search of `make tune` (eyesim/tune.py, TuneSweeper): hydra-optuna-sweeper's
+# The tuning search of `make tune` (agents/tune.py, TuneSweeper): hydra-optuna-sweeper's
 # OptunaSweeper with the search-space checks, resume, the paper's weights as trial 0 and the
 # table of every trial. Every key but `baseline` is the plugin's (hydra/sweeper/optuna):
-#   python -m eyesim.tune --multirun --cfg hydra -p hydra.sweeper
+#   python -m agents.tune --multirun --cfg hydra -p hydra.sweeper
 defaults:
   - sampler: tune_tpe     # conf/hydra/sweeper/sampler/tune_tpe.yaml; or the plugin's tpe,
                           # random, cmaes, grid, ...

@@ -1,4 +1,4 @@
-"""Reward weights chosen by the human-likeness score: ``python -m eyesim.tune --multirun``.
+"""Reward weights chosen by the human-likeness score: ``python -m agents.tune --multirun``.
 
 ``make tune`` (issue 15, the paper's Sec. VII: "without a single quantitative metric ... it is
 not possible to optimize these parameters in a principled way"). Each trial trains the agent
@@ -22,7 +22,7 @@ with what a long search needs here:
 * at the end, and after a failure, ``tune.md`` / ``tune.csv`` in the sweep directory list
   every trial with its score and terms, the best weights and which properties moved into
   (or out of) their bands against the paper's weights (:func:`write_table`; also
-  ``python -m eyesim.tune table=<sweep dir>``).
+  ``python -m agents.tune table=<sweep dir>``).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from agents.sweep_checks import SweepChecks
+from agents.train import CONF_DIR
 
 log = logging.getLogger(__name__)
 os.environ.setdefault("SQLALCHEMY_SILENCE_UBER_WARNING", "1")  # optuna 2.10 on SQLAlchemy 1.4
@@ -137,7 +138,7 @@ def evaluate_trial(cfg: DictConfig, run_dir: Path) -> dict:
         task.rollout.close()
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="tune")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="tune")
 def main(cfg: DictConfig) -> float:
     """One trial: train, evaluate, return the human-likeness score (to be minimised)."""
     from hydra.core.hydra_config import HydraConfig
