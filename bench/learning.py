@@ -116,7 +116,8 @@ def plot(rows: list[dict], path: Path) -> None:
                         c=colours[p], alpha=0.8, label=f"{p} seed {s}" if col == 0 else None)
             if key == "gap":
                 ax.axhline(TARGETS["gap"], ls="--", c="gray")
-                ax.set_yscale("symlog", linthresh=0.01)
+                ax.set_yscale("symlog", linthresh=0.2)
+                ax.set_ylim(-0.02, None)
             elif key == "c_deg":
                 ax.axhspan(*TARGETS["c_deg"], color="gray", alpha=0.2)
                 ax.set_yscale("log")
