@@ -72,17 +72,22 @@ def missing_names(model: mujoco.MjModel) -> list[str]:
     return missing
 
 
-def motor_quat(u: np.ndarray) -> np.ndarray:
+def motor_quat(u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Rod orientations (mocap quaternions) for motor angles ``u`` (..., 3) rad -> (..., 3, 4).
 
     Each rod turns about a coordinate axis (:data:`MOTOR_AXES`), so its quaternion is
-    ``(cos(u/2), sin(u/2) e_axis)``: two components filled, the rest zero.
+    ``(cos(u/2), sin(u/2) e_axis)``: two components filled, the rest zero. ``out`` (the
+    result's shape) is filled in place and returned, e.g. a view of a rollout's controls.
     """
     half = 0.5 * np.asarray(u, dtype=float)
-    out = np.zeros(half.shape + (4,))
-    out[..., 0] = np.cos(half)
+    if out is None:
+        out = np.zeros(half.shape + (4,))
+    else:
+        out.fill(0.0)
+    np.cos(half, out=out[..., 0])
+    sin = np.sin(half)
     for m, axis in enumerate(_MOTOR_AXIS_INDEX):
-        out[..., m, 1 + axis] = np.sin(half[..., m])
+        out[..., m, 1 + axis] = sin[..., m]
     return out
 
 
@@ -97,9 +102,11 @@ class StringLaw:
         self.stiffness = model.tendon_stiffness[self.ids].copy()
         self.rest_length = model.tendon_lengthspring[self.ids, 1].copy()
 
-    def tension(self, length: np.ndarray) -> np.ndarray:
-        """Tensions (N) of strings of path length ``length`` (..., 6) m."""
-        return self.stiffness * np.maximum(np.asarray(length) - self.rest_length, 0.0)
+    def tension(self, length: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Tensions (N) of strings of path length ``length`` (..., 6) m (into ``out`` if given)."""
+        out = np.subtract(np.asarray(length), self.rest_length, out=out)
+        np.maximum(out, 0.0, out=out)
+        return np.multiply(out, self.stiffness, out=out)
 
 
 class Plant:

@@ -113,9 +113,10 @@ class BatchRollout:
         if state0.shape[0] != n:
             raise ValueError(f"{n} commands but {state0.shape[0]} start orientations")
         control = np.empty((n, steps, 12))
+        rods = control.reshape(n, steps, 3, 4)  # a view: motor_quat writes the controls
 
         def fill(rows):
-            control[rows] = motor_quat(u[rows]).reshape(-1, steps, 12)
+            motor_quat(u[rows], out=rods[rows])
 
         self.map_rows(fill, n)
         state, sensordata = self._pool.rollout(
@@ -150,7 +151,7 @@ class BatchRollout:
         tension = np.empty(length.shape)
 
         def tensions(rows):
-            tension[rows] = self.plant.strings.tension(length[rows])
+            self.plant.strings.tension(length[rows], out=tension[rows])
 
         self.map_rows(tensions, n)
         return Trajectory(
