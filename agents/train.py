@@ -400,6 +400,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     debt = float(state.get("debt", 0.0))
     if not state["rows"]:  # the untrained policy: the learning curve's first point
         evaluation(float("nan"))
+
     def run_updates(n_up: int) -> None:
         nonlocal last_info
         for j in range(n_up):

@@ -532,7 +532,7 @@ class SaccadeEnv(gym.Env):
         if seed is not None:
             self.batch.seed(seed)
             self.batch.to_primary(np.array([True]))
-        if not self.apply_options(options):
+        if not self.batch.apply_options(0, options):  # validated above
             self.batch.draw_goals(0)
         return self.batch.observe()[0], {}
 

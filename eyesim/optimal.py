@@ -112,10 +112,15 @@ def _tile(x, n: int) -> np.ndarray:
 
 
 def _select(res: SaccadeResult, i) -> SaccadeResult:
-    """Saccade ``i`` (an int: a batch of one) or the slice ``i`` of a batch result."""
-    sl = i if isinstance(i, slice) else slice(i, i + 1)
+    """Saccade ``i`` (an int: a batch of one, copied) or the slice ``i`` of a batch result (its
+    trajectory as views: a generation's share of one batched rollout, read and let go)."""
+    if isinstance(i, slice):
+        sl, traj = i, res.trajectory.rows(i)
+    else:
+        sl = slice(i, i + 1)
+        traj = res.trajectory[sl]
     return SaccadeResult(
-        trajectory=res.trajectory[sl], reward=res.reward[sl],
+        trajectory=traj, reward=res.reward[sl],
         costs={k: v[sl] for k, v in res.costs.items()},
         metrics={k: v[sl] for k, v in res.metrics.items()},
         params={k: v[sl] for k, v in res.params.items()}, goal_deg=res.goal_deg[sl],
@@ -478,19 +483,20 @@ def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
     chunk = 32  # saccades optimised together: one rollout per generation of all of them
     starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,
                       strict=True))
-    for lo in _progress(range(0, len(saccades), chunk), progress, "optimal"):
+    for lo in _progress(range(0, len(saccades), chunk), progress,
+                        f"optimal ({chunk} saccades a batch)", unit="batch"):
         hi = min(lo + chunk, len(saccades))
         optima += optimise_many(task, starts[lo:hi], cfg, x0=x0[lo:hi],
                                 seeds=[[cfg.seed, i] for i in range(lo, hi)])
     return Comparison(saccades, res_policy, res_untrained, optima)
 
 
-def _progress(it, enabled: bool, desc: str):
+def _progress(it, enabled: bool, desc: str, unit: str = "sacc"):
     if not enabled:
         return it
     from tqdm import tqdm
 
-    return tqdm(it, desc=desc, unit="sacc", file=sys.stdout, dynamic_ncols=True)
+    return tqdm(it, desc=desc, unit=unit, file=sys.stdout, dynamic_ncols=True)
 
 
 # ---------------------------------------------------------------------------------------

@@ -53,14 +53,20 @@ def test_pulse_step_starts_at_u0_and_tends_to_D(u0, B, D, k):
     assert ps.pulse_step(80.0 / B, u0, B, D, k) == pytest.approx(D, abs=1e-9)
 
 
+def assert_velocity_is_derivative(command, velocity, u0, B, D, k, n_points):
+    """``velocity`` equals the central difference of ``command`` over 0.01/B-10/B, and is 0 at
+    t = 0."""
+    t = np.linspace(0.01 / B, 10.0 / B, n_points)
+    h = 1e-4 / B
+    du = (command(t + h, u0, B, D, k) - command(t - h, u0, B, D, k)) / (2 * h)
+    vel = velocity(t, u0, B, D, k)
+    np.testing.assert_allclose(vel, du, rtol=0, atol=1e-6 * np.abs(vel).max())
+    assert velocity(0.0, u0, B, D, k) == 0.0
+
+
 @pytest.mark.parametrize("u0,B,D,k", CASES)
 def test_velocity_equals_numerical_derivative(u0, B, D, k):
-    t = np.linspace(0.01 / B, 10.0 / B, 100)
-    h = 1e-4 / B
-    du = (ps.pulse_step(t + h, u0, B, D, k) - ps.pulse_step(t - h, u0, B, D, k)) / (2 * h)
-    vel = ps.pulse_step_velocity(t, u0, B, D, k)
-    np.testing.assert_allclose(vel, du, rtol=0, atol=1e-6 * np.abs(vel).max())
-    assert ps.pulse_step_velocity(0.0, u0, B, D, k) == 0.0
+    assert_velocity_is_derivative(ps.pulse_step, ps.pulse_step_velocity, u0, B, D, k, 100)
 
 
 @pytest.mark.parametrize("u0,B,D,k", CASES)
@@ -176,12 +182,7 @@ def test_shape_command_equals_integrated_eq2(name, u0, B, D, k):
 @pytest.mark.parametrize("u0,B,D,k", CASES)
 def test_shape_velocity_and_energy(name, u0, B, D, k):
     shape = ps.get_shape(name)
-    t = np.linspace(0.01 / B, 10.0 / B, 80)
-    h = 1e-4 / B
-    du = (shape.command(t + h, u0, B, D, k) - shape.command(t - h, u0, B, D, k)) / (2 * h)
-    vel = shape.velocity(t, u0, B, D, k)
-    np.testing.assert_allclose(vel, du, rtol=0, atol=1e-6 * np.abs(vel).max())
-    assert shape.velocity(0.0, u0, B, D, k) == 0.0
+    assert_velocity_is_derivative(shape.command, shape.velocity, u0, B, D, k, 80)
     for t_end in (0.05 / B, 1.0 / B, 40.0 / B):
         num, _ = quad(lambda s: shape.velocity(s, u0, B, D, k) ** 2, 0.0, t_end,
                       epsabs=0, epsrel=1e-12, limit=200)
