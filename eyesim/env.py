@@ -68,7 +68,7 @@ class SaccadeConfig:
     divergence_penalty: float = 100.0  # reward of a diverged saccade is minus this
     weights: reward.RewardWeights = field(default_factory=reward.RewardWeights)
     nthread: int | None = None  # rollout threads (None: one per core)
-    model_path: str | None = None  # MJCF file (None: models/eye3.xml)
+    model_path: str | None = None  # MJCF file (None: models/eye3/eye3.xml)
     #: how an action in [-1, 1] maps to B and to k: "linear" (the paper's eq. 6) or "log"
     #: (log-uniform over the same range: equal resolution per factor; for k it puts the slow
     #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.

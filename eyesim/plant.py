@@ -19,7 +19,7 @@ from eyesim.trajectory import MOTORS, STRINGS
 #: ``models/`` folder beside the package.
 MODELS_DIR = next(p for p in (Path(__file__).resolve().parent / "models",
                               Path(__file__).resolve().parent.parent / "models") if p.is_dir())
-MODEL_PATH = MODELS_DIR / "eye3.xml"
+MODEL_PATH = MODELS_DIR / "eye3" / "eye3.xml"
 
 #: Rotation axis of each motor's rod in the head frame (PLANT.md: H about +z, R and L about +y).
 MOTOR_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])

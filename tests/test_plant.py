@@ -1,4 +1,4 @@
-"""The MJCF eye plant (models/eye3.xml through eyesim.plant / eyesim.rollout) against PLANT.md.
+"""The MJCF eye plant (models/eye3/eye3.xml through eyesim.plant / eyesim.rollout) against PLANT.md.
 
 Every expected figure here is typed in from ``../shared/design/PLANT.md`` (the reference
 simulator of John et al. 2021, PLOS Comput Biol 17(5)) or computed independently in this file

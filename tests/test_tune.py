@@ -73,7 +73,7 @@ def test_two_trials_end_to_end_then_resume(tmp_path):
 def test_a_failed_trial_is_recorded_and_the_search_goes_on(tmp_path):
     """Trial 0 (enqueued) points at a missing model and fails; trial 1 runs and completes."""
     sweep = tmp_path / "tune"
-    good, bad = ROOT / "models" / "eye3.xml", "/nonexistent/eye.xml"
+    good, bad = ROOT / "models" / "eye3" / "eye3.xml", "/nonexistent/eye.xml"
     p = run_tune(sweep, "hydra.sweeper.n_trials=2", "hydra.sweeper.params=null",
                  f"env.model_path=choice({good},{bad})", "hydra/sweeper/sampler=random",
                  "hydra.sweeper.sampler.seed=2", "~hydra.sweeper.baseline",

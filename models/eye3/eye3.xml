@@ -129,6 +129,19 @@
     </spatial>
   </tendon>
 
+  <!-- eyesim's plant description (eyesim/plant.py, PlantDescription): one text per motor, in
+       the order of the motor axis of every array (H, R, L): "<mocap body> rotary <axis>" (the
+       body turns by the motor angle about the head-frame axis) or "<mocap body> linear
+       <direction> <gain m/rad>" (it moves by gain * angle along the direction). A motor's
+       strings are the spatial tendons that start at a site on its body. -->
+  <custom>
+    <text name="eyesim:motor:H" data="rod_H rotary 0 0 1"/>
+    <text name="eyesim:motor:R" data="rod_R rotary 0 1 0"/>
+    <text name="eyesim:motor:L" data="rod_L rotary 0 1 0"/>
+    <!-- the paper's motor order of the state (eq. 1) and the action (eq. 6) -->
+    <text name="eyesim:action_order" data="L H R"/>
+  </custom>
+
   <sensor>
     <tendonpos name="len_MR" tendon="MR"/>
     <tendonpos name="len_LR" tendon="LR"/>
