@@ -2,7 +2,7 @@
 
 :func:`load_run` reads ``<run_dir>/checkpoint.pt`` (agent and config), rebuilds the task's
 :class:`~eyesim.env.SaccadeConfig` through :func:`agents.train.build_configs` and returns a
-:class:`Run` whose policies are plain callables ``obs (N, OBS_DIM) -> action (N, ACT_DIM)``, the
+:class:`Run` whose policies are plain callables ``obs (N, obs_dim) -> action (N, act_dim)``, the
 only thing ``eyesim`` (evaluation, optimiser) needs. Reward presets (``conf/reward``) are read
 here too, so ``eyesim`` never reads the Hydra configs.
 """
@@ -21,7 +21,7 @@ from agents.checkpoint import CheckpointError, load_checkpoint
 from agents.sac import SAC, Actor, SACConfig
 from agents.train import CONF_DIR, build_configs, load_run_config
 from eyesim.analysis import PAPER_TABLE1
-from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig
+from eyesim.env import SaccadeConfig, dims
 from eyesim.reward import RewardWeights
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -59,12 +59,15 @@ def actor_policy(actor: Actor) -> Policy:
     return act
 
 
-def load_snapshots(run_dir: str | Path, agent_config: SACConfig) -> list[tuple[str, Policy]]:
-    """Deterministic policies of ``run_dir/snapshots/actor_*.pt``, sorted by episode."""
+def load_snapshots(run_dir: str | Path, agent_config: SACConfig,
+                   env_config: SaccadeConfig | None = None) -> list[tuple[str, Policy]]:
+    """Deterministic policies of ``run_dir/snapshots/actor_*.pt``, sorted by episode (the
+    networks' sizes follow ``env_config``'s plant)."""
+    obs_dim, act_dim = dims(env_config)
     found = []
     for path in sorted(Path(run_dir).glob("snapshots/actor_*.pt")):
         snap = torch.load(path, map_location="cpu", weights_only=True)
-        actor = Actor(OBS_DIM, ACT_DIM, agent_config.actor_hidden, agent_config.log_std_min,
+        actor = Actor(obs_dim, act_dim, agent_config.actor_hidden, agent_config.log_std_min,
                       agent_config.log_std_max)
         actor.load_state_dict(snap["actor"])
         actor.eval()
@@ -94,11 +97,11 @@ class Run:
 
     def untrained_policy(self) -> Policy:
         """A freshly initialised agent of the run's config and seed, deterministic."""
-        fresh = SAC(OBS_DIM, ACT_DIM, self.agent.config)
+        fresh = SAC(*dims(self.env_config), self.agent.config)
         return lambda o: fresh.act(o, deterministic=True)
 
     def snapshots(self) -> list[tuple[str, Policy]]:
-        return load_snapshots(self.run_dir, self.agent.config)
+        return load_snapshots(self.run_dir, self.agent.config, self.env_config)
 
 
 def load_run(run_dir: str | Path, cfg: DictConfig | None = None) -> Run:

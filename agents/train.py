@@ -49,7 +49,7 @@ from agents.checkpoint import (
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
 from eyesim.atomic import write_atomic
-from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
+from eyesim.env import SaccadeConfig, SaccadeVectorEnv
 from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
 from eyesim.reward import RewardWeights
@@ -278,17 +278,11 @@ def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- checkpoints
 def _chain_state(env: SaccadeVectorEnv) -> dict:
-    b = env.batch
-    return {"quat": b.quat.copy(), "omega": b.omega.copy(), "u_deg": b.u_deg.copy(),
-            "goal_deg": b.goal_deg.copy(), "rngs": [r.bit_generator.state for r in b.rngs]}
+    return env.state_dict()
 
 
 def _load_chain_state(env: SaccadeVectorEnv, st: dict) -> None:
-    b = env.batch
-    b.quat, b.omega, b.u_deg, b.goal_deg = (np.array(st[k]) for k in
-                                            ("quat", "omega", "u_deg", "goal_deg"))
-    for rng, s in zip(b.rngs, st["rngs"], strict=True):
-        rng.bit_generator.state = s
+    env.load_state_dict(st)
 
 
 # ------------------------------------------------------------------------------ evaluation
@@ -333,8 +327,10 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
         raise ConfigError(f"env.model_path: {exc}") from exc
     except ValueError as exc:  # what only the model knows (its time step)
         raise ConfigError(_env_message(exc)) from exc
-    agent = SAC(OBS_DIM, ACT_DIM, sac_cfg)
-    buffer = ReplayBuffer(int(tr["buffer_size"]), OBS_DIM, ACT_DIM)
+    obs_dim = env.single_observation_space.shape[0]
+    act_dim = env.single_action_space.shape[0]
+    agent = SAC(obs_dim, act_dim, sac_cfg)
+    buffer = ReplayBuffer(int(tr["buffer_size"]), obs_dim, act_dim)
     explore = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     obs, _ = env.reset(seed=seed)
     state = {"episodes": 0, "updates": 0, "wall_s": 0.0, "rows": [], "snapshots": [],
@@ -431,7 +427,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     while state["episodes"] < total:
         t0 = t = time.perf_counter()
         if state["episodes"] < int(tr["random_episodes"]):
-            action = explore.uniform(-1.0, 1.0, size=(env.num_envs, ACT_DIM))
+            action = explore.uniform(-1.0, 1.0, size=(env.num_envs, act_dim))
         else:
             action = agent.act(obs)
         t = timed("act", t)

@@ -30,7 +30,7 @@ import rerun as rr
 
 from eyesim import recording, rotations
 from eyesim.plant import load_model
-from eyesim.trajectory import MOTORS, STRINGS, Trajectory
+from eyesim.trajectory import Trajectory
 
 TARGET_S = 2.0
 
@@ -79,9 +79,9 @@ def naive_log(path: Path, traj: Trajectory, goals: np.ndarray, model, every: int
             for c, name in enumerate(("r_x", "r_y", "r_z")):
                 rec.log(f"plots/rotation/{name}", rr.Scalars(rotvec[i, k, c]))
             rec.log("plots/speed", rr.Scalars(speed[i, k]))
-            for m, name in enumerate(MOTORS):
+            for m, name in enumerate(geo.plant.motor_names):
                 rec.log(f"plots/motors/u_{name}", rr.Scalars(u[i, k, m]))
-            for s, name in enumerate(STRINGS):
+            for s, name in enumerate(geo.plant.strings):
                 rec.log(f"plots/tension/{name}", rr.Scalars(traj.tension[i, k, s]))
     rec.flush()
     rec.disconnect()

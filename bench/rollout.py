@@ -28,8 +28,7 @@ import mujoco.rollout
 import numpy as np
 
 from eyesim.env import SaccadeConfig, SaccadeTask
-from eyesim.plant import Plant, load_model, motor_quat
-from eyesim.trajectory import MOTORS
+from eyesim.plant import Plant, describe, load_model
 
 TARGET_RAW = 0.8  # batched / raw
 TARGET_NAIVE = 10.0  # batched / naive
@@ -89,9 +88,10 @@ def raw_rollout(model, nthread: int, n: int, steps: int):
     data = mujoco.MjData(model)
     mujoco.mj_getState(model, data, state0[0], spec)
     state0[:] = state0[0]
-    u = np.radians(np.random.default_rng(1).uniform(-10.0, 10.0, (n, len(MOTORS))))
-    control = np.repeat(motor_quat(u).reshape(n, 1, 12), steps, axis=1)
-    ctrl_spec = int(mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+    plant = describe(model)
+    u = np.radians(np.random.default_rng(1).uniform(-10.0, 10.0, (n, plant.n_motors)))
+    control = np.repeat(plant.controls(u).reshape(n, 1, -1), steps, axis=1)
+    ctrl_spec = plant.control_spec
 
     def run():
         pool.rollout(model, datas, state0, control, control_spec=ctrl_spec, nstep=steps)

@@ -3,6 +3,7 @@ defaults:
   - agent: sac
   - env: saccade
   - reward: full
+  - plant: eye3         # the eye model (conf/plant): eye3 = models/eye3/
   - _self_
   - preset: default     # "paper": the paper's learner (conf/preset/paper.yaml)
   - override hydra/launcher: local   # --multirun: joblib, one job per core (conf/hydra/launcher)

@@ -30,19 +30,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from eyesim import metrics, pulse, reward, rotations
+from eyesim import goals, metrics, pulse, reward, rotations
+from eyesim.plant import model_file
 from eyesim.rollout import BatchRollout
-from eyesim.trajectory import MOTORS, Trajectory
+from eyesim.trajectory import Trajectory
 
-#: Motor order of the state (eq. 1) and of the action (eq. 6) in the paper: L, H, R.
-PAPER_MOTOR_ORDER = ("L", "H", "R")
-#: Index into MOTORS (H, R, L) of each motor of PAPER_MOTOR_ORDER.
-_PAPER_TO_INTERNAL = np.array([MOTORS.index(m) for m in PAPER_MOTOR_ORDER])  # [2, 0, 1]
-#: Index into PAPER_MOTOR_ORDER of each motor of MOTORS.
-_INTERNAL_TO_PAPER = np.argsort(_PAPER_TO_INTERNAL)
-
-OBS_DIM = 8
-ACT_DIM = 9
 #: The scaled state lies in [-OBS_BOUND, OBS_BOUND] (it is about [-1, 1]; clipped for safety).
 OBS_BOUND = 2.0
 #: Mappings of the action box to (B, k): eq. 6's linear one, or log-uniform (same range).
@@ -68,7 +60,8 @@ class SaccadeConfig:
     divergence_penalty: float = 100.0  # reward of a diverged saccade is minus this
     weights: reward.RewardWeights = field(default_factory=reward.RewardWeights)
     nthread: int | None = None  # rollout threads (None: one per core)
-    model_path: str | None = None  # MJCF file (None: models/eye3/eye3.xml)
+    plant: str = "eye3"  # the plant: models/<plant>/<plant>.xml (eyesim.plant.model_file)
+    model_path: str | None = None  # another MJCF file (None: the plant's model)
     #: how an action in [-1, 1] maps to B and to k: "linear" (the paper's eq. 6) or "log"
     #: (log-uniform over the same range: equal resolution per factor; for k it puts the slow
     #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.
@@ -113,6 +106,13 @@ class SaccadeConfig:
             raise ValueError(f"nthread must be null or an integer >= 1, got {self.nthread!r}")
         if self.model_path is not None and not isinstance(self.model_path, str):
             raise ValueError(f"model_path must be null or a file name, got {self.model_path!r}")
+        if self.model_path is None:
+            model_file(self.plant)  # ValueError naming the plants there are
+
+    @property
+    def model_file(self) -> str:
+        """The MJCF file of this task: ``model_path`` if given, else the plant's model."""
+        return self.model_path if self.model_path is not None else str(model_file(self.plant))
 
     @classmethod
     def from_dict(cls, d: dict | None) -> SaccadeConfig:
@@ -135,7 +135,7 @@ class SaccadeResult:
     reward: np.ndarray
     costs: dict[str, np.ndarray]
     metrics: dict[str, np.ndarray]
-    params: dict[str, np.ndarray]  # B (1/s), D (deg), k (1/s), (N, 3) motors H, R, L
+    params: dict[str, np.ndarray]  # B (1/s), D (deg), k (1/s), (N, M) in the motor order
     goal_deg: np.ndarray
     n_clipped: np.ndarray
     diverged: np.ndarray
@@ -144,11 +144,23 @@ class SaccadeResult:
 class SaccadeTask:
     """Action -> pulse-step commands -> batched simulation -> metrics and reward (no state)."""
 
-    def __init__(self, config: SaccadeConfig | None = None, rollout: BatchRollout | None = None):
+    def __init__(self, config: SaccadeConfig | None = None, rollout: BatchRollout | None = None,
+                 reward_fn: reward.Reward | None = None):
         self.config = config or SaccadeConfig()
         self.rollout = rollout or BatchRollout(
-            model=self.config.model_path, nthread=self.config.nthread
+            model=self.config.model_file, nthread=self.config.nthread
         )
+        #: the plant description (motors, strings, antagonists) read from the model
+        self.plant = plant = self.rollout.description
+        #: the reward of eq. 7: costs by name and their weights
+        self.reward = reward_fn or reward.Reward.from_weights(self.config.weights)
+        m = self.n_motors = plant.n_motors
+        self.act_dim = 3 * m  # (B, D, k) per motor, eq. 6
+        self.obs_dim = 3 + m + 2  # start orientation, start motors, goal, eq. 1
+        self.primary_deg = np.degrees(plant.primary_u)
+        #: index into the motor order of each motor of the state / action order
+        self._act_to_motor = plant.action_index()
+        self._motor_to_act = np.argsort(self._act_to_motor)
         self.dt = self.rollout.dt
         self.steps = int(round(self.config.horizon_s / self.dt))
         if self.steps < 2:
@@ -158,24 +170,26 @@ class SaccadeTask:
         cfg = self.config
         lo = np.array([cfg.B_range[0], cfg.D_range_deg[0], cfg.k_range[0]])
         hi = np.array([cfg.B_range[1], cfg.D_range_deg[1], cfg.k_range[1]])
-        self._lo = np.tile(lo, 3)  # paper action layout (B, D, k) x (L, H, R)
-        self._hi = np.tile(hi, 3)
-        # columns mapped log-uniformly (B_scale, k_scale == "log"), in (B, D, k) x 3 layout
-        self._log = np.tile([cfg.B_scale == "log", False, cfg.k_scale == "log"], 3)
+        self._lo = np.tile(lo, m)  # action layout (B, D, k) x motors in the action order
+        self._hi = np.tile(hi, m)
+        # columns mapped log-uniformly (B_scale, k_scale == "log"), in (B, D, k) x M layout
+        self._log = np.tile([cfg.B_scale == "log", False, cfg.k_scale == "log"], m)
 
     # -------------------------------------------------------------- action
     def action_to_params(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        """Map eq. 6 actions (N, 9) in [-1, 1] to (B, D_deg, k), each (N, 3) in MOTORS order.
+        """Map eq. 6 actions (N, 3M) in [-1, 1] to (B, D_deg, k), each (N, M) in the motor order.
 
-        Non-finite entries raise ``ValueError`` naming them; entries outside [-1, 1] are clipped
-        and counted (second return value, per saccade).
+        D is the final motor angle: the plant's primary angle plus the mapped offset (eye3's
+        primary angles are 0). Non-finite entries raise ``ValueError`` naming them; entries
+        outside [-1, 1] are clipped and counted (second return value, per saccade).
         """
         action = np.asarray(action, dtype=float)
-        if action.ndim != 2 or action.shape[1] != ACT_DIM:
-            raise ValueError(f"action must have shape (N, {ACT_DIM}), got {action.shape}")
+        if action.ndim != 2 or action.shape[1] != self.act_dim:
+            raise ValueError(f"action must have shape (N, {self.act_dim}), got {action.shape}")
         bad = ~np.isfinite(action)
         if bad.any():
-            names = [f"{'BDk'[j % 3]}_{PAPER_MOTOR_ORDER[j // 3]}" for j in range(ACT_DIM)]
+            order = self.plant.action_order
+            names = [f"{'BDk'[j % 3]}_{order[j // 3]}" for j in range(self.act_dim)]
             where = [(int(i), names[j]) for i, j in np.argwhere(bad)[:10]]
             raise ValueError(f"non-finite action entries (saccade, parameter): {where}")
         n_clipped = np.sum(np.abs(action) > 1.0, axis=1)
@@ -185,14 +199,16 @@ class SaccadeTask:
         if self._log.any():  # lo (hi/lo)^frac on the log-mapped columns
             c = self._log
             x[:, c] = self._lo[c] * (self._hi[c] / self._lo[c]) ** frac[:, c]
-        x = x.reshape(-1, 3, 3)[:, _INTERNAL_TO_PAPER]  # (N, motor H R L, (B, D, k))
-        params = {"B": x[..., 0], "D": x[..., 1], "k": x[..., 2]}
+        x = x.reshape(-1, self.n_motors, 3)[:, self._motor_to_act]  # (N, motor, (B, D, k))
+        D = x[..., 1] + self.primary_deg if self.primary_deg.any() else x[..., 1]
+        params = {"B": x[..., 0], "D": D, "k": x[..., 2]}
         return params, n_clipped
 
     def params_to_action(self, B, D_deg, k) -> np.ndarray:
-        """Inverse of :meth:`action_to_params` (parameters (N, 3) in MOTORS order)."""
-        x = np.stack(np.broadcast_arrays(B, D_deg, k), axis=-1)[:, _PAPER_TO_INTERNAL]
-        x = x.reshape(-1, ACT_DIM)
+        """Inverse of :meth:`action_to_params` (parameters (N, M) in the motor order)."""
+        D_deg = np.asarray(D_deg, dtype=float) - self.primary_deg
+        x = np.stack(np.broadcast_arrays(B, D_deg, k), axis=-1)[:, self._act_to_motor]
+        x = x.reshape(-1, self.act_dim)
         frac = (x - self._lo) / (self._hi - self._lo)
         if self._log.any():
             c = self._log
@@ -200,14 +216,14 @@ class SaccadeTask:
         return 2.0 * frac - 1.0
 
     def commands(self, u0_deg, B, D_deg, k) -> np.ndarray:
-        """Motor commands u(t) (N, T+1, 3) in rad from pulse-step parameters (eq. 4, or the
+        """Motor commands u(t) (N, T+1, M) in rad from pulse-step parameters (eq. 4, or the
         closed form of the configured ``pulse`` shape)."""
         if self.config.pulse == "paper":
             return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
         return np.radians(pulse.get_shape(self.config.pulse).command(self.t, u0_deg, B, D_deg, k))
 
     def pulses(self, u0_deg, B, D_deg, k) -> np.ndarray:
-        """The pulse p(t) alone (N, T+1, 3) in deg, of the configured shape (eq. 3)."""
+        """The pulse p(t) alone (N, T+1, M) in deg, of the configured shape (eq. 3)."""
         return pulse.get_shape(self.config.pulse).pulse(self.t, u0_deg, B, D_deg, k)
 
     # ------------------------------------------------------------- simulate
@@ -224,7 +240,7 @@ class SaccadeTask:
         B, D, k = params["B"], params["D"], params["k"]
         u0_deg, goal_deg = np.asarray(u0_deg, dtype=float), np.asarray(goal_deg, dtype=float)
         n = B.shape[0]
-        u = np.empty((n, self.steps + 1, 3))
+        u = np.empty((n, self.steps + 1, self.n_motors))
 
         def command(rows):
             u[rows] = self.commands(u0_deg[rows], B[rows], D[rows], k[rows])
@@ -244,12 +260,12 @@ class SaccadeTask:
                 t_energy = np.where(np.isnan(met["movement_onset_s"]), 0.0,
                                     met["movement_offset_s"])
             else:
-                t_d, t_energy = met["settling_time_s"], None
-            costs = reward.saccade_costs(
-                part, np.radians(goal_deg[rows]), u0_deg[rows], B[rows], D[rows], k[rows],
-                beta=w.beta, t_d=t_d, overshoot=met["overshoot_pct"] / 100.0,
-                duration=w.duration, t_energy=t_energy, shape=self.config.pulse,
-            )
+                t_d = t_energy = met["settling_time_s"]
+            costs = self.reward.costs(reward.SaccadeContext(
+                trajectory=part, goal=np.radians(goal_deg[rows]), u0_deg=u0_deg[rows],
+                B=B[rows], D_deg=D[rows], k=k[rows], t_d=t_d, t_energy=t_energy,
+                metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
+                overshoot=met["overshoot_pct"] / 100.0))
             rotvec[rows] = part.rotvec
             return met, costs
 
@@ -257,7 +273,7 @@ class SaccadeTask:
         traj.__dict__["rotvec"] = rotvec  # the cache the chunks filled
         met = {key: np.concatenate([p[0][key] for p in parts]) for key in parts[0][0]}
         costs = {key: np.concatenate([p[1][key] for p in parts]) for key in parts[0][1]}
-        r = reward.total_reward(costs, self.config.weights)
+        r = self.reward.total(costs)
         diverged = traj.diverged | ~np.isfinite(r)
         r = np.where(diverged, -self.config.divergence_penalty, r)
         return SaccadeResult(
@@ -277,19 +293,29 @@ class SaccadeTask:
 
     # ---------------------------------------------------------------- state
     def observation(self, quat0, u0_deg, goal_deg) -> np.ndarray:
-        """State of eq. 1, scaled: (N, 8) float32."""
+        """State of eq. 1, scaled: (N, 3 + M + 2) float32 (motors relative to primary)."""
         cfg = self.config
         rot = np.degrees(rotations.quat_to_rotvec(quat0)) / cfg.obs_scale_rot_deg
-        mot = np.asarray(u0_deg)[:, _PAPER_TO_INTERNAL] / cfg.obs_scale_motor_deg
+        u0 = np.asarray(u0_deg)
+        if self.primary_deg.any():
+            u0 = u0 - self.primary_deg
+        mot = u0[:, self._act_to_motor] / cfg.obs_scale_motor_deg
         goal = np.asarray(goal_deg) / cfg.obs_scale_goal_deg
         obs = np.concatenate([rot, mot, goal], axis=1)
         return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
 
+def dims(config: SaccadeConfig | None = None) -> tuple[int, int]:
+    """(state, action) dimensions of the task on ``config``'s plant: (3 + M + 2, 3 M)."""
+    from eyesim.plant import describe, load_model
+    m = describe(load_model((config or SaccadeConfig()).model_file)).n_motors
+    return 3 + m + 2, 3 * m
+
+
 def equilibrium_quat(
     u_deg: np.ndarray, rollout: BatchRollout, duration: float = 4.0
 ) -> np.ndarray:
-    """Settled eye orientations (N, 4) for motors held at ``u_deg`` (N, 3) deg (H, R, L)."""
+    """Settled eye orientations (N, 4) for motors held at ``u_deg`` (N, M) deg."""
     u_deg = np.atleast_2d(u_deg)
     steps = int(round(duration / rollout.dt))
     u = np.repeat(np.radians(u_deg)[:, None], steps + 1, axis=1)
@@ -297,24 +323,28 @@ def equilibrium_quat(
     return traj.quat[:, -1]
 
 
-#: Goal draws per saccade before :meth:`SaccadeBatch.draw_goals` gives up.
-GOAL_DRAWS = 10_000
+#: Goal draws per saccade before a goal sampler gives up (:data:`eyesim.goals.GOAL_DRAWS`).
+GOAL_DRAWS = goals.GOAL_DRAWS
 
 
 class SaccadeBatch:
     """The chain state of ``n`` independent saccade sequences, each with its own RNG.
 
-    ``config`` (default: the task's) sets how goals are drawn and when the eye returns to
-    primary; a test set may use other limits than training on the same task.
+    ``config`` (default: the task's) sets when the eye returns to primary and, unless
+    ``goal_sampler`` is given (:mod:`eyesim.goals`), how goals are drawn
+    (:class:`~eyesim.goals.UniformGoals` of its ranges); a test set may use other limits than
+    training on the same task.
     """
 
-    def __init__(self, task: SaccadeTask, n: int, config: SaccadeConfig | None = None):
+    def __init__(self, task: SaccadeTask, n: int, config: SaccadeConfig | None = None,
+                 goal_sampler: goals.GoalSampler | None = None):
         self.task = task
         self.config = config or task.config
+        self.goal_sampler = goal_sampler or goals.UniformGoals.from_config(self.config)
         self.n = n
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.omega = np.zeros((n, 3))
-        self.u_deg = np.zeros((n, 3))
+        self.u_deg = np.tile(task.primary_deg, (n, 1))
         self.goal_deg = np.zeros((n, 2))
         self.rngs = [np.random.default_rng() for _ in range(n)]
 
@@ -328,36 +358,21 @@ class SaccadeBatch:
     def to_primary(self, mask: np.ndarray) -> None:
         self.quat[mask] = [1.0, 0.0, 0.0, 0.0]
         self.omega[mask] = 0.0
-        self.u_deg[mask] = 0.0
+        self.u_deg[mask] = self.task.primary_deg
 
     def draw_goals(self, idx) -> None:
-        """REFERENCE.md: yaw, pitch uniform in +-range, redrawn until 3-60 deg from the start.
-
-        Raises ValueError, naming the settings, when :data:`GOAL_DRAWS` draws find no such goal.
-        """
-        cfg = self.config
+        """A new goal for each chain of ``idx``, from the goal sampler and the chain's RNG
+        (ValueError from the sampler, naming its settings, when it finds none)."""
         start = np.degrees(rotations.quat_to_rotvec(self.quat))[:, 1:3]
         for i in np.atleast_1d(idx):
-            rng = self.rngs[i]
-            for _ in range(GOAL_DRAWS):
-                g = rng.uniform(-cfg.goal_range_deg, cfg.goal_range_deg, size=2)
-                dist = np.hypot(*(g - start[i]))
-                if cfg.min_amplitude_deg <= dist <= cfg.max_amplitude_deg:
-                    break
-            else:
-                raise ValueError(
-                    f"no goal within goal_range_deg={cfg.goal_range_deg} lies "
-                    f"min_amplitude_deg={cfg.min_amplitude_deg} to max_amplitude_deg="
-                    f"{cfg.max_amplitude_deg} from the start (r_y, r_z) = "
-                    f"({start[i, 0]:.1f}, {start[i, 1]:.1f}) deg after {GOAL_DRAWS} draws")
-            self.goal_deg[i] = g
+            self.goal_deg[i] = self.goal_sampler.draw(self.rngs[i], start[i])
 
     def apply_options(self, i: int, options: dict | None) -> bool:
         """Fix the start and/or goal of sequence ``i``; return True when the goal was given.
 
         Options: ``goal`` (r_y, r_z) deg; ``start`` either ``"primary"`` or a dict with
-        ``u_deg`` (H, R, L) and optionally ``rotvec_deg`` (if absent, the eye starts settled at
-        the equilibrium of those motor angles).
+        ``u_deg`` (M,) in the motor order and optionally ``rotvec_deg`` (if absent, the eye
+        starts settled at the equilibrium of those motor angles).
         """
         if not options:
             return False
@@ -389,6 +404,30 @@ class SaccadeBatch:
     def observe(self) -> np.ndarray:
         return self.task.observation(self.quat, self.u_deg, self.goal_deg)
 
+    def state_dict(self) -> dict:
+        """The chain state (orientations, velocities, motors, goals, RNG states): with
+        :meth:`load_state_dict`, a resumed chain continues exactly."""
+        return {"quat": self.quat.copy(), "omega": self.omega.copy(),
+                "u_deg": self.u_deg.copy(), "goal_deg": self.goal_deg.copy(),
+                "rngs": [r.bit_generator.state for r in self.rngs]}
+
+    def load_state_dict(self, state: Mapping) -> None:
+        """Restore :meth:`state_dict`; ValueError when it is of another batch size or plant."""
+        arrays = {k: np.array(state[k], dtype=float) for k in ("quat", "omega", "u_deg",
+                                                               "goal_deg")}
+        shapes = {"quat": (self.n, 4), "omega": (self.n, 3), "u_deg": self.u_deg.shape,
+                  "goal_deg": (self.n, 2)}
+        for k, shape in shapes.items():
+            if arrays[k].shape != shape:
+                raise ValueError(f"chain state {k!r} has shape {arrays[k].shape}, this env "
+                                 f"needs {shape} (another num_envs or plant?)")
+        if len(state["rngs"]) != self.n:
+            raise ValueError(f"chain state holds {len(state['rngs'])} RNGs, need {self.n}")
+        self.quat, self.omega, self.u_deg, self.goal_deg = (
+            arrays[k] for k in ("quat", "omega", "u_deg", "goal_deg"))
+        for rng, st in zip(self.rngs, state["rngs"], strict=True):
+            rng.bit_generator.state = st
+
     def step(self, action: np.ndarray) -> SaccadeResult:
         """Run one saccade per sequence and chain: the next start is this end."""
         res = self.task.step(action, self.quat, self.omega, self.u_deg, self.goal_deg)
@@ -401,7 +440,8 @@ class SaccadeBatch:
         away = np.any(np.abs(end) > lim, axis=1)
         # a slow pulse-step may leave a motor far beyond D (e.g. opposed vertical motors,
         # which only twist the eye): keep motor states, and so the observation, bounded
-        away |= np.any(np.abs(self.u_deg) > self.config.motor_reset_limit_deg, axis=1)
+        off = self.u_deg - self.task.primary_deg if self.task.primary_deg.any() else self.u_deg
+        away |= np.any(np.abs(off) > self.config.motor_reset_limit_deg, axis=1)
         self.to_primary(res.diverged | away)
         return res
 
@@ -446,10 +486,15 @@ def _real_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     return arr.astype(float)
 
 
-def _in_range(value, name: str, shape: tuple[int, ...], limit: float) -> np.ndarray:
+def _in_range(value, name: str, shape: tuple[int, ...], limit: float,
+              centre: np.ndarray | None = None) -> np.ndarray:
     x = _real_array(value, name, shape)
-    if not np.all(np.isfinite(x)) or np.any(np.abs(x) > limit):
-        raise ValueError(f"{name} must be finite and within +-{limit:g} deg, got {x.tolist()}")
+    off = x if centre is None or not np.any(centre) else x - centre
+    if not np.all(np.isfinite(x)) or np.any(np.abs(off) > limit):
+        where = "" if centre is None or not np.any(centre) else \
+            f" of the primary angles {np.round(centre, 3).tolist()}"
+        raise ValueError(f"{name} must be finite and within +-{limit:g} deg{where}, got "
+                         f"{x.tolist()}")
     return x
 
 
@@ -460,10 +505,12 @@ def check_seed(seed) -> None:
         raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
 
 
-def check_options(options, cfg: SaccadeConfig) -> dict | None:
+def check_options(options, cfg: SaccadeConfig, primary_deg=None) -> dict | None:
     """Reset options, validated: ``goal`` (r_y, r_z) within +-``goal_range_deg``; ``start``
-    ``"primary"`` or ``{"u_deg": (H, R, L) within +-motor_reset_limit_deg, "rotvec_deg":
-    optional, each component within +-reset_limit_deg}``. ValueError naming the option."""
+    ``"primary"`` or ``{"u_deg": (M,) motor angles within +-motor_reset_limit_deg of the
+    plant's ``primary_deg`` (default: eye3's, three zeros), "rotvec_deg": optional, each
+    component within +-reset_limit_deg}``. ValueError naming the option."""
+    primary = np.zeros(3) if primary_deg is None else np.asarray(primary_deg, dtype=float)
     if options is None:
         return None
     if not isinstance(options, Mapping):
@@ -479,10 +526,11 @@ def check_options(options, cfg: SaccadeConfig) -> dict | None:
     elif isinstance(start, Mapping):
         bad = set(start) - {"u_deg", "rotvec_deg"}
         if bad or "u_deg" not in start:
-            raise ValueError(f"options['start'] must hold 'u_deg' (H, R, L) deg and optionally "
+            raise ValueError(f"options['start'] must hold 'u_deg' ({len(primary)} motor angles) "
+                             "deg and optionally "
                              f"'rotvec_deg', got keys {sorted(map(str, start))}")
-        out["start"] = {"u_deg": _in_range(start["u_deg"], "options['start']['u_deg']", (3,),
-                                           cfg.motor_reset_limit_deg)}
+        out["start"] = {"u_deg": _in_range(start["u_deg"], "options['start']['u_deg']",
+                                           primary.shape, cfg.motor_reset_limit_deg, primary)}
         if start.get("rotvec_deg") is not None:
             out["start"]["rotvec_deg"] = _in_range(
                 start["rotvec_deg"], "options['start']['rotvec_deg']", (3,), cfg.reset_limit_deg)
@@ -503,9 +551,9 @@ def _with_overrides(config: SaccadeConfig | dict | None, overrides: dict) -> Sac
     return SaccadeConfig.from_dict({**(config or {}), **overrides})
 
 
-def _spaces(cfg: SaccadeConfig) -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
-    act = spaces.Box(-1.0, 1.0, shape=(ACT_DIM,), dtype=np.float32)
+def _spaces(task: SaccadeTask) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(task.obs_dim,), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(task.act_dim,), dtype=np.float32)
     return obs, act
 
 
@@ -514,20 +562,22 @@ class SaccadeEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: SaccadeConfig | dict | None = None, **overrides):
+    def __init__(self, config: SaccadeConfig | dict | None = None, *,
+                 goal_sampler: goals.GoalSampler | None = None,
+                 reward_fn: reward.Reward | None = None, **overrides):
         config = _with_overrides(config, overrides)
         if config.nthread is None:  # one saccade per call: threads would only cost
             config = replace(config, nthread=1)
         self.config = config
-        self.task = SaccadeTask(config)
-        self.batch = SaccadeBatch(self.task, 1)
-        self.observation_space, self.action_space = _spaces(config)
+        self.task = SaccadeTask(config, reward_fn=reward_fn)
+        self.batch = SaccadeBatch(self.task, 1, goal_sampler=goal_sampler)
+        self.observation_space, self.action_space = _spaces(self.task)
         self.last_result: SaccadeResult | None = None
         self._goal_fixed = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         check_seed(seed)
-        options = check_options(options, self.config)
+        options = check_options(options, self.config, self.task.primary_deg)
         super().reset(seed=seed)
         if seed is not None:
             self.batch.seed(seed)
@@ -537,10 +587,11 @@ class SaccadeEnv(gym.Env):
         return self.batch.observe()[0], {}
 
     def apply_options(self, options) -> bool:
-        return self.batch.apply_options(0, check_options(options, self.config))
+        options = check_options(options, self.config, self.task.primary_deg)
+        return self.batch.apply_options(0, options)
 
     def step(self, action):
-        res = self.batch.step(_real_array(action, "action", (ACT_DIM,))[None])
+        res = self.batch.step(_real_array(action, "action", (self.task.act_dim,))[None])
         self.last_result = res
         return self.batch.observe()[0], float(res.reward[0]), True, False, _info(res, 0)
 
@@ -560,14 +611,15 @@ class SaccadeVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, config: SaccadeConfig | dict | None = None,
-                 **overrides):
+    def __init__(self, num_envs: int = 1, config: SaccadeConfig | dict | None = None, *,
+                 goal_sampler: goals.GoalSampler | None = None,
+                 reward_fn: reward.Reward | None = None, **overrides):
         config = _with_overrides(config, overrides)
         self.config = config
         self.num_envs = int(num_envs)
-        self.task = SaccadeTask(config)
-        self.batch = SaccadeBatch(self.task, self.num_envs)
-        self.single_observation_space, self.single_action_space = _spaces(config)
+        self.task = SaccadeTask(config, reward_fn=reward_fn)
+        self.batch = SaccadeBatch(self.task, self.num_envs, goal_sampler=goal_sampler)
+        self.single_observation_space, self.single_action_space = _spaces(self.task)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, self.num_envs
         )
@@ -576,7 +628,7 @@ class SaccadeVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         check_seed(seed)
-        options = check_options(options, self.config)
+        options = check_options(options, self.config, self.task.primary_deg)
         if seed is not None:
             self.batch.seed(seed)
             self.batch.to_primary(np.ones(self.num_envs, bool))
@@ -587,7 +639,7 @@ class SaccadeVectorEnv(VectorEnv):
         return self.batch.observe(), {}
 
     def step(self, actions):
-        res = self.batch.step(_real_array(actions, "actions", (self.num_envs, ACT_DIM)))
+        res = self.batch.step(_real_array(actions, "actions", (self.num_envs, self.task.act_dim)))
         self.last_result = res
         final_obs = self.batch.observe()
         self.batch.draw_goals(range(self.num_envs))
@@ -604,6 +656,13 @@ class SaccadeVectorEnv(VectorEnv):
             np.zeros(n, bool),
             info,
         )
+
+    def state_dict(self) -> dict:
+        """The chains' state, for an exact resume (:meth:`SaccadeBatch.state_dict`)."""
+        return self.batch.state_dict()
+
+    def load_state_dict(self, state: Mapping) -> None:
+        self.batch.load_state_dict(state)
 
     def close_extras(self, **kwargs):
         self.task.rollout.close()

@@ -79,7 +79,7 @@ def step_only_commands(task: SaccadeTask, u0_deg, B, D_deg, k) -> np.ndarray:
     """Fig. 8's "step only" command (rad): eq. 2 without its direct path, u0 + k int p.
 
     That is the pulse-step of eq. 4 minus the pulse p(t) of eq. 3, with the same D and k,
-    so it still ends at ``D``; parameters (N, 3) in MOTORS order, result (N, T+1, 3).
+    so it still ends at ``D``; parameters (N, M) in the motor order, result (N, T+1, M).
     """
     p = task.pulses(u0_deg, B, D_deg, k)
     return task.commands(u0_deg, B, D_deg, k) - np.radians(p)

@@ -38,7 +38,7 @@ import numpy as np
 
 from eyesim import analysis, testsets
 from eyesim.atomic import write_atomic
-from eyesim.env import ACT_DIM, SaccadeResult, SaccadeTask
+from eyesim.env import SaccadeResult, SaccadeTask
 from eyesim.jsonio import jsonable
 from eyesim.reward import COST_NAMES
 from eyesim.trajectory import Trajectory
@@ -56,7 +56,7 @@ REPORT_END = "<!-- optimal:end -->"
 
 @dataclass
 class CMAConfig:
-    """Settings of the CMA-ES search in the normalised action space [-1, 1]^9 (eq. 6)."""
+    """Settings of the CMA-ES search in the normalised action space [-1, 1]^(3M) (eq. 6)."""
 
     budget: int = 2000  # reward evaluations per saccade, all restarts together
     popsize: int = 12  # population of the first run (one batched rollout per generation)
@@ -195,9 +195,10 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
     """The CMA-ES search of :func:`optimise` as a generator: yields each generation's
     (actions, starts...) to simulate, receives (SaccadeResult, seconds), returns an Optimum."""
     rng = np.random.default_rng(cfg.seed if seed is None else seed)
-    x_start = np.zeros(ACT_DIM) if x0 is None else np.clip(np.asarray(x0, float), -1, 1)
-    if x_start.shape != (ACT_DIM,):
-        raise ValueError(f"x0 must have shape ({ACT_DIM},), got {x_start.shape}")
+    dim = task.act_dim
+    x_start = np.zeros(dim) if x0 is None else np.clip(np.asarray(x0, float), -1, 1)
+    if x_start.shape != (dim,):
+        raise ValueError(f"x0 must have shape ({dim},), got {x_start.shape}")
     t_wall = time.perf_counter()
     eval_time = 0.0
     used = 0
@@ -212,7 +213,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
             mean0 = x_start
         else:
             popsize = cfg.popsize
-            mean0 = x_start if run == 0 else rng.uniform(-1.0, 1.0, ACT_DIM)
+            mean0 = x_start if run == 0 else rng.uniform(-1.0, 1.0, task.act_dim)
         if cfg.budget - used < popsize:
             break
         es = cma.CMAEvolutionStrategy(mean0, cfg.sigma0, {
@@ -478,7 +479,7 @@ def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
     for i in range(len(saccades)):
         rng = np.random.default_rng([cfg.seed, i])
         x0.append({"zero": None, "policy": act_policy[i],
-                   "random": rng.uniform(-1.0, 1.0, ACT_DIM)}[start])
+                   "random": rng.uniform(-1.0, 1.0, task.act_dim)}[start])
     optima = []
     chunk = 32  # saccades optimised together: one rollout per generation of all of them
     starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,

@@ -51,8 +51,8 @@ import rerun.blueprint as rrb
 
 from eyesim import rotations
 from eyesim.analysis import HUMAN_BAND, main_sequence
-from eyesim.plant import load_model, motor_quat
-from eyesim.trajectory import MOTORS, STRINGS, Trajectory
+from eyesim.plant import PlantDescription, describe, load_model
+from eyesim.trajectory import Trajectory
 
 # ----------------------------------------------------------------------------- entity paths
 WORLD = "world"
@@ -79,19 +79,21 @@ PLOT_TITLES: dict[str, str] = {
     "motors": "motor angle u, pulse p (deg)",
     "tension": "string tension (N)",
 }
-#: Chain time series (timeline ``chain``, one row per logged step): the values of one row of
-#: ``chain/plant`` (pulses NaN when not given), and the views that show them (the goal,
-#: ``chain/goal``, is drawn with the rotation).
-CHAIN_LINES: tuple[str, ...] = (
-    "r_x", "r_y", "r_z", "speed", *(f"u_{m}" for m in MOTORS), *(f"p_{m}" for m in MOTORS),
-    *STRINGS,
-)
-CHAIN_VIEWS: dict[str, tuple[str, ...]] = {
-    "rotation": ("r_x", "r_y", "r_z"),
-    "speed": ("speed",),
-    "motors": tuple(f"{x}_{m}" for x in "up" for m in MOTORS),
-    "tension": STRINGS,
-}
+
+
+def chain_lines(motors: Sequence[str], strings: Sequence[str]) -> tuple[str, ...]:
+    """Chain time series (timeline ``chain``, one row per logged step): the values of one row
+    of ``chain/plant`` (pulses NaN when not given) for a plant's motors and strings."""
+    return ("r_x", "r_y", "r_z", "speed", *(f"u_{m}" for m in motors),
+            *(f"p_{m}" for m in motors), *strings)
+
+
+def chain_views(motors: Sequence[str], strings: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """The chain views and the series each shows (the goal, ``chain/goal``, is drawn with the
+    rotation)."""
+    return {"rotation": ("r_x", "r_y", "r_z"), "speed": ("speed",),
+            "motors": tuple(f"{x}_{m}" for x in "up" for m in motors),
+            "tension": tuple(strings)}
 CHAIN_PLANT = "chain/plant"
 CHAIN_GOAL = "chain/goal"
 #: Learning-curve groups: entity name -> (view title, the metrics.csv columns it holds);
@@ -177,22 +179,25 @@ def check_writable(path: str | Path) -> Path:
 class SceneGeometry:
     """Points of the eye model, each fixed in one frame: world, eye or one rod.
 
-    ``frame[i]`` is ``-1`` for the world, ``0`` for the eye and ``1 + m`` for rod ``m`` of
-    MOTORS; ``offset[i]`` is the point in that frame (m) and ``radius[i]`` its drawn size in
-    the model (site size, rod capsule radius). Strings and rods are index lists into these
-    points.
+    ``frame[i]`` is ``-1`` for the world, ``0`` for the eye and ``1 + m`` for motor body ``m``
+    of the plant description; ``offset[i]`` is the point in that frame (m) and ``radius[i]``
+    its drawn size in the model (site size, rod capsule radius). Strings and rods are index
+    lists into these points. A string's drawn path runs through its sites (a wrap around a
+    geom is drawn straight between the sites either side of it).
     """
 
+    plant: PlantDescription
     names: tuple[str, ...]
     frame: np.ndarray  # (P,) int
     offset: np.ndarray  # (P, 3)
     radius: np.ndarray  # (P,)
-    frame_pos: np.ndarray  # (4, 3) origins of eye, rod_H, rod_R, rod_L in the head frame
-    frame_quat: np.ndarray  # (4, 4) orientations the joint / motor rotation is applied after
-    string_points: tuple[np.ndarray, ...]  # per string of STRINGS: point indices, tip first
-    rod_points: tuple[np.ndarray, ...]  # per motor: the rod's two end points
+    frame_pos: np.ndarray  # (1 + M, 3) origins of the eye and the motor bodies at rest
+    frame_quat: np.ndarray  # (1 + M, 4) orientations the joint rotation is applied after
+    string_points: tuple[np.ndarray, ...]  # per string of the plant: point indices, tip first
+    rod_points: tuple[np.ndarray, ...]  # per motor with a capsule: the rod's two end points
+    rod_motors: tuple[str, ...]  # the motors of rod_points
     pulleys: np.ndarray  # (K,) point indices of world-fixed via points
-    insertions: np.ndarray  # (6,) point indices, STRINGS order
+    insertions: np.ndarray  # (S,) point indices, in the plant's string order
     globe_radius: float
     line_of_sight: np.ndarray  # (2, 3) eye-frame segment of the gaze geom
     gaze_radius: float  # the gaze capsule's radius
@@ -201,13 +206,14 @@ class SceneGeometry:
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> SceneGeometry:
         """Read sites, string paths (tendon wraps), rod capsules and the globe from ``model``."""
+        plant = describe(model)
         eye_body = model.body("eyeball").id
-        rod_bodies = [model.body(f"rod_{m}").id for m in MOTORS]
+        rod_bodies = [model.body(m.body).id for m in plant.motors]
         frame_of_body = {eye_body: 0, **{b: 1 + i for i, b in enumerate(rod_bodies)}, 0: -1}
         bodies = [eye_body, *rod_bodies]
         frame_pos = np.array([model.body_pos[b] for b in bodies], dtype=float)
-        # the eye turns by its ball joint after the body's own orientation; a mocap rod's
-        # orientation is the motor quaternion itself
+        # the eye turns by its ball joint after the body's own orientation; a motor body's
+        # orientation is its mocap quaternion itself (PlantDescription.motor_frames)
         frame_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(bodies), 1))
         frame_quat[0] = model.body_quat[eye_body]
 
@@ -225,13 +231,13 @@ class SceneGeometry:
 
         site_index: dict[int, int] = {}
         strings = []
-        for s in STRINGS:
+        for s in plant.strings:
             ten = model.tendon(s).id
             adr, num = int(model.tendon_adr[ten]), int(model.tendon_num[ten])
             idx = []
             for w in range(adr, adr + num):
                 if model.wrap_type[w] != mujoco.mjtWrap.mjWRAP_SITE:
-                    raise ValueError(f"string {s}: only site via points are drawn")
+                    continue  # a wrapping geom (or pulley): drawn straight between sites
                 site = int(model.wrap_objid[w])
                 if site not in site_index:
                     body = int(model.site_bodyid[site])
@@ -242,20 +248,21 @@ class SceneGeometry:
                 idx.append(site_index[site])
             strings.append(np.array(idx))
 
-        rods = []
-        for m, body in zip(MOTORS, rod_bodies, strict=True):
+        rods, rod_motors = [], []
+        for i, (m, body) in enumerate(zip(plant.motor_names, rod_bodies, strict=True)):
             capsule = mujoco.mjtGeom.mjGEOM_CAPSULE
             geoms = [
                 g for g in range(model.ngeom)
                 if model.geom_bodyid[g] == body and model.geom_type[g] == capsule
             ]
-            if not geoms:
-                raise ValueError(f"rod_{m} has no capsule geom to draw")
+            if not geoms:  # a motor without a capsule (e.g. a spindle) is not drawn as a rod
+                continue
             g = geoms[0]
             half = rotations.quat_rotate(model.geom_quat[g], [0.0, 0.0, model.geom_size[g, 1]])
             ends = [model.geom_pos[g] - half, model.geom_pos[g] + half]
-            rods.append(np.array([add(f"rod_{m}_{k}", 1 + MOTORS.index(m), e,
+            rods.append(np.array([add(f"rod_{m}_{k}", 1 + i, e,
                                       model.geom_size[g, 0]) for k, e in enumerate(ends)]))
+            rod_motors.append(m)
 
         frames = np.array(frame)
         in_strings = np.unique(np.concatenate(strings))
@@ -270,6 +277,7 @@ class SceneGeometry:
         gaze_ends = np.array([gaze.pos - gaze_half, gaze.pos + gaze_half])
         gaze_ends = gaze_ends[np.argsort(np.linalg.norm(gaze_ends, axis=1))]  # centre side first
         return cls(
+            plant=plant,
             names=tuple(names),
             frame=frames,
             offset=np.array(offset),
@@ -278,13 +286,22 @@ class SceneGeometry:
             frame_quat=frame_quat,
             string_points=tuple(strings),
             rod_points=tuple(rods),
+            rod_motors=tuple(rod_motors),
             pulleys=pulleys,
             insertions=insertions,
             globe_radius=float(globe.size[0]),
             line_of_sight=gaze_ends,
             gaze_radius=float(gaze.size[0]),
-            string_radius=0.5 * float(model.tendon_width[model.tendon(STRINGS[0]).id]),
+            string_radius=0.5 * float(model.tendon_width[plant.tendon_ids[0]]),
         )
+
+    @property
+    def chain_lines(self) -> tuple[str, ...]:
+        return chain_lines(self.plant.motor_names, self.plant.strings)
+
+    @property
+    def chain_views(self) -> dict[str, tuple[str, ...]]:
+        return chain_views(self.plant.motor_names, self.plant.strings)
 
     def world_points(
         self, quat: np.ndarray, u: np.ndarray, dtype=np.float64, points=None
@@ -293,7 +310,8 @@ class SceneGeometry:
 
         ``points`` (indices into :attr:`names`) computes only those, in that order.
 
-        Rod-frame points are turned by ``motor_quat(u)``, eye-frame points by ``quat`` (after
+        Motor-frame points are turned (and, for a linear motor, moved) with their motor
+        (:meth:`PlantDescription.motor_frames`), eye-frame points by ``quat`` (after
         the eye body's own orientation, as MuJoCo composes them), world points stay.
         Coordinate ``i`` of point ``p`` is ``sum_j R_f[i, j] offset_p[j] + origin_f`` for its
         frame ``f``: three gathers of rotation-matrix entries (no BLAS: its threads would
@@ -301,7 +319,8 @@ class SceneGeometry:
         """
         quat = np.asarray(quat, dtype=float)
         lead = quat.shape[:-1]
-        q = np.concatenate([quat[..., None, :], motor_quat(u)], axis=-2)  # (..., F, 4)
+        motor_q, shift = self.plant.motor_frames(u)
+        q = np.concatenate([quat[..., None, :], motor_q], axis=-2)  # (..., F, 4)
         if np.any(self.frame_quat != [1.0, 0.0, 0.0, 0.0]):
             q = rotations.quat_mul(self.frame_quat, q)
         rot = quat_matrix(q.astype(dtype)).reshape(-1, 9 * len(self.frame_pos))
@@ -318,7 +337,12 @@ class SceneGeometry:
             out += term
         out += const
         n_points = len(self.names) if points is None else len(points)
-        return out.reshape(lead + (n_points, 3))
+        out = out.reshape(lead + (n_points, 3))
+        if shift is not None:  # linear motors: their points move with the motor
+            frame = self.frame if points is None else self.frame[np.asarray(points)]
+            on = frame >= 1
+            out[..., on, :] += shift[..., frame[on] - 1, :].astype(dtype)
+        return out
 
     @cached_property
     def _linear_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -421,7 +445,7 @@ def scene_framing(geometry: SceneGeometry, margin: float = 0.9) -> rrb.EyeContro
     front); the distance fits the box's bounding sphere, times ``margin``, into a 60 deg field
     (the sphere is loose: the points lie near two planes).
     """
-    pts = geometry.world_points(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(len(MOTORS)))
+    pts = geometry.world_points(np.array([1.0, 0.0, 0.0, 0.0]), geometry.plant.primary_u)
     reach = float(np.linalg.norm(geometry.line_of_sight[1]))
     pts = np.vstack([pts, [[reach, 0.0, 0.0]], geometry.globe_radius * np.eye(3),
                      -geometry.globe_radius * np.eye(3)])
@@ -468,9 +492,9 @@ def _chain_tab(geometry: SceneGeometry, window_s: float, name: str) -> rrb.Horiz
                 origin="chain", name=f"chain: {PLOT_TITLES[g]}", time_ranges=window,
                 contents=[CHAIN_PLANT, CHAIN_GOAL] if g == "rotation" else [CHAIN_PLANT],
                 overrides={CHAIN_PLANT: rr.SeriesLines.from_fields(
-                    visible_series=[x in shown for x in CHAIN_LINES])},
+                    visible_series=[x in shown for x in geometry.chain_lines])},
             )
-            for g, shown in CHAIN_VIEWS.items()
+            for g, shown in geometry.chain_views.items()
         )),
         column_shares=[1, 1],
         name=name,
@@ -639,10 +663,10 @@ class Recorder:
         pul = g.pulleys
         rec.log(PULLEYS, rr.Points3D(g.offset[pul], colors=[PULLEY_COLOR], radii=g.radius[pul],
                                      labels=[g.names[i] for i in pul]), static=True)
-        rec.log(STRINGS_PATH, rr.LineStrips3D.from_fields(labels=list(STRINGS),
+        rec.log(STRINGS_PATH, rr.LineStrips3D.from_fields(labels=list(g.plant.strings),
                                                           radii=g.string_radius), static=True)
         rec.log(RODS, rr.LineStrips3D.from_fields(
-            labels=[f"rod_{m}" for m in MOTORS], colors=[ROD_COLOR],
+            labels=[f"rod_{m}" for m in g.rod_motors], colors=[ROD_COLOR],
             radii=[g.radius[r[0]] for r in g.rod_points]), static=True)
         rec.log(GOAL, rr.Arrows3D.from_fields(colors=[GOAL_COLOR], radii=g.gaze_radius),
                 static=True)
@@ -719,14 +743,14 @@ class Recorder:
 
         Works a saccade at a time (its arrays stay in cache, which beats whole-batch numpy
         here; one chunk of the whole batch would also encode several times slower) and
-        returns the chain's values: (N, rows, len(CHAIN_LINES)), degrees, deg/s and N.
+        returns the chain's values: (N, rows, len(chain_lines)), degrees, deg/s and N.
         """
         g, rec = self.geometry, self.rec
         n = traj.n
         rows = len(np.asarray(traj.t)[k])
         string_idx = np.concatenate(g.string_points)
         string_len = np.array([len(s) for s in g.string_points])
-        rod_idx = np.concatenate(g.rod_points)
+        rod_idx = np.concatenate(g.rod_points) if g.rod_points else np.zeros(0, np.intp)
         rod_len = np.array([len(r) for r in g.rod_points])
         drawn = np.concatenate([string_idx, rod_idx])  # string points, then rod points
         n_str = len(string_idx)
@@ -736,9 +760,12 @@ class Recorder:
         d_quat = rr.Transform3D.descriptor_quaternion()
         d_strips = rr.LineStrips3D.descriptor_strips()
         d_colors = rr.LineStrips3D.descriptor_colors()
-        plant = np.empty((n, rows, len(CHAIN_LINES)))
+        lines = g.chain_lines
+        m = g.plant.n_motors
+        u_cols, p_cols = slice(4, 4 + m), slice(4 + m, 4 + 2 * m)
+        plant = np.empty((n, rows, len(lines)))
         if pulses is None:
-            plant[..., 7:10] = np.nan
+            plant[..., p_cols] = np.nan
         deg = 180.0 / np.pi
         for i in range(n):
             index = [
@@ -750,10 +777,10 @@ class Recorder:
             row = plant[i]
             np.multiply(rotations.quat_to_rotvec(quat), deg, out=row[:, 0:3])
             np.multiply(np.linalg.norm(traj.omega[i, k], axis=-1), deg, out=row[:, 3])
-            np.multiply(traj.u[i, k], deg, out=row[:, 4:7])
+            np.multiply(traj.u[i, k], deg, out=row[:, u_cols])
             if pulses is not None:
-                np.multiply(pulses[i, k], deg, out=row[:, 7:10])
-            row[:, 10:] = traj.tension[i, k]
+                np.multiply(pulses[i, k], deg, out=row[:, p_cols])
+            row[:, 4 + 2 * m:] = traj.tension[i, k]
             eye_q = rotations.quat_mul(eye_rest, quat) if turned else quat
             columns = [_column(d_quat, rr.components.RotationQuatBatch(
                 eye_q[:, [1, 2, 3, 0]].astype(np.float32)), 1, rows)]
@@ -768,10 +795,11 @@ class Recorder:
                 _column(d_colors, rr.components.ColorBatch(pa.array(colors.reshape(-1))),
                         len(string_len), rows),
             ])
-            rec.send_columns(RODS, indexes=index, columns=[
-                _column(d_strips, _strips(pts[:, n_str:], rod_len), len(rod_len), rows),
-            ])
-            self._send_chain(CHAIN_PLANT, row[None], [index[1]], CHAIN_LINES)
+            if len(rod_len):
+                rec.send_columns(RODS, indexes=index, columns=[
+                    _column(d_strips, _strips(pts[:, n_str:], rod_len), len(rod_len), rows),
+                ])
+            self._send_chain(CHAIN_PLANT, row[None], [index[1]], lines)
         return plant
 
     def _log_goals(self, goals_deg, t, rel, chain0, episode, label, first) -> None:

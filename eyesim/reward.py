@@ -19,14 +19,19 @@ The reward is ``R = -sum_i lambda_i C_i`` (eq. 7 with R_i = -C_i).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from eyesim import metrics, pulse
-from eyesim.trajectory import ANTAGONISTS, Trajectory
+from eyesim.trajectory import Trajectory
 
+#: The paper's five costs (eq. 7), in the order of :meth:`RewardWeights.as_array`.
 COST_NAMES = ("accuracy", "energy", "duration", "force", "overshoot")
+#: eye3's antagonist pairs (indices into its strings MR LR SO IR SR IO): one pair per motor.
+#: Other plants' pairs come from their description (:class:`eyesim.plant.PlantDescription`).
+EYE3_ANTAGONISTS: tuple[tuple[int, int], ...] = ((0, 1), (2, 3), (4, 5))
 #: ``reward.duration`` choices: the paper's 95 % settling time (eq. 10's t_d, the default) or
 #: the movement-based duration, offset - onset of the eye speed against a threshold
 #: (:func:`eyesim.metrics.movement_times`); with "movement" the energy of eq. 9 is integrated
@@ -46,13 +51,25 @@ class RewardWeights:
     beta: float = 0.6  # temporal discount rate of eq. 10, 1/s
     duration: str = "settling"  # t_d of eqs. 9-10: "settling" (95 %) or "movement"
     duration_threshold_deg_s: float = 30.0  # speed threshold of the movement duration, deg/s
+    #: further registered costs (:data:`COSTS`) and their weights, e.g. {"cocontraction": 0.1}
+    extra: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.duration, str) or self.duration not in DURATIONS:
             raise ValueError(f"reward duration must be one of {list(DURATIONS)}, "
                              f"got {self.duration!r}")
+        extra = dict(self.extra or {})
+        object.__setattr__(self, "extra", extra)
+        for name, value in extra.items():
+            if name not in COSTS or name in COST_NAMES:
+                raise ValueError(f"reward extra cost {name!r} is not a registered cost other "
+                                 f"than the paper's five; registered: {sorted(COSTS)}")
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+                    or not np.isfinite(value) or value < 0:
+                raise ValueError(f"reward extra weight {name} must be finite and >= 0, "
+                                 f"got {value}")
         for name, value in asdict(self).items():
-            if name == "duration":
+            if name in ("duration", "extra"):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
                     or not np.isfinite(value) or value < 0:
@@ -95,17 +112,133 @@ def duration_cost(t_d, beta: float = 0.6) -> np.ndarray:
     return 1.0 - 1.0 / (1.0 + beta * t_d)
 
 
-def force_cost(tension_final: np.ndarray) -> np.ndarray:
-    """Eq. 11: sum over the three motors of (T_a - T_b)^2 of its antagonist strings, N^2."""
+def force_cost(tension_final: np.ndarray,
+               antagonists: tuple[tuple[int, int], ...] = EYE3_ANTAGONISTS) -> np.ndarray:
+    """Eq. 11: sum over the motors of (T_a - T_b)^2 of each motor's antagonist strings, N^2
+    (``antagonists``: string index pairs; 0 for a plant without built-in pairs)."""
     tension_final = np.asarray(tension_final)
+    if not antagonists:
+        return np.zeros(tension_final.shape[:-1])
     return sum(
-        (tension_final[..., a] - tension_final[..., b]) ** 2 for a, b in ANTAGONISTS
+        (tension_final[..., a] - tension_final[..., b]) ** 2 for a, b in antagonists
     )
+
+
+def cocontraction_cost(tension_final: np.ndarray) -> np.ndarray:
+    """Summed squared final tensions, N^2: a force cost that presupposes no pairing of the
+    strings (for plants without built-in antagonists, e.g. one cable per motor)."""
+    tension_final = np.asarray(tension_final)
+    return np.sum(tension_final * tension_final, axis=-1)
 
 
 def overshoot_cost(rotvec: np.ndarray) -> np.ndarray:
     """Eq. 12: max vectorial displacement over the final one, minus 1 (0 if none)."""
     return metrics.overshoot(rotvec)
+
+
+@dataclass
+class SaccadeContext:
+    """What a cost may read about a batch of N simulated saccades (units as in the module
+    table): the trajectory, the goal (N, 2) rad, the pulse-step parameters (N, M) in the
+    motor order, the durations ``t_d`` and the energy integral's end ``t_energy`` (s), the
+    saccade metrics (:func:`eyesim.metrics.saccade_metrics`, may be empty), the pulse shape,
+    the plant description (None: eye3's antagonists) and eq. 10's beta (1/s)."""
+
+    trajectory: Trajectory
+    goal: np.ndarray
+    u0_deg: np.ndarray
+    B: np.ndarray
+    D_deg: np.ndarray
+    k: np.ndarray
+    t_d: np.ndarray
+    t_energy: np.ndarray
+    metrics: Mapping[str, np.ndarray] = field(default_factory=dict)
+    shape: str = "paper"
+    plant: object | None = None
+    beta: float = 0.6
+    overshoot: np.ndarray | None = None  # eq. 12 (fraction) when the caller has it already
+
+
+#: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
+#: one function decorated with :func:`register_cost` and one entry in the reward config.
+COSTS: dict[str, Callable[[SaccadeContext], np.ndarray]] = {}
+
+
+def register_cost(name: str):
+    """Decorator: register ``fn(ctx) -> (N,)`` as the cost ``name``."""
+    def add(fn):
+        if name in COSTS:
+            raise ValueError(f"cost {name!r} is registered already")
+        COSTS[name] = fn
+        return fn
+    return add
+
+
+@register_cost("accuracy")
+def _accuracy(ctx: SaccadeContext) -> np.ndarray:
+    return accuracy_cost(ctx.trajectory.rotvec[:, -1], ctx.goal)
+
+
+@register_cost("energy")
+def _energy(ctx: SaccadeContext) -> np.ndarray:
+    return energy_cost(ctx.u0_deg, ctx.B, ctx.D_deg, ctx.k, ctx.t_energy, ctx.shape)
+
+
+@register_cost("duration")
+def _duration(ctx: SaccadeContext) -> np.ndarray:
+    return duration_cost(ctx.t_d, ctx.beta)
+
+
+@register_cost("force")
+def _force(ctx: SaccadeContext) -> np.ndarray:
+    pairs = EYE3_ANTAGONISTS if ctx.plant is None else ctx.plant.antagonists
+    return force_cost(ctx.trajectory.tension[:, -1], pairs)
+
+
+@register_cost("overshoot")
+def _overshoot(ctx: SaccadeContext) -> np.ndarray:
+    if ctx.overshoot is not None:
+        return np.asarray(ctx.overshoot)
+    return overshoot_cost(ctx.trajectory.rotvec)
+
+
+@register_cost("cocontraction")
+def _cocontraction(ctx: SaccadeContext) -> np.ndarray:
+    return cocontraction_cost(ctx.trajectory.tension[:, -1])
+
+
+@dataclass(frozen=True)
+class Reward:
+    """Eq. 7 as data: costs by name (:data:`COSTS`) and their weights, R = -sum w_i C_i.
+
+    Every named cost is computed (the report reads all of them), zero weights included.
+    """
+
+    weights: Mapping[str, float]
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.weights) - set(COSTS))
+        if unknown:
+            raise ValueError(f"unknown cost(s) {unknown}; registered: {sorted(COSTS)}")
+
+    @classmethod
+    def from_weights(cls, w: RewardWeights) -> Reward:
+        """The paper's five costs with ``lambda_*``, then ``w.extra`` in its order."""
+        paper = dict(zip(COST_NAMES, (float(x) for x in w.as_array()), strict=True))
+        return cls({**paper, **{k: float(v) for k, v in w.extra.items()}})
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.weights)
+
+    def costs(self, ctx: SaccadeContext) -> dict[str, np.ndarray]:
+        """Every cost (N,) of the batch described by ``ctx``."""
+        return {name: np.asarray(COSTS[name](ctx)) for name in self.weights}
+
+    def total(self, costs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Eq. 7: R = -(lambda_a C_acc + lambda_e C_en + lambda_d C_dur + lambda_f C_for
+        + lambda_o C_over [+ the extra terms])."""
+        return -sum(w * np.asarray(costs[name]) for name, w in self.weights.items())
 
 
 def saccade_costs(
@@ -136,17 +269,13 @@ def saccade_costs(
         t_d = metrics.settling_time(traj.t, rotvec)
     if t_energy is None:
         t_energy = t_d
-    return {
-        "accuracy": accuracy_cost(rotvec[:, -1], goal),
-        "energy": energy_cost(u0_deg, B, D_deg, k, t_energy, shape),
-        "duration": duration_cost(t_d, beta),
-        "force": force_cost(traj.tension[:, -1]),
-        "overshoot": overshoot_cost(rotvec) if overshoot is None else np.asarray(overshoot),
-    }
+    ctx = SaccadeContext(trajectory=traj, goal=goal, u0_deg=u0_deg, B=B, D_deg=D_deg, k=k,
+                         t_d=t_d, t_energy=t_energy, shape=shape, beta=beta,
+                         overshoot=overshoot)
+    return {name: np.asarray(COSTS[name](ctx)) for name in COST_NAMES}
 
 
 def total_reward(costs: dict[str, np.ndarray], weights: RewardWeights) -> np.ndarray:
     """Eq. 7: R = -(lambda_a C_acc + lambda_e C_en + lambda_d C_dur + lambda_f C_for
     + lambda_o C_over)."""
-    w = weights.as_array()
-    return -sum(w[i] * np.asarray(costs[name]) for i, name in enumerate(COST_NAMES))
+    return Reward.from_weights(weights).total(costs)

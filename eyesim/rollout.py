@@ -21,7 +21,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from eyesim.plant import Plant, load_model, motor_quat
+from eyesim.plant import Plant, load_model
 from eyesim.rotations import quat_rotate
 from eyesim.trajectory import Trajectory
 
@@ -45,7 +45,8 @@ class BatchRollout:
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self._nstate = mujoco.mj_stateSize(self.model, self._spec)
-        self._ctrl_spec = int(mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+        self.description = self.plant.description
+        self._ctrl_spec = self.description.control_spec
         self._qpos = slice(1 + self.plant.qpos_adr, 1 + self.plant.qpos_adr + 4)
         nq = self.model.nq
         self._qvel = slice(1 + nq + self.plant.dof_adr, 1 + nq + self.plant.dof_adr + 3)
@@ -98,13 +99,14 @@ class BatchRollout:
         quat0: np.ndarray,
         omega0: np.ndarray | None = None,
     ) -> Trajectory:
-        """Simulate saccades driven by motor commands ``u`` (N, T+1, 3) rad from ``quat0`` (N, 4).
+        """Simulate saccades driven by motor commands ``u`` (N, T+1, M) rad from ``quat0`` (N, 4).
 
         ``u[:, k]`` is the command at ``t_k = k dt``. Returns a :class:`Trajectory` on that grid.
         """
         u = np.asarray(u, dtype=float)
-        if u.ndim != 3 or u.shape[2] != 3:
-            raise ValueError(f"u must have shape (N, T+1, 3), got {u.shape}")
+        m = self.description.n_motors
+        if u.ndim != 3 or u.shape[2] != m:
+            raise ValueError(f"u must have shape (N, T+1, {m}), got {u.shape}")
         if not np.all(np.isfinite(u)):
             bad = np.argwhere(~np.isfinite(u))[:5].tolist()
             raise ValueError(f"non-finite motor command at (saccade, step, motor) {bad}")
@@ -112,11 +114,10 @@ class BatchRollout:
         state0 = self.initial_state(quat0, omega0)
         if state0.shape[0] != n:
             raise ValueError(f"{n} commands but {state0.shape[0]} start orientations")
-        control = np.empty((n, steps, 12))
-        rods = control.reshape(n, steps, 3, 4)  # a view: motor_quat writes the controls
+        control = np.empty((n, steps, self.description.control_dim))
 
         def fill(rows):
-            motor_quat(u[rows], out=rods[rows])
+            self.description.controls(u[rows], out=control[rows])
 
         self.map_rows(fill, n)
         state, sensordata = self._pool.rollout(

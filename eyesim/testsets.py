@@ -58,13 +58,15 @@ def concatenate(results: list[SaccadeResult]) -> SaccadeResult:
 
 
 def from_primary(policy: Policy, task: SaccadeTask, goals_deg) -> tuple[SaccadeResult, np.ndarray]:
-    """One saccade from primary position (rest, motors 0) to each goal (r_y, r_z) deg."""
+    """One saccade from primary position (at rest, motors at the plant's primary angles; eye3:
+    0) to each goal (r_y, r_z) deg."""
     goals = np.atleast_2d(np.asarray(goals_deg, float))
     n = len(goals)
     quat0 = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-    zeros = np.zeros((n, 3))
-    obs = task.observation(quat0, zeros, goals)
-    return task.step(policy(obs), quat0, zeros, zeros, goals), obs
+    omega0 = np.zeros((n, 3))
+    u0 = np.tile(task.primary_deg, (n, 1))
+    obs = task.observation(quat0, u0, goals)
+    return task.step(policy(obs), quat0, omega0, u0, goals), obs
 
 
 def chained(

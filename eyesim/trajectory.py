@@ -10,9 +10,10 @@ field    shape          meaning
 t        (T+1,)         time since saccade onset, s
 quat     (N, T+1, 4)    eye orientation from primary, quaternion (w, x, y, z)
 omega    (N, T+1, 3)    eye angular velocity in the head frame, rad/s
-u        (N, T+1, 3)    motor angles (H, R, L), rad
-length   (N, T+1, 6)    string path lengths (MR, LR, SO, IR, SR, IO), m
-tension  (N, T+1, 6)    string tensions k max(L - L0, 0), N
+u        (N, T+1, M)    motor angles, rad, in the plant's motor order (eye3: H, R, L)
+length   (N, T+1, S)    string path lengths, m, in the plant's string order
+                        (eye3: MR, LR, SO, IR, SR, IO)
+tension  (N, T+1, S)    string tensions k max(L - L0, 0), N
 diverged (N,)           non-finite state, reset by MuJoCo (time stopped), or speed > 1e4 rad/s
 ======== ============== ===========================================================
 
@@ -29,11 +30,6 @@ from functools import cached_property
 import numpy as np
 
 from eyesim import rotations
-
-MOTORS: tuple[str, ...] = ("H", "R", "L")
-STRINGS: tuple[str, ...] = ("MR", "LR", "SO", "IR", "SR", "IO")
-#: The antagonist pair (indices into STRINGS) driven by each motor of MOTORS.
-ANTAGONISTS: tuple[tuple[int, int], ...] = ((0, 1), (2, 3), (4, 5))
 
 
 @dataclass

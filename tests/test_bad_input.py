@@ -18,7 +18,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from agents import train as train_mod
-from eyesim.env import ACT_DIM, OBS_BOUND, SaccadeEnv, SaccadeVectorEnv
+from eyesim.env import OBS_BOUND, SaccadeEnv, SaccadeVectorEnv
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python").exists() \
@@ -225,7 +225,8 @@ def test_fuzz_single_and_vector_env(horizon_s, n_calls):
     try:
         for _ in range(n_calls):
             e = single if rng.random() < 0.5 else vector
-            shape = (ACT_DIM,) if e is single else (4, ACT_DIM)
+            act_dim = e.task.act_dim
+            shape = (act_dim,) if e is single else (4, act_dim)
             if rng.random() < 0.25:
                 seed = [None, 0, 7, -1, 1.5, "s", True][rng.integers(7)]
                 out = call_ok(e.reset, ("seed", "option"), seed=seed, options=random_options(rng))

@@ -57,7 +57,7 @@ def test_load_model_names_every_missing_part(tmp_path):
     with pytest.raises(ModelLoadError) as info:
         load_model(_model_file(tmp_path, edit))
     msg = str(info.value)
-    for name in ("len_SO", "eye_quat", "rod_L"):
+    for name in ("tendonpos sensor of string 'SO'", "eye_quat", "rod_L"):
         assert name in msg
     assert "rod_X" not in msg
 

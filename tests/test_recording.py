@@ -20,9 +20,8 @@ from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
 from eyesim import metrics
-from eyesim.plant import load_model, motor_quat
+from eyesim.plant import load_model
 from eyesim.recording import (
-    CHAIN_LINES,
     GOAL,
     PULLEYS,
     RODS,
@@ -30,12 +29,23 @@ from eyesim.recording import (
     Recorder,
     RecordingPathError,
     SceneGeometry,
+    chain_lines,
     check_writable,
     record_saccades,
     scene_framing,
 )
 from eyesim.rollout import BatchRollout
-from eyesim.trajectory import MOTORS, STRINGS
+
+# eye3's motors and strings and each motor's axis, typed in from models/eye3/README.md
+MOTORS, STRINGS = ("H", "R", "L"), ("MR", "LR", "SO", "IR", "SR", "IO")
+MOTOR_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+CHAIN_LINES = chain_lines(MOTORS, STRINGS)
+
+
+def motor_quat(u: np.ndarray) -> np.ndarray:
+    """Rod orientations (3, 4) (w, x, y, z) for motor angles ``u`` (3,) rad, with scipy."""
+    xyzw = Rotation.from_rotvec(np.asarray(u)[:, None] * MOTOR_AXES).as_quat()
+    return xyzw[:, [3, 0, 1, 2]]
 
 N, T = 3, 200
 

@@ -16,7 +16,10 @@ from scipy.integrate import simpson
 from scipy.spatial.transform import Rotation
 
 from eyesim import pulse, reward
-from eyesim.trajectory import STRINGS, Trajectory
+from eyesim.plant import describe, load_model
+from eyesim.trajectory import Trajectory
+
+STRINGS = describe(load_model()).strings
 
 # The paper's weights (section "Reward"), typed in: accuracy, energy, duration, force, overshoot.
 PAPER_WEIGHTS = {"accuracy": 100.0, "energy": 1e-6, "duration": 1.0, "force": 2.0,

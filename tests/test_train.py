@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from agents import train as train_mod
 from agents.sac import SAC
 from eyesim import testsets
-from eyesim.env import ACT_DIM, OBS_DIM, SaccadeTask
+from eyesim.env import SaccadeTask, dims
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
 TINY = [
@@ -161,7 +161,7 @@ def test_short_training_halves_accuracy_error(tmp_path):
     trained = SAC.from_state_dict(
         torch.load(tmp_path / "checkpoint.pt", weights_only=False)["agent"]
     )
-    untrained = SAC(OBS_DIM, ACT_DIM, sac_cfg)
+    untrained = SAC(*dims(), sac_cfg)
 
     def error(agent):
         res, _ = testsets.chained(

@@ -13,7 +13,8 @@ obs_scale_motor_deg: 30.0
 obs_scale_goal_deg: 40.0
 divergence_penalty: 100.0   # reward of a diverged simulation: minus this
 nthread: null               # rollout threads; null = one per core
-model_path: null            # MJCF file; null = models/eye3/eye3.xml
+plant: eye3                 # the plant (set by the plant group, conf/plant): models/<plant>/
+model_path: null            # another MJCF file; null = the plant's models/<plant>/<plant>.xml
 B_scale: linear             # action -> B: "linear" (eq. 6) or "log" (log-uniform, same range)
 k_scale: log                # action -> k: "log" (log-uniform, same range) or "linear" (eq. 6)
 pulse: paper                # pulse shape (eq. 3): "paper" A t^2 e^{-Bt}, or "gamma3" / "gamma4": same peak
