@@ -1,6 +1,7 @@
 <!--
   eye3: the 3-motor biomimetic eye of John, Aleluia, Van Opstal & Bernardino (2021),
-  the plant of the eyesim saccade task. Figures: ../shared/design/PLANT.md; see models/README.md.
+  the plant of the eyesim saccade task. Figures, their sources and the measured behaviour:
+  models/eye3/README.md. Lights, cameras and <visual> are in scene.xml, which includes this file.
 
   Frame: head-fixed Listing frame, x forward (primary line of sight), y left, z up, eye centre at
   the origin. SI units (m, kg, s, rad). Gravity off.
@@ -16,52 +17,47 @@
     <flag contact="disable"/>
   </option>
 
-  <visual>
-    <global offwidth="1280" offheight="960"/>
-    <scale framelength="0.05" framewidth="0.003"/>
-  </visual>
-
+  <!-- every default lives in the model-named class "eye3", so that nothing leaks into a file
+       that includes this one; bodies take it through childclass, world sites through class -->
   <default>
-    <site size="0.004" group="2"/>
-    <geom contype="0" conaffinity="0" group="1"/>
-    <default class="globe">
-      <geom type="sphere" size="0.0753076" rgba="0.95 0.95 0.92 0.6"/>
-    </default>
-    <default class="gaze">
-      <geom type="capsule" size="0.003" fromto="0.0753076 0 0 0.14 0 0" rgba="0.1 0.3 0.9 1"/>
-    </default>
-    <default class="rod">
-      <geom type="capsule" size="0.006" rgba="0.3 0.3 0.3 1"/>
-    </default>
-    <default class="tip">
-      <site type="sphere" size="0.006" rgba="0.9 0.5 0.1 1"/>
-    </default>
-    <default class="pulley">
-      <site type="sphere" size="0.008" rgba="0.4 0.4 0.8 1"/>
-    </default>
-    <default class="insertion">
-      <site type="sphere" size="0.004" rgba="0.8 0.1 0.1 1"/>
-    </default>
-    <default class="string">
-      <tendon width="0.0015" rgba="0.85 0.15 0.15 1"/>
-      <default class="horizontal_string">
-        <!-- MR, LR: k = 25 N/m, L0 = 0.24 m -->
-        <tendon stiffness="25.0" springlength="0 0.24"/>
+    <default class="eye3">
+      <site size="0.004" group="2"/>
+      <geom contype="0" conaffinity="0" group="1"/>
+      <default class="globe">
+        <geom type="sphere" size="0.0753076" rgba="0.95 0.95 0.92 0.6"/>
       </default>
-      <default class="vertical_string">
-        <!-- SO, IR, SR, IO: k = 16.6667 N/m, L0 = 0.36 m -->
-        <tendon stiffness="16.6667" springlength="0 0.36"/>
+      <default class="gaze">
+        <geom type="capsule" size="0.003" fromto="0.0753076 0 0 0.14 0 0" rgba="0.1 0.3 0.9 1"/>
+      </default>
+      <default class="rod">
+        <geom type="capsule" size="0.006" rgba="0.3 0.3 0.3 1"/>
+      </default>
+      <default class="tip">
+        <site type="sphere" size="0.006" rgba="0.9 0.5 0.1 1"/>
+      </default>
+      <default class="pulley">
+        <site type="sphere" size="0.008" rgba="0.4 0.4 0.8 1"/>
+      </default>
+      <default class="insertion">
+        <site type="sphere" size="0.004" rgba="0.8 0.1 0.1 1"/>
+      </default>
+      <default class="string">
+        <tendon width="0.0015" rgba="0.85 0.15 0.15 1"/>
+        <default class="horizontal_string">
+          <!-- MR, LR: k = 25 N/m, L0 = 0.24 m -->
+          <tendon stiffness="25.0" springlength="0 0.24"/>
+        </default>
+        <default class="vertical_string">
+          <!-- SO, IR, SR, IO: k = 16.6667 N/m, L0 = 0.36 m -->
+          <tendon stiffness="16.6667" springlength="0 0.36"/>
+        </default>
       </default>
     </default>
   </default>
 
   <worldbody>
-    <light pos="0.3 0.3 0.6" dir="-0.4 -0.4 -1" diffuse="0.8 0.8 0.8"/>
-    <camera name="side" pos="-0.15 -0.9 0.25" xyaxes="1 0 0 0 0.27 0.96" fovy="45"/>
-    <camera name="front" pos="0.6 0 0.1" xyaxes="0 1 0 -0.16 0 0.99" fovy="45"/>
-
     <!-- the eyeball: a free rotation about its centre -->
-    <body name="eyeball" pos="0 0 0">
+    <body name="eyeball" pos="0 0 0" childclass="eye3">
       <joint name="eye" type="ball" damping="0.02"/>
       <inertial pos="0 0 0" mass="0.248" diaginertia="4.759e-5 4.316e-5 3.956e-5"/>
       <geom name="globe" class="globe"/>
@@ -77,17 +73,17 @@
     </body>
 
     <!-- motor rods (mocap: orientation = motor command; angle 0 at rest) -->
-    <body name="rod_H" mocap="true" pos="-0.323 0 0">
+    <body name="rod_H" mocap="true" childclass="eye3" pos="-0.323 0 0">
       <geom class="rod" fromto="0 -0.14 0 0 0.14 0"/>
       <site name="tip_MR" class="tip" pos="0 0.14 0"/>
       <site name="tip_LR" class="tip" pos="0 -0.14 0"/>
     </body>
-    <body name="rod_R" mocap="true" pos="-0.436 -0.0835 0">
+    <body name="rod_R" mocap="true" childclass="eye3" pos="-0.436 -0.0835 0">
       <geom class="rod" fromto="0 0 -0.10 0 0 0.10"/>
       <site name="tip_SO" class="tip" pos="0 0 0.10"/>
       <site name="tip_IR" class="tip" pos="0 0 -0.10"/>
     </body>
-    <body name="rod_L" mocap="true" pos="-0.436 0.0835 0">
+    <body name="rod_L" mocap="true" childclass="eye3" pos="-0.436 0.0835 0">
       <geom class="rod" fromto="0 0 -0.10 0 0 0.10"/>
       <site name="tip_SR" class="tip" pos="0 0 0.10"/>
       <site name="tip_IO" class="tip" pos="0 0 -0.10"/>
@@ -153,4 +149,11 @@
     <framequat name="eye_quat" objtype="body" objname="eyeball"/>
     <frameangvel name="eye_angvel" objtype="body" objname="eyeball"/>
   </sensor>
+
+  <!-- primary position: eye at identity, rods at rest (motor angles 0) -->
+  <keyframe>
+    <key name="primary" qpos="1 0 0 0" qvel="0 0 0"
+         mpos="-0.323 0 0  -0.436 -0.0835 0  -0.436 0.0835 0"
+         mquat="1 0 0 0  1 0 0 0  1 0 0 0"/>
+  </keyframe>
 </mujoco>
