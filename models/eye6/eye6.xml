@@ -1,0 +1,176 @@
+<!--
+  eye6: the six-cable biomimetic eye (the paper's future-work plant: six motors, each winding
+  one elastic, tension-only cable that pulls the globe; no antagonist pairs are built in).
+  Straight cable paths (no wrapping); eye6_wrap.xml is the same model with wrapping.
+  WRITTEN BY models/eye6/generate.py: edit that file, not this one. Figures, derivation and
+  measured behaviour: models/eye6/README.md. Lights, cameras and <visual>: scene.xml.
+
+  Frame: head-fixed, x forward (primary line of sight), y left, z up, eye centre at the origin;
+  a right eye (+y medial). SI units (m, kg, s, rad, N). Gravity off, contacts off.
+
+  Motor: cable C's spindle is the mocap body spindle_C. At motor angle theta it sits at
+  H + (d + r theta) e, on the straight continuation e = (H - E)/|H - E| of the cable beyond the
+  pulley H, so the cable's path length is |H - R E| + d + r theta exactly (for d + r theta > 0).
+  Cable law: springlength="0 l0" is a dead band, so the cable pulls with (k / l0) (L - l0) when
+  L > l0 and exerts nothing when slack; l0 = |H - E| + d, k = 20 N.
+-->
+<mujoco model="eye6">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.001" gravity="0 0 0" integrator="implicitfast">
+    <flag contact="disable"/>
+  </option>
+
+  <!-- every default lives in the model-named class "eye6": nothing leaks into an including file -->
+  <default>
+    <default class="eye6">
+      <site size="0.002" group="2"/>
+      <geom contype="0" conaffinity="0" group="1"/>
+      <default class="globe">
+        <geom type="sphere" size="0.0395" rgba="0.95 0.95 0.92 0.6"/>
+      </default>
+      <default class="gaze">
+        <geom type="capsule" size="0.0015" fromto="0.0395 0 0 0.075 0 0" rgba="0.1 0.3 0.9 1"/>
+      </default>
+      <default class="spindle">
+        <geom type="sphere" size="0.005" rgba="0.3 0.3 0.3 1"/>
+        <site type="sphere" size="0.003" rgba="0.9 0.5 0.1 1"/>
+      </default>
+      <default class="pulley">
+        <site type="sphere" size="0.004" rgba="0.4 0.4 0.8 1"/>
+      </default>
+      <default class="insertion">
+        <site type="sphere" size="0.002" rgba="0.8 0.1 0.1 1"/>
+      </default>
+      <default class="side">
+        <site type="sphere" size="0.0015" rgba="0.2 0.7 0.2 1" group="3"/>
+      </default>
+      <default class="cable">
+        <tendon width="0.0008" rgba="0.85 0.15 0.15 1"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <!-- the eyeball: a free rotation about its centre -->
+    <body name="eyeball" pos="0 0 0" childclass="eye6">
+      <joint name="eye" type="ball" damping="0.04"/>
+      <inertial pos="0 0 0" mass="0.696" diaginertia="0.0004759 0.0004316 0.0003956"/>
+      <geom name="globe" class="globe"/>
+      <geom name="line_of_sight" class="gaze"/>
+      <site name="gaze" pos="0.0395 0 0" size="0.003" rgba="0.1 0.3 0.9 1" group="1"/>
+      <!-- cable insertions E at primary (eye frame = head frame) -->
+      <site name="ins_IR" class="insertion" pos="-0.002 -0.0014 -0.04"/>
+      <site name="ins_MR" class="insertion" pos="0.0077 0.0393 0.0"/>
+      <site name="ins_SR" class="insertion" pos="-0.002 0.0008 0.04"/>
+      <site name="ins_LR" class="insertion" pos="0.0077 -0.0393 0.0"/>
+      <site name="ins_IO" class="insertion" pos="-0.0112 -0.0014 -0.0383"/>
+      <site name="ins_SO" class="insertion" pos="-0.0118 -0.0012 0.0381"/>
+    </body>
+
+    <!-- head points H: fixed pulleys -->
+    <site name="pulley_IR" class="pulley" pos="-0.1001 0.0407 -0.0078"/>
+    <site name="pulley_MR" class="pulley" pos="-0.1001 0.0516 0.0035"/>
+    <site name="pulley_SR" class="pulley" pos="-0.1001 0.0407 0.0149"/>
+    <site name="pulley_LR" class="pulley" pos="-0.1001 0.0296 0.0035"/>
+    <site name="pulley_IO" class="pulley" pos="0.045 0.0375 -0.062"/>
+    <site name="pulley_SO" class="pulley" pos="0.045 0.0375 0.062"/>
+
+    <!-- motor spindles (mocap; rest position H + d e, motor angle 0) -->
+    <body name="spindle_IR" mocap="true" childclass="eye6" pos="-0.1352919617594018 0.055802768502250924 0.003751286122861755">
+      <geom class="spindle"/>
+      <site name="spool_IR" class="spindle"/>
+    </body>
+    <body name="spindle_MR" mocap="true" childclass="eye6" pos="-0.13982147646127754 0.05613222783370792 0.004789658326664856">
+      <geom class="spindle"/>
+      <site name="spool_MR" class="spindle"/>
+    </body>
+    <body name="spindle_SR" mocap="true" childclass="eye6" pos="-0.13615370634197116 0.05536404569872222 0.005675249447670984">
+      <geom class="spindle"/>
+      <site name="spool_SR" class="spindle"/>
+    </body>
+    <body name="spindle_LR" mocap="true" childclass="eye6" pos="-0.1337913044697633 0.05113368161379121 0.004593873521745563">
+      <geom class="spindle"/>
+      <site name="spool_LR" class="spindle"/>
+    </body>
+    <body name="spindle_IO" mocap="true" childclass="eye6" pos="0.09549637434315507 0.07245211676065359 -0.08329473437602802">
+      <geom class="spindle"/>
+      <site name="spool_IO" class="spindle"/>
+    </body>
+    <body name="spindle_SO" mocap="true" childclass="eye6" pos="0.09573678788367954 0.07206890301229574 0.0833487540566891">
+      <geom class="spindle"/>
+      <site name="spool_SO" class="spindle"/>
+    </body>
+  </worldbody>
+
+  <!-- cables: spindle -> pulley H -> insertion E; stiffness k / l0 (N/m), dead band [0, l0] -->
+  <tendon>
+    <spatial name="IR" class="cable" stiffness="132.01081781257346" springlength="0 0.15150273539245573">
+      <site site="spool_IR"/>
+      <site site="pulley_IR"/>
+      <site site="ins_IR"/>
+    </spatial>
+    <spatial name="MR" class="cable" stiffness="134.62947027819345" springlength="0 0.14855588422559138">
+      <site site="spool_MR"/>
+      <site site="pulley_MR"/>
+      <site site="ins_MR"/>
+    </spatial>
+    <spatial name="SR" class="cable" stiffness="134.3746189541222" springlength="0 0.14883763135974615">
+      <site site="spool_SR"/>
+      <site site="pulley_SR"/>
+      <site site="ins_SR"/>
+    </spatial>
+    <spatial name="LR" class="cable" stiffness="119.05786223408221" springlength="0 0.16798554605892027">
+      <site site="spool_LR"/>
+      <site site="pulley_LR"/>
+      <site site="ins_LR"/>
+    </spatial>
+    <spatial name="IO" class="cable" stiffness="145.62206117490996" springlength="0 0.13734182745825543">
+      <site site="spool_IO"/>
+      <site site="pulley_IO"/>
+      <site site="ins_IO"/>
+    </spatial>
+    <spatial name="SO" class="cable" stiffness="145.17189564664082" springlength="0 0.1377677126203648">
+      <site site="spool_SO"/>
+      <site site="pulley_SO"/>
+      <site site="ins_SO"/>
+    </spatial>
+  </tendon>
+
+  <!-- eyesim's plant description: one linear motor per cable, in the order of every motor
+       array: "<mocap body> linear <direction e> <gain r, m/rad>" (the spindle moves by
+       r * theta along e). A motor's cable is the spatial tendon that starts on its body.
+       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary. -->
+  <custom>
+    <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
+    <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
+    <text name="eyesim:motor:SR" data="spindle_SR linear -0.9013426585492793 0.3666011424680555 -0.2306187638082254 0.024"/>
+    <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
+    <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
+    <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
+    <numeric name="eyesim:primary_motors" data="2.01893712481317 1.96299387485996 1.9810629241832 2.03700617391867 1.97146423659847 2.02853581254045"/>
+  </custom>
+
+  <sensor>
+    <tendonpos name="len_IR" tendon="IR"/>
+    <tendonpos name="len_MR" tendon="MR"/>
+    <tendonpos name="len_SR" tendon="SR"/>
+    <tendonpos name="len_LR" tendon="LR"/>
+    <tendonpos name="len_IO" tendon="IO"/>
+    <tendonpos name="len_SO" tendon="SO"/>
+    <!-- the eye's orientation and head-frame angular velocity, sampled by mujoco.rollout -->
+    <framequat name="eye_quat" objtype="body" objname="eyeball"/>
+    <frameangvel name="eye_angvel" objtype="body" objname="eyeball"/>
+  </sensor>
+
+  <!-- primary position: eye at identity, spindles at the primary motor angles -->
+  <keyframe>
+    <key name="primary" qpos="1 0 0 0" qvel="0 0 0"
+         mpos="-0.1779221766140388 0.07409769251224296 0.017744078358532624
+              -0.18660528545760668 0.061470269119931004 0.006308613164208011
+              -0.17900850289005182 0.07279428405008226 -0.005289637334763522
+              -0.17496894159713228 0.07745222705048621 0.005930809792114684
+              0.13225396059377123 0.09789464532202315 -0.09879570936071846
+              0.13373853233979488 0.09796093664700811 0.09933892469931509"
+         mquat="1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0"/>
+  </keyframe>
+</mujoco>
