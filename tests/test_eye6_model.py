@@ -237,8 +237,7 @@ def test_wrapped_lr_goes_around_the_globe(straight, wrapped):
 def test_wrap_variant_differs_only_in_wrapping(straight, wrapped):
     same = ["body_pos", "body_quat", "body_mass", "body_inertia", "body_mocapid", "jnt_type",
             "dof_damping", "geom_size", "geom_type", "tendon_stiffness", "tendon_lengthspring",
-            "tendon_damping", "sensor_type", "sensor_objid", "key_qpos", "key_mpos", "key_mquat",
-            "text_data", "numeric_data"]
+            "tendon_damping", "sensor_type", "sensor_objid", "key_qpos", "key_mquat", "text_data"]
     for name in same:
         assert np.array_equal(getattr(straight, name), getattr(wrapped, name)), name
     for name in ("timestep", "integrator", "gravity", "disableflags"):
@@ -257,6 +256,25 @@ def test_wrap_variant_differs_only_in_wrapping(straight, wrapped):
         assert names == [wrapped.site(j).name for j in wrapped.wrap_objid[[b, b + 1, b + 3]]]
         assert wrapped.wrap_objid[b + 2] == wrapped.geom("globe").id
         assert wrapped.site(int(wrapped.wrap_prm[b + 2])).name == f"side_{CABLES[i]}"
+
+
+def test_wrapped_primary_keyframe_holds_primary(straight, wrapped):
+    """With wrapping the reference angles leave a net torque at primary; the wrapping model's
+    own primary angles (the reference plus an antagonist-pair correction) cancel it."""
+    dw = mujoco.MjData(wrapped)
+    _pose(wrapped, dw, THETA0)
+    assert np.abs(dw.qfrc_spring).max() > 0.05  # N m: wrapping LR unbalances the reference
+    theta_w = wrapped.numeric("eyesim:primary_motors").data.copy()
+    mujoco.mj_resetDataKeyframe(wrapped, dw, wrapped.key("primary").id)
+    keyed = dw.mocap_pos.copy()
+    _pose(wrapped, dw, theta_w)
+    np.testing.assert_allclose(keyed, dw.mocap_pos, rtol=0, atol=1e-15)
+    assert np.abs(dw.qfrc_passive).max() < 1e-9
+    assert _tensions(wrapped, dw).min() > 4.0  # every cable stays taut
+    # the correction is differential within each antagonist pair: pair sums are kept
+    for a, b in (("IR", "SR"), ("LR", "MR"), ("SO", "IO")):
+        i, j = CABLES.index(a), CABLES.index(b)
+        assert abs(theta_w[i] + theta_w[j] - THETA0[i] - THETA0[j]) < 1e-13
 
 
 def test_generated_files_are_current():

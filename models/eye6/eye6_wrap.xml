@@ -152,7 +152,9 @@
   <!-- eyesim's plant description: one linear motor per cable, in the order of every motor
        array: "<mocap body> linear <direction e> <gain r, m/rad>" (the spindle moves by
        r * theta along e). A motor's cable is the spatial tendon that starts on its body.
-       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary. -->
+       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.
+       With wrapping they are not the straight model's reference angles: the
+       antagonist-pair correction of generate.py, wrapped_primary_angles. -->
   <custom>
     <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
     <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
@@ -160,7 +162,7 @@
     <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
     <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
     <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
-    <numeric name="eyesim:primary_motors" data="2.01893712481317 1.96299387485996 1.9810629241832 2.03700617391867 1.97146423659847 2.02853581254045"/>
+    <numeric name="eyesim:primary_motors" data="2.00284624838151 2.27654061432245 1.99715380061486 1.72345943445618 1.97136780414442 2.0286322449945"/>
   </custom>
 
   <sensor>
@@ -178,12 +180,12 @@
   <!-- primary position: eye at identity, spindles at the primary motor angles -->
   <keyframe>
     <key name="primary" qpos="1 0 0 0" qvel="0 0 0"
-         mpos="-0.1779221766140388 0.07409769251224296 0.017744078358532624
-              -0.18660528545760668 0.061470269119931004 0.006308613164208011
-              -0.17900850289005182 0.07279428405008226 -0.005289637334763522
-              -0.17496894159713228 0.07745222705048621 0.005930809792114684
-              0.13225396059377123 0.09789464532202315 -0.09879570936071846
-              0.13373853233979488 0.09796093664700811 0.09933892469931509"
+         mpos="-0.1775824149092039 0.07395188244319556 0.017632556167954797
+              -0.19407800911624848 0.06232290827578717 0.0065512340622158605
+              -0.17935658433024304 0.07293585845847805 -0.005378697927513769
+              -0.16863066239829289 0.07340113765530965 0.005725021506438081
+              0.13225216262849177 0.09789340082292401 -0.09879495114404367
+              0.1337403388651978 0.09796216750146398 0.0993396848394054"
          mquat="1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -50,7 +50,6 @@ def geometry() -> dict[str, np.ndarray]:
     l0 = span + SPINDLE_OFFSET
     return {"e": e, "l0": l0, "stiffness": K / l0,
             "spindle": HEAD_POINT + SPINDLE_OFFSET[:, None] * e,
-            "spindle_primary": HEAD_POINT + (SPINDLE_OFFSET + SPINDLE_RADIUS * PRIMARY_ANGLES)[:, None] * e,
             "side": side_sites()}
 
 
@@ -80,8 +79,55 @@ def _v(x) -> str:
     return " ".join(repr(float(c)) for c in np.atleast_1d(x))
 
 
-def model_xml(wrap: bool) -> str:
+# antagonist pairs (first, second): a pair's differential correction raises the first motor's
+# angle and lowers the second's by the same amount, so each pair's sum (pretension) is kept
+PAIRS = (("IR", "SR"), ("LR", "MR"), ("SO", "IO"))
+
+
+def pair_matrix() -> np.ndarray:
+    """(6, 3): column p is +1 on pair p's first motor and -1 on its second."""
+    s = np.zeros((len(CABLES), len(PAIRS)))
+    for p, (a, b) in enumerate(PAIRS):
+        s[CABLES.index(a), p], s[CABLES.index(b), p] = 1.0, -1.0
+    return s
+
+
+def wrapped_primary_angles() -> np.ndarray:
+    """Motor angles that hold the WRAPPED eye at primary.
+
+    The reference angles do not: wrapping lengthens LR (and IR, SR) at primary and turns the
+    cables' lines of action, which leaves a net torque. At a fixed eye pose the torque is affine
+    in the motor angles while every cable is taut (each tension is (k / l0) r theta + const
+    along a fixed line of action), so one linear solve is exact: the reference angles plus the
+    antagonist-pair differential correction (pair_matrix) that zeroes MuJoCo's net cable
+    torque at primary. Rounded to 14 decimals, as the reference angles are given.
+    """
+    import mujoco  # only the wrapping variant needs MuJoCo to be written
+
+    model = mujoco.MjModel.from_xml_string(model_xml(True, PRIMARY_ANGLES))
+    data = mujoco.MjData(model)
+    e = geometry()["e"]
+
+    def torque(theta):
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        data.mocap_pos[:] = HEAD_POINT + (SPINDLE_OFFSET + SPINDLE_RADIUS * theta)[:, None] * e
+        mujoco.mj_forward(model, data)
+        return data.qfrc_spring.copy()
+
+    tau0 = torque(PRIMARY_ANGLES)
+    s = pair_matrix()
+    jac = np.stack([torque(PRIMARY_ANGLES + s[:, p]) - tau0 for p in range(s.shape[1])], axis=1)
+    return np.round(PRIMARY_ANGLES + s @ np.linalg.solve(jac, -tau0), 14)
+
+
+def model_xml(wrap: bool, primary: np.ndarray | None = None) -> str:
+    """The model's XML; primary: the motor angles of eyesim:primary_motors and the keyframe
+    (default: the reference angles for the straight model, wrapped_primary_angles() for the
+    wrapping one)."""
+    if primary is None:
+        primary = wrapped_primary_angles() if wrap else PRIMARY_ANGLES
     g = geometry()
+    spindle_primary = HEAD_POINT + (SPINDLE_OFFSET + SPINDLE_RADIUS * primary)[:, None] * g["e"]
     name = "eye6_wrap" if wrap else "eye6"
     lines = [f"""<!--
   {name}: the six-cable biomimetic eye (the paper's future-work plant: six motors, each winding
@@ -176,11 +222,13 @@ def model_xml(wrap: bool) -> str:
     lines.append("""  <!-- eyesim's plant description: one linear motor per cable, in the order of every motor
        array: "<mocap body> linear <direction e> <gain r, m/rad>" (the spindle moves by
        r * theta along e). A motor's cable is the spatial tendon that starts on its body.
-       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary. -->
-  <custom>""")
+       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.{wrap_note} -->
+  <custom>""".format(wrap_note=(
+        "\n       With wrapping they are not the straight model's reference angles: the\n"
+        "       antagonist-pair correction of generate.py, wrapped_primary_angles." if wrap else "")))
     for i, c in enumerate(CABLES):
         lines.append(f'    <text name="eyesim:motor:{c}" data="spindle_{c} linear {_v(g["e"][i])} {SPINDLE_RADIUS!r}"/>')
-    lines.append(f'    <numeric name="eyesim:primary_motors" data="{_v(PRIMARY_ANGLES)}"/>')
+    lines.append(f'    <numeric name="eyesim:primary_motors" data="{_v(primary)}"/>')
     lines.append("  </custom>\n")
     lines.append("  <sensor>")
     for c in CABLES:
@@ -190,7 +238,7 @@ def model_xml(wrap: bool) -> str:
     <frameangvel name="eye_angvel" objtype="body" objname="eyeball"/>
   </sensor>
 """)
-    mpos = "\n              ".join(_v(p) for p in g["spindle_primary"])
+    mpos = "\n              ".join(_v(p) for p in spindle_primary)
     mquat = " ".join(["1 0 0 0"] * len(CABLES))
     lines.append(f"""  <!-- primary position: eye at identity, spindles at the primary motor angles -->
   <keyframe>

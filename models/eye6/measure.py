@@ -73,6 +73,21 @@ def moment_arms(model, data, theta, axis: int, angle_deg: float, h=1e-6) -> np.n
     return (lengths[1] - lengths[0]) / (2 * h)
 
 
+def stiffness(model, data, theta, h=1e-6) -> np.ndarray:
+    """Passive stiffness at primary: -d(cable torque)/d(rotation vector), central difference."""
+    out = np.empty((3, 3))
+    for j in range(3):
+        torques = []
+        for sign in (-1.0, 1.0):
+            rv = np.zeros(3)
+            rv[j] = sign * h
+            pose(model, data, theta, Rotation.from_rotvec(rv).as_quat(scalar_first=True))
+            rot = Rotation.from_rotvec(rv).as_matrix()
+            torques.append(rot @ data.qfrc_spring)  # eye-frame dofs -> head frame
+        out[:, j] = -(torques[1] - torques[0]) / (2 * h)
+    return out
+
+
 def wrap_report(model, data) -> dict[str, float]:
     """For each cable that touches the globe: the arc length on the sphere (m)."""
     out = {}
@@ -90,17 +105,30 @@ def wrap_report(model, data) -> dict[str, float]:
 
 def main() -> None:
     np.set_printoptions(precision=4, suppress=True)
+    reference = motor_angles(load("eye6.xml"))
     for name in ("eye6.xml", "eye6_wrap.xml"):
         m = load(name)
         d = mujoco.MjData(m)
-        theta = motor_angles(m)
-        pose(m, d, theta)
+        theta = reference
         print(f"== {name}")
+        own = motor_angles(m)
+        if not np.array_equal(own, theta):
+            pose(m, d, own)
+            print("  its own primary motor angles (rad):", repr(own))
+            print("    - reference (rad):", own - theta)
+            print("    net torque there (N m):", d.qfrc_spring, "tensions (N):", tensions(m, d))
+        pose(m, d, theta)
+        print("  at the reference (straight-path) primary motor angles:")
         print("  primary lengths (mm):", d.ten_length * 1000)
         print("  primary tensions (N):", tensions(m, d))
         print("  net cable torque at primary (N m):", d.qfrc_spring, "|.| =",
               np.linalg.norm(d.qfrc_spring))
         print("  wrapped arcs at primary (mm):", {k: round(v * 1000, 3) for k, v in wrap_report(m, d).items()})
+        k = stiffness(m, d, own)
+        print("  passive stiffness at primary, own angles (N m/rad):\n", k)
+        b = m.dof_damping[0]
+        print("  time constants b/K (ms, x y z):", 1000 * b / np.diag(k),
+              " I/b (ms):", 1000 * m.body("eyeball").inertia / b)
         rv, w = settle(m, d, theta)
         print("  equilibrium at the primary motor angles, rotvec (deg):", rv, "|qvel|", np.linalg.norm(w))
         print("  tensions there (N):", tensions(m, d), "residual torque:", np.linalg.norm(d.qfrc_spring))
