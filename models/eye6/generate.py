@@ -9,6 +9,7 @@ derived figure (the cable directions e, the rest lengths l0, the stiffnesses k /
 positions) is computed here from the coordinates below at full double precision, so the XML
 holds no hand-rounded numbers. Figures and derivation: models/eye6/README.md.
 """
+# ruff: noqa: E501 (the XML template lines are as long as the XML they write)
 from __future__ import annotations
 
 import sys

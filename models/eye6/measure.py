@@ -57,7 +57,8 @@ def settle(model, data, theta, seconds=8.0):
     """Hold the spindles at theta from primary and simulate; the final rotation vector (deg)."""
     pose(model, data, theta)
     mujoco.mj_step(model, data, nstep=int(round(seconds / model.opt.timestep)))
-    return np.degrees(Rotation.from_quat(data.qpos, scalar_first=True).as_rotvec()), data.qvel.copy()
+    rotvec = Rotation.from_quat(data.qpos, scalar_first=True).as_rotvec()
+    return np.degrees(rotvec), data.qvel.copy()
 
 
 def moment_arms(model, data, theta, axis: int, angle_deg: float, h=1e-6) -> np.ndarray:
@@ -123,15 +124,18 @@ def main() -> None:
         print("  primary tensions (N):", tensions(m, d))
         print("  net cable torque at primary (N m):", d.qfrc_spring, "|.| =",
               np.linalg.norm(d.qfrc_spring))
-        print("  wrapped arcs at primary (mm):", {k: round(v * 1000, 3) for k, v in wrap_report(m, d).items()})
+        arcs = {k: round(float(v) * 1000, 3) for k, v in wrap_report(m, d).items()}
+        print("  wrapped arcs at primary (mm):", arcs)
         k = stiffness(m, d, own)
         print("  passive stiffness at primary, own angles (N m/rad):\n", k)
         b = m.dof_damping[0]
         print("  time constants b/K (ms, x y z):", 1000 * b / np.diag(k),
               " I/b (ms):", 1000 * m.body("eyeball").inertia / b)
         rv, w = settle(m, d, theta)
-        print("  equilibrium at the primary motor angles, rotvec (deg):", rv, "|qvel|", np.linalg.norm(w))
-        print("  tensions there (N):", tensions(m, d), "residual torque:", np.linalg.norm(d.qfrc_spring))
+        print("  equilibrium at these motor angles, rotvec (deg):", rv,
+              "|qvel|", np.linalg.norm(w))
+        print("  tensions there (N):", tensions(m, d),
+              "residual torque:", np.linalg.norm(d.qfrc_spring))
         for axis, label in ((1, "y"), (2, "z")):
             for ang in (-30.0, 0.0, 30.0):
                 arms = moment_arms(m, d, theta, axis, ang)
@@ -140,9 +144,10 @@ def main() -> None:
             for axis, label in ((1, "y"), (2, "z")):
                 a = np.zeros(3)
                 a[axis] = 1.0
-                pose(m, d, theta, Rotation.from_rotvec(np.radians(ang) * a).as_quat(scalar_first=True))
-                print(f"  wrapped arcs at {label} {ang:+.0f} deg (mm):",
-                      {k: round(v * 1000, 2) for k, v in wrap_report(m, d).items()})
+                q = Rotation.from_rotvec(np.radians(ang) * a).as_quat(scalar_first=True)
+                pose(m, d, theta, q)
+                arcs = {k: round(float(v) * 1000, 2) for k, v in wrap_report(m, d).items()}
+                print(f"  wrapped arcs at {label} {ang:+.0f} deg (mm):", arcs)
 
 
 if __name__ == "__main__":
