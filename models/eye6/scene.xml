@@ -12,7 +12,7 @@
 
   <worldbody>
     <light name="key" pos="0.2 0.2 0.4" dir="-0.4 -0.4 -1" diffuse="0.8 0.8 0.8"/>
-    <camera name="side" pos="-0.05 -0.55 0.12" xyaxes="1 0 0 0 0.21 0.98" fovy="45"/>
+    <camera name="side" pos="-0.03 -0.42 0.09" xyaxes="1 0 0 0 0.21 0.98" fovy="45"/>
     <camera name="front" pos="0.4 0 0.06" xyaxes="0 1 0 -0.15 0 0.99" fovy="45"/>
   </worldbody>
 </mujoco>
