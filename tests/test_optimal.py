@@ -51,6 +51,7 @@ class SpyTask:
 
     def __init__(self, task):
         self.task = task
+        self.act_dim = task.act_dim
         self.calls = []
 
     def step(self, action, quat0, omega0, u0_deg, goal_deg):
