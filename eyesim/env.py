@@ -70,6 +70,9 @@ class SaccadeConfig:
     #: pulse shape of eq. 3 (:data:`eyesim.pulse.PULSE_SHAPES`): "paper" (A t^2 e^{-Bt}) or a
     #: gamma pulse "gamma3" / "gamma4" with the same peak time 2/B and a faster decay
     pulse: str = "paper"
+    #: factor on the energy cost (eq. 9, motor deg^2/s): 1 for eye3; a plant whose motor
+    #: degree moves its strings less sets (its string travel per degree / eye3's)^2
+    energy_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
@@ -93,6 +96,8 @@ class SaccadeConfig:
             v = getattr(self, f.name)
             if isinstance(f.default, float) and not (_is_real(v) and math.isfinite(v)):
                 raise ValueError(f"{f.name} must be a finite number, got {v!r}")
+        if self.energy_scale < 0:
+            raise ValueError(f"energy_scale must be >= 0, got {self.energy_scale}")
         if self.horizon_s <= 0:
             raise ValueError(f"horizon_s must be > 0, got {self.horizon_s}")
         if not 0 <= self.min_amplitude_deg < self.max_amplitude_deg:
@@ -160,6 +165,8 @@ class SaccadeTask:
         self.primary_deg = np.degrees(plant.primary_u)
         #: index into the motor order of each motor of the state / action order
         self._act_to_motor = plant.action_index()
+        #: string tensions (S,) N with the eye at primary and the motors at their primary angles
+        self.primary_tension = self.rollout.plant.primary_tensions()
         self._motor_to_act = np.argsort(self._act_to_motor)
         self.dt = self.rollout.dt
         self.steps = int(round(self.config.horizon_s / self.dt))
@@ -265,7 +272,8 @@ class SaccadeTask:
                 trajectory=part, goal=np.radians(goal_deg[rows]), u0_deg=u0_deg[rows],
                 B=B[rows], D_deg=D[rows], k=k[rows], t_d=t_d, t_energy=t_energy,
                 metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
-                overshoot=met["overshoot_pct"] / 100.0))
+                overshoot=met["overshoot_pct"] / 100.0, primary_tension=self.primary_tension,
+                energy_scale=self.config.energy_scale))
             rotvec[rows] = part.rotvec
             return met, costs
 

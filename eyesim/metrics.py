@@ -212,7 +212,8 @@ def saccade_metrics(
     no movement (:func:`settling_time`, :func:`overshoot`). Keys: ``amplitude_deg``,
     ``settling_time_s``, ``overshoot_pct``, ``accuracy_error_deg``, ``peak_velocity_deg_s``
     (from ``traj.omega``), ``peak_track_velocity_deg_s``, ``torsion_transient_deg``,
-    ``torsion_final_deg``.
+    ``torsion_final_deg``, ``movement_onset_s`` / ``offset_s`` / ``duration_s`` and
+    ``slack_time_s`` (:func:`slack_time`).
     """
     v = traj.rotvec_deg
     a = displacement(v)  # once: amplitude, settling and overshoot all read it
@@ -233,4 +234,12 @@ def saccade_metrics(
         "movement_offset_s": offset,
         "movement_duration_s": np.where(np.isnan(onset) & np.all(np.isfinite(spd), axis=-1),
                                         0.0, offset - onset),
+        "slack_time_s": slack_time(traj.t, traj.tension),
     }
+
+
+def slack_time(t: np.ndarray, tension: np.ndarray) -> np.ndarray:
+    """Time (s) during which at least one string or cable is slack (tension exactly 0: the
+    tension-only law exerts nothing, so the eye has lost that string's pull), (N,)."""
+    slack = np.any(np.asarray(tension) <= 0.0, axis=-1)  # (N, T+1)
+    return np.count_nonzero(slack, axis=-1) * float(t[1] - t[0])

@@ -434,6 +434,12 @@ class Plant:
         mujoco.mj_forward(self.model, self.data)
         return self.quat
 
+    def primary_tensions(self) -> np.ndarray:
+        """String tensions (S,) N with the eye at primary and the motors at their primary
+        angles (the state is left there, at rest)."""
+        self.reset()
+        return self.tensions
+
     # ------------------------------------------------------------- readings
     @property
     def quat(self) -> np.ndarray:

@@ -130,6 +130,20 @@ SERIES_COLORS: dict[str, tuple[int, int, int, int]] = {
     "MR": (214, 39, 40, 255), "LR": (255, 152, 150, 255), "SO": (44, 160, 44, 255),
     "IR": (152, 223, 138, 255), "SR": (31, 119, 180, 255), "IO": (174, 199, 232, 255),
 }
+_PALETTE = ((148, 103, 189), (255, 127, 14), (23, 190, 207), (214, 39, 40), (44, 160, 44),
+            (31, 119, 180), (140, 86, 75), (227, 119, 194), (188, 189, 34), (127, 127, 127))
+
+
+def series_color(name: str) -> tuple[int, int, int, int]:
+    """The colour of a chain series: eye3's fixed ones, else one of a palette chosen by the
+    motor's or string's name (a pulse ``p_X`` as its motor ``u_X``, paler)."""
+    if name in SERIES_COLORS:
+        return SERIES_COLORS[name]
+    base = name[2:] if name[:2] in ("u_", "p_") else name
+    rgb = _PALETTE[sum(map(ord, base)) % len(_PALETTE)]
+    return (*rgb, 110 if name.startswith("p_") else 255)
+
+
 GLOBE_COLOR = (240, 240, 230, 255)
 GAZE_COLOR = (25, 75, 230, 255)
 GOAL_COLOR = (230, 160, 20, 255)
@@ -837,7 +851,7 @@ class Recorder:
         n, rows, m = values.shape
         if path not in self._styled:
             self._styled.add(path)
-            self.rec.log(path, rr.SeriesLines(colors=[SERIES_COLORS[x] for x in names],
+            self.rec.log(path, rr.SeriesLines(colors=[series_color(x) for x in names],
                                               widths=self.series_width, names=list(names),
                                               interpolation_mode=interpolation),
                          static=True)

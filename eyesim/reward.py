@@ -157,6 +157,8 @@ class SaccadeContext:
     plant: object | None = None
     beta: float = 0.6
     overshoot: np.ndarray | None = None  # eq. 12 (fraction) when the caller has it already
+    primary_tension: np.ndarray | None = None  # (S,) N, the strings at the primary equilibrium
+    energy_scale: float = 1.0  # factor on eq. 9 (a plant's motor degree in eye3's units)
 
 
 #: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
@@ -181,7 +183,8 @@ def _accuracy(ctx: SaccadeContext) -> np.ndarray:
 
 @register_cost("energy")
 def _energy(ctx: SaccadeContext) -> np.ndarray:
-    return energy_cost(ctx.u0_deg, ctx.B, ctx.D_deg, ctx.k, ctx.t_energy, ctx.shape)
+    e = energy_cost(ctx.u0_deg, ctx.B, ctx.D_deg, ctx.k, ctx.t_energy, ctx.shape)
+    return e if ctx.energy_scale == 1.0 else ctx.energy_scale * e
 
 
 @register_cost("duration")
@@ -191,7 +194,11 @@ def _duration(ctx: SaccadeContext) -> np.ndarray:
 
 @register_cost("force")
 def _force(ctx: SaccadeContext) -> np.ndarray:
+    """Eq. 11 on the plant's antagonist pairs; a plant without built-in pairs (each motor one
+    cable, e.g. eye6) has :func:`tension_change_cost` as its force term instead."""
     pairs = EYE3_ANTAGONISTS if ctx.plant is None else ctx.plant.antagonists
+    if not pairs and ctx.primary_tension is not None:
+        return tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
     return force_cost(ctx.trajectory.tension[:, -1], pairs)
 
 
@@ -205,6 +212,22 @@ def _overshoot(ctx: SaccadeContext) -> np.ndarray:
 @register_cost("cocontraction")
 def _cocontraction(ctx: SaccadeContext) -> np.ndarray:
     return cocontraction_cost(ctx.trajectory.tension[:, -1])
+
+
+def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:
+    """sum_i (T_i - T_i^primary)^2 at the final orientation, N^2: eq. 11's holding effort for a
+    plant without built-in antagonist pairs. Like eq. 11 it is 0 at primary position and grows
+    with the tension each string needs to hold the eye eccentric; it presupposes no pairing,
+    and it charges co-contraction (all tensions up) as well as release (towards slack)."""
+    d = np.asarray(tension_final) - np.asarray(tension_primary)
+    return np.sum(d * d, axis=-1)
+
+
+@register_cost("tension_change")
+def _tension_change(ctx: SaccadeContext) -> np.ndarray:
+    if ctx.primary_tension is None:
+        raise ValueError("the tension_change cost needs the primary tensions (SaccadeTask)")
+    return tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
 
 
 @dataclass(frozen=True)

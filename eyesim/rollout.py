@@ -51,6 +51,11 @@ class BatchRollout:
         nq = self.model.nq
         self._qvel = slice(1 + nq + self.plant.dof_adr, 1 + nq + self.plant.dof_adr + 3)
         self._sensor = self.plant.sensor_adr
+        rest = mujoco.MjData(self.model)  # the model's reset state: mocap poses at rest
+        self._rest_state = np.empty(self._nstate)
+        mujoco.mj_getState(self.model, rest, self._rest_state, self._spec)
+        self._rest_state[1 + nq: 1 + nq + self.model.nv] = 0.0  # velocities come from omega0
+        self._rest_state[0] = 0.0
 
     @property
     def dt(self) -> float:
@@ -86,6 +91,7 @@ class BatchRollout:
         quat0 = np.atleast_2d(np.asarray(quat0, dtype=float))
         n = quat0.shape[0]
         state = np.zeros((n, self._nstate))
+        state[:] = self._rest_state  # mocap bodies at rest (the controls move them at step 0)
         state[:, self._qpos] = quat0 / np.linalg.norm(quat0, axis=1, keepdims=True)
         if omega0 is not None:
             # head-frame -> body-frame velocity: rotate by the inverse orientation

@@ -19,3 +19,4 @@ B_scale: linear             # action -> B: "linear" (eq. 6) or "log" (log-unifor
 k_scale: log                # action -> k: "log" (log-uniform, same range) or "linear" (eq. 6)
 pulse: paper                # pulse shape (eq. 3): "paper" A t^2 e^{-Bt}, or "gamma3" / "gamma4": same peak
                             # time 2/B, 1.5x / 2x faster decay (eyesim/pulse.py)
+energy_scale: 1.0           # factor on the energy cost (eq. 9): 1 for eye3 (conf/plant/eye6.yaml)
