@@ -220,7 +220,8 @@ def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) 
     with the tension each string needs to hold the eye eccentric; it presupposes no pairing,
     and it charges co-contraction (all tensions up) as well as release (towards slack)."""
     d = np.asarray(tension_final) - np.asarray(tension_primary)
-    return np.sum(d * d, axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged saccade: inf, penalised
+        return np.sum(d * d, axis=-1)
 
 
 @register_cost("tension_change")

@@ -1,7 +1,5 @@
 """models/eye3: the Menagerie-style restructure (model-named default class, keyframe, scene.xml)
 compiles to exactly the physics of the model before it (git commit 9fa4be0)."""
-import shutil
-import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -13,7 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 EYE3 = ROOT / "models" / "eye3" / "eye3.xml"
 SCENE = ROOT / "models" / "eye3" / "scene.xml"
-BEFORE = "9fa4be0"  # the last commit with the flat eye3.xml (root defaults, lights in the model)
+# the flat eye3.xml of commit 9fa4be0 (root defaults, lights in the model), frozen
+BEFORE = ROOT / "tests" / "data" / "eye3_before_menagerie.xml"
 
 # every compiled array that carries physics or kinematics (names, visuals and lights excluded)
 PHYSICS_FIELDS = [
@@ -37,15 +36,9 @@ SIZES = ["nq", "nv", "nu", "nbody", "njnt", "ngeom", "nsite", "ntendon", "nwrap"
 
 
 @pytest.fixture(scope="module")
-def before(tmp_path_factory) -> mujoco.MjModel:
-    if shutil.which("git") is None:
-        pytest.skip("git is not available")
-    try:
-        xml = subprocess.run(["git", "show", f"{BEFORE}:models/eye3/eye3.xml"], cwd=ROOT,
-                             check=True, capture_output=True, text=True).stdout
-    except subprocess.CalledProcessError:
-        pytest.skip(f"commit {BEFORE} is not in this checkout")
-    return mujoco.MjModel.from_xml_string(xml)
+def before() -> mujoco.MjModel:
+    """eye3.xml as it was before the restructure (commit 9fa4be0), kept as a test fixture."""
+    return mujoco.MjModel.from_xml_path(str(BEFORE))
 
 
 @pytest.fixture(scope="module")
