@@ -1,7 +1,8 @@
 """Batched open-loop saccades through ``mujoco.rollout`` (persistent thread pool).
 
 A saccade is open loop, so its whole motor command u(t) is known before it is simulated:
-the batch's commands become one ``mjSTATE_MOCAP_QUAT`` control array and MuJoCo steps all
+the batch's commands become one mocap control array (``mjSTATE_MOCAP_QUAT`` for rotary
+motors, ``mjSTATE_MOCAP_POS`` for linear ones: :meth:`eyesim.plant.PlantDescription.controls`) and MuJoCo steps all
 saccades in C on ``nthread`` threads, one ``MjData`` per thread.
 
 Time alignment (MuJoCo's rollout): ``state[:, k]`` is the state *after* step k and
