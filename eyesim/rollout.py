@@ -2,8 +2,8 @@
 
 A saccade is open loop, so its whole motor command u(t) is known before it is simulated:
 the batch's commands become one mocap control array (``mjSTATE_MOCAP_QUAT`` for rotary
-motors, ``mjSTATE_MOCAP_POS`` for linear ones: :meth:`eyesim.plant.PlantDescription.controls`) and MuJoCo steps all
-saccades in C on ``nthread`` threads, one ``MjData`` per thread.
+motors, ``mjSTATE_MOCAP_POS`` for linear ones: :meth:`eyesim.plant.PlantDescription.controls`)
+and MuJoCo steps all saccades in C on ``nthread`` threads, one ``MjData`` per thread.
 
 Time alignment (MuJoCo's rollout): ``state[:, k]`` is the state *after* step k and
 ``sensordata[:, k]`` is computed from the state *before* it with control k applied. We run
