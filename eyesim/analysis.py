@@ -665,3 +665,36 @@ def human_likeness(figures: dict, cross_coupling_fit: dict | None = None) -> dic
         "n_outside": int(sum(1 for n, t in terms.items() if t > 0 and values[n] is not None)),
         "n_na": int(sum(1 for v in values.values() if v is None)),
     }
+
+
+def motor_pairing(du_deg: np.ndarray, motors: tuple[str, ...],
+                  pairs: tuple[tuple[str, str], ...] = ()) -> dict:
+    """Do agonist-antagonist pairs emerge? Correlations of the motors' changes across saccades.
+
+    ``du_deg`` (N, M): each saccade's change of each motor's final angle (end - start, deg);
+    reciprocal innervation shows as a strongly negative correlation between a muscle's change
+    and its antagonist's. Returns the (M, M) Pearson matrix ``r`` (NaN for a motor that never
+    changes), ``pairs``: r of each named pair (e.g. eye6's nominal MR-LR, SR-IR, SO-IO), and for
+    each motor the partner it anti-correlates with most (``strongest_partner``).
+    """
+    du = np.asarray(du_deg, dtype=float)
+    ok = np.all(np.isfinite(du), axis=1)
+    du = du[ok]
+    m = du.shape[1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.corrcoef(du, rowvar=False) if len(du) > 2 else np.full((m, m), np.nan)
+    r = np.atleast_2d(r)
+    index = {name: i for i, name in enumerate(motors)}
+    partner = {}
+    for i, name in enumerate(motors):
+        row = np.where(np.arange(m) == i, np.inf, r[i])
+        j = int(np.nanargmin(row)) if np.any(np.isfinite(row) & (np.arange(m) != i)) else -1
+        partner[name] = {"motor": motors[j] if j >= 0 else None,
+                         "r": float(r[i, j]) if j >= 0 else float("nan")}
+    return {
+        "motors": list(motors),
+        "n_saccades": int(len(du)),
+        "r": r.tolist(),
+        "pairs": {f"{a}-{b}": float(r[index[a], index[b]]) for a, b in pairs},
+        "strongest_partner": partner,
+    }

@@ -107,6 +107,9 @@ class PlantDescription:
     nmocap: int
     mocap_rest_pos: np.ndarray  # (nmocap, 3) every mocap body's rest pose
     mocap_rest_quat: np.ndarray  # (nmocap, 4)
+    #: motor-name pairs that anatomy names antagonists but the model does not build in (for
+    #: the analysis of emergent pairing; ``eyesim:nominal_antagonists`` "A B C D ..." in pairs)
+    nominal_antagonists: tuple[tuple[str, str], ...] = ()
 
     # ---------------------------------------------------------------- reading
     @classmethod
@@ -194,6 +197,10 @@ class PlantDescription:
                                 f"angles, holds {size}")
             else:
                 primary = model.numeric_data[adr: adr + size].astype(float).copy()
+        nominal = tuple(texts.get(PREFIX + "nominal_antagonists", "").split())
+        if len(nominal) % 2 or not set(nominal) <= set(names):
+            problems.append(f"{PREFIX}nominal_antagonists must list pairs of the motors "
+                            f"{tuple(names)}, got {nominal}")
         if problems:
             raise ModelLoadError(f"{source} lacks what the eye plant needs: "
                                  + ", ".join(problems))
@@ -219,6 +226,7 @@ class PlantDescription:
             nmocap=int(model.nmocap),
             mocap_rest_pos=np.array([model.body_pos[b] for b in mocap_bodies]).reshape(-1, 3),
             mocap_rest_quat=np.array([model.body_quat[b] for b in mocap_bodies]).reshape(-1, 4),
+            nominal_antagonists=tuple(zip(nominal[::2], nominal[1::2], strict=True)),
         )
 
     # ---------------------------------------------------------------- motors
