@@ -28,35 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
+from agents import cli
+from agents.cli import split_override
+from eyesim import numfmt, report
 from eyesim.analysis import PAPER_TABLE1
 from eyesim.atomic import write_atomic
 
-#: Table I columns of ``table1.json`` (``analysis.table1_row``): accuracy error, 95% settling
-#: time, Listing's plane (distance to r_x = 0 and its SD, in Euler-Rodrigues and axis * angle
-#: degrees; SD about the fitted plane over all samples and over endpoints), overshoot, energy.
-TABLE1_COLUMNS = (
-    "accuracy_error_deg",
-    "settling_time_s",
-    "listing_mean_er_deg",
-    "listing_sd_er_deg",
-    "listing_mean_deg",
-    "listing_sd_deg",
-    "listing_fit_sd_deg",
-    "listing_endpoint_sd_deg",
-    "overshoot_pct",
-    "energy",
-)
-#: Our column -> the key of ``PAPER_TABLE1`` shown beside it. The paper's Listing's-plane
-#: columns are Euler-Rodrigues "degrees" (REFERENCE.md), so they sit beside the ``*_er_deg``
-#: columns; its energy is in its own unit (kJ kg^-1 m^-2), shown but not comparable.
-PAPER_BESIDE = {
-    "accuracy_error_deg": "accuracy_error_deg",
-    "settling_time_s": "settling_time_s",
-    "listing_mean_er_deg": "listing_mean_deg",
-    "listing_sd_er_deg": "listing_sd_deg",
-    "overshoot_pct": "overshoot_pct",
-    "energy": "energy",
-}
+#: Table I columns of ``table1.json`` (``analysis.table1_row``), rows of report.md's Table I
+#: (:mod:`eyesim.report`, which says what each is); the paper's value beside each column in
+#: the same unit (``PAPER_TABLE1`` key; its energy is in its own kJ kg^-1 m^-2, shown but not
+#: comparable) comes from the same rows.
+TABLE1_COLUMNS = report.TABLE1_COLUMNS
+PAPER_BESIDE = report.paper_beside(TABLE1_COLUMNS)
 #: Override keys that index repetitions (averaged over) and keys that never define a group.
 SEED_KEYS = ("seed",)
 IGNORED_KEYS = ("resume",)
@@ -97,12 +80,6 @@ def expected_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
         return expand_sweep(task, params)
     except Exception:  # another sweeper's syntax, a damaged file: fall back to the run dirs
         return None
-
-
-def split_override(line: str) -> tuple[str, str]:
-    """``"+reward.lambda_f=2"`` -> ``("reward.lambda_f", "2")`` (add/force-add prefix dropped)."""
-    key, _, value = line.partition("=")
-    return key.lstrip("+~"), value
 
 
 # ------------------------------------------------------------------------------ the runs
@@ -291,18 +268,11 @@ def group_runs(runs: Sequence[Run], columns: Sequence[str] = TABLE1_COLUMNS,
 
 
 # ------------------------------------------------------------------------------- tables
-def _fmt(x: float, digits: int) -> str:
-    """``digits`` significant digits; whole numbers from 10**digits on (no exponent)."""
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
-
-
 def _cell(stat: tuple[float, float, int], n_done: int, digits: int) -> str:
     mean, sd, n = stat
     if n == 0:
         return "n/a"
-    text = _fmt(mean, digits) if n == 1 else f"{_fmt(mean, digits)} ± {_fmt(sd, digits)}"
+    text = numfmt.sig(mean, digits) if n == 1 else numfmt.pm(mean, sd, digits)
     return text if n == n_done else f"{text} (n={n})"
 
 
@@ -348,7 +318,7 @@ def to_markdown(sweep_dir: str | Path, groups: Sequence[Group],
         lines.append(f"| {g.label} | {g.preset or '-'} | {_seeds(g)} | " + " | ".join(cells)
                      + " |")
         if g.paper is not None:
-            paper = [_fmt(g.paper[PAPER_BESIDE[c]], digits)
+            paper = [numfmt.sig(g.paper[PAPER_BESIDE[c]], digits)
                      if c in PAPER_BESIDE and PAPER_BESIDE[c] in g.paper else "-"
                      for c in columns]
             lines.append(f"| paper: {g.preset} | | 1 | " + " | ".join(paper) + " |")
@@ -412,15 +382,10 @@ USAGE = "usage: python -m agents.ablation sweep_dir=PATH [out_dir=PATH]"
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = {}
-    for item in argv:
-        key, sep, value = item.partition("=")
-        if not sep or key not in ("sweep_dir", "out_dir") or not value:
-            print(f"error: bad argument {item!r}\n{USAGE}", file=sys.stderr)
-            return 2
-        args[key] = value
-    if "sweep_dir" not in args:
-        print(f"error: missing sweep_dir=PATH\n{USAGE}", file=sys.stderr)
+    try:
+        args = cli.parse(argv, {"sweep_dir": str, "out_dir": str}, required=("sweep_dir",))
+    except cli.UsageError as exc:
+        print(f"error: {exc}\n{USAGE}", file=sys.stderr)
         return 2
     try:
         groups = write_ablation(args["sweep_dir"], args.get("out_dir"))

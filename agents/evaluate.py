@@ -11,10 +11,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from agents import cli
 from agents.checkpoint import CheckpointError
 from agents.runs import load_run, reward_preset
 from agents.train import ConfigError
-from eyesim import evaluate
+from eyesim import evaluate, numfmt
 from eyesim.env import SaccadeTask
 
 
@@ -70,32 +71,9 @@ USAGE = ("usage: python -m agents.evaluate run_dir=PATH [n_chained=N] [n_mild=N]
          "[record=true|false]")
 
 
-def _parse_bool(s: str) -> bool:
-    low = s.strip().lower()
-    if low in ("1", "true", "yes", "on"):
-        return True
-    if low in ("0", "false", "no", "off"):
-        return False
-    raise ValueError(f"not a boolean: {s!r}")
-
-
 def parse_args(argv: Sequence[str]) -> dict:
     """``key=value`` arguments (keys of ``_CLI_KEYS``) -> typed dict; ValueError when bad."""
-    args: dict = {}
-    for item in argv:
-        key, sep, value = item.partition("=")
-        key = key.lstrip("+").strip()
-        if not sep or key not in _CLI_KEYS:
-            raise ValueError(f"bad argument {item!r}: use key=value with key one of "
-                             f"{sorted(_CLI_KEYS)}")
-        kind = _CLI_KEYS[key]
-        try:
-            args[key] = _parse_bool(value) if kind is bool else kind(value)
-        except ValueError as exc:
-            raise ValueError(f"bad value for {key}: {value!r} ({exc})") from None
-    if "run_dir" not in args:
-        raise ValueError("missing run_dir=PATH (the training run directory)")
-    return args
+    return cli.parse(argv, _CLI_KEYS, required=("run_dir",))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -115,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in out["files"]:
         print(f"  {run_dir / name}")
     v = out["verdicts"]["standard"]
-    print(f"accuracy error {evaluate._fmt(out['accuracy_error_deg'])} deg "
+    print(f"accuracy error {numfmt.fixed(out['accuracy_error_deg'])} deg "
           f"({v['accuracy_error_deg']}); see {run_dir / 'report.md'}")
     return 0
 

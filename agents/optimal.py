@@ -13,13 +13,12 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
+from agents import cli
 from agents.runs import load_run
 from eyesim import optimal as opt
 from eyesim.env import SaccadeTask
 from eyesim.jsonio import write_json
-from eyesim.optimal import CMAConfig, OptimalConfig
+from eyesim.optimal import OptimalConfig
 
 
 def load_policies(run_dir: str | Path):
@@ -63,19 +62,27 @@ def run(cfg: OptimalConfig) -> dict:
     return doc
 
 
+USAGE = ("usage: python -m agents.optimal run_dir=PATH [key=value ...] (the fields of "
+         "eyesim.optimal.OptimalConfig; cma.* for CMAConfig's)")
+
+
 def parse_args(argv: list[str]) -> OptimalConfig:
-    """``key=value`` arguments (dotted for ``cma.*``) merged over :class:`OptimalConfig`."""
-    base = OmegaConf.structured(OptimalConfig)
-    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(argv)))
-    d = OmegaConf.to_container(merged)
-    d["cma"] = CMAConfig(**d["cma"])
-    return OptimalConfig(**d)
+    """``key=value`` arguments (dotted for ``cma.*``) over :class:`OptimalConfig`'s defaults;
+    :class:`agents.cli.UsageError` for a bad argument, ValueError for a bad setting."""
+    return cli.parse_dataclass(argv, OptimalConfig, required=("run_dir",))
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         cfg = parse_args(argv)
+    except cli.UsageError as exc:
+        print(f"error: {exc}\n{USAGE}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
         doc = run(cfg)
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import csv
 import json
 import logging
-import math
 import os
 import sys
 from pathlib import Path
@@ -39,8 +38,10 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from agents import cli
 from agents.sweep_checks import SweepChecks
 from agents.train import CONF_DIR
+from eyesim import numfmt
 
 log = logging.getLogger(__name__)
 os.environ.setdefault("SQLALCHEMY_SILENCE_UBER_WARNING", "1")  # optuna 2.10 on SQLAlchemy 1.4
@@ -160,11 +161,8 @@ def main(cfg: DictConfig) -> float:
 
 # ----------------------------------------------------------------------------- the table
 def _fmt(x, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    if isinstance(x, float):
-        return f"{x:.{digits}g}"
-    return str(x)
+    """A cell of tune.md: ``digits`` significant digits, "-" for a missing figure."""
+    return numfmt.sig(x, digits, na="-", exponent=True)
 
 
 def write_table(sweep_dir: str | Path, study_name: str | None = None,
@@ -246,6 +244,11 @@ def write_table(sweep_dir: str | Path, study_name: str | None = None,
 
 if __name__ == "__main__":
     if len(sys.argv) == 2 and sys.argv[1].startswith("table="):
-        print(write_table(sys.argv[1].split("=", 1)[1]))
+        try:
+            table = cli.parse(sys.argv[1:], {"table": str})["table"]
+        except cli.UsageError as exc:
+            raise SystemExit(f"error: {exc}\nusage: python -m agents.tune table=SWEEP_DIR") \
+                from None
+        print(write_table(table))
     else:
         main()

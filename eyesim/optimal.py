@@ -36,7 +36,7 @@ from pathlib import Path
 import cma
 import numpy as np
 
-from eyesim import analysis, testsets
+from eyesim import analysis, numfmt, report, testsets
 from eyesim.atomic import write_atomic
 from eyesim.env import ACT_DIM, SaccadeResult, SaccadeTask
 from eyesim.jsonio import jsonable
@@ -45,8 +45,8 @@ from eyesim.trajectory import Trajectory
 
 START_MODES = ("zero", "policy", "random")
 RESTART_MODES = ("ipop", "random")
-REPORT_BEGIN = "<!-- optimal:begin -->"
-REPORT_END = "<!-- optimal:end -->"
+REPORT_BEGIN = report.OPTIMAL_BEGIN  # report.md's section of this module, between these
+REPORT_END = report.OPTIMAL_END
 
 
 # ---------------------------------------------------------------------------------------
@@ -595,9 +595,7 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
 # ---------------------------------------------------------------------------------------
 
 
-def _f(x, fmt: str = ".4f") -> str:
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x,
-                                                                                            fmt)
+_f = numfmt.spec  # "n/a" for a figure that could not be computed
 
 
 def report_section(doc: dict) -> str:
@@ -665,7 +663,7 @@ def report_section(doc: dict) -> str:
 
 def _properties_lines(p: dict, st: dict) -> list[str]:
     o, pol = p["optimum"], p["policy"]
-    band = {k: "{:g}-{:g}".format(*v) for k, v in analysis.HUMAN_BAND.items()}
+    band = {k: numfmt.band(*v) for k, v in analysis.HUMAN_BAND.items()}
     sd_max = analysis.HUMAN_BAND["listing_sd_deg"][1]
 
     def row(name, key, fmt, human, getter):
@@ -714,10 +712,4 @@ def write_report_section(path: str | Path, section: str) -> None:
     """Put ``section`` into report.md: replace the marked one if present, else append."""
     path = Path(path)
     text = path.read_text() if path.is_file() else ""
-    b, e = text.find(REPORT_BEGIN), text.find(REPORT_END)
-    if b >= 0 and e > b:
-        text = text[:b] + section.rstrip("\n") + text[e + len(REPORT_END):]
-    else:
-        text = text + ("\n" if text and not text.endswith("\n") else "") \
-            + ("\n" if text else "") + section
-    write_atomic(path, text, mkdir=True)
+    write_atomic(path, report.put_section(text, section, REPORT_BEGIN, REPORT_END), mkdir=True)
