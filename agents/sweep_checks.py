@@ -37,7 +37,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf, flag_override, open_dict
 
-from agents import ablation
+from agents import ablation, cli
 
 log = logging.getLogger(__name__)
 NTHREAD_KEY = "env.nthread"
@@ -115,7 +115,7 @@ def format_problems(problems: dict[str, list], jobs: list[list[str]], examples: 
     """The error message: each problem once, with the sweep overrides of (some of) its jobs."""
     values: dict[str, set] = {}
     for job in jobs:
-        for key, value in map(ablation.split_override, job):
+        for key, value in map(cli.split_override, job):
             values.setdefault(key, set()).add(value)
     swept = {k for k, v in values.items() if len(v) > 1}
     n_bad = sum(len(v) for v in problems.values())
@@ -125,7 +125,7 @@ def format_problems(problems: dict[str, list], jobs: list[list[str]], examples: 
         if len(bad) == len(jobs):
             lines.append("    in every job")
             continue
-        shown = "; ".join(" ".join(o for o in job if ablation.split_override(o)[0] in swept)
+        shown = "; ".join(" ".join(o for o in job if cli.split_override(o)[0] in swept)
                           for job in bad[:examples])
         more = f" (and {len(bad) - examples} more)" if len(bad) > examples else ""
         lines.append(f"    in {len(bad)} job(s): {shown}{more}")
@@ -194,7 +194,7 @@ class SweepChecks(Callback):
         """Add ``env.nthread`` to the sweeper's params unless a job sets it; the value or None."""
         if self.job_nthread is None or not jobs:
             return None
-        if any(ablation.split_override(o)[0] == NTHREAD_KEY for o in jobs[0]):
+        if any(cli.split_override(o)[0] == NTHREAD_KEY for o in jobs[0]):
             return None  # set on the command line
         if self.job_nthread == "auto":
             n = OmegaConf.select(config, "hydra.launcher.cpus_per_task") or 1

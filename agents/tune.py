@@ -111,7 +111,7 @@ class TuneChecks(SweepChecks):
         from agents.sweep_checks import NTHREAD_KEY
 
         task = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
-        if not any(str(o).split("=", 1)[0] == NTHREAD_KEY for o in task):
+        if not any(cli.split_override(str(o))[0] == NTHREAD_KEY for o in task):
             self._set_nthread(config, [[]])
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eyesim import analysis, optimal, testsets
+from eyesim import analysis, numfmt, optimal, testsets
 from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, equilibrium_quat
 
 PAPER_EPISODES = 300_000
@@ -188,10 +188,9 @@ def main() -> None:
             need_s.append(hit["wall_s"] if hit else np.nan)
         ep = np.nanmax(need_ep) if np.all(np.isfinite(need_ep)) else np.nan
         sec = np.nanmax(need_s) if np.all(np.isfinite(need_s)) else np.nan
-        ratio = f"{PAPER_EPISODES / ep:.1f}" if np.isfinite(ep) else "n/a"
+        ratio = numfmt.spec(PAPER_EPISODES / ep, ".1f")
         print(f"{preset:8s} {np.mean(gaps):8.4f} +- {np.std(gaps):.4f} "
-              f"{ep if np.isfinite(ep) else 'n/a':>22} {sec if np.isfinite(sec) else 'n/a':>10} "
-              f"{ratio:>18s}")
+              f"{numfmt.spec(ep, ''):>22} {numfmt.spec(sec, ''):>10} {ratio:>18s}")
     print(f"(episodes/seconds: the slowest seed's first evaluation meeting every target; "
           f"ratio = {PAPER_EPISODES:,} / that)\nwrote {OUT / 'learning.csv'}, "
           f"{OUT / 'learning.png'}")
