@@ -11,10 +11,13 @@ Test sets (fixed seeds, :mod:`eyesim.testsets`):
   duration and skewness against amplitude (Figs. 9 right, 12);
 * the milder chained set (5-30 deg saccades within +-30 deg): the same figures, reported beside
   the standard ones, since torsion depends on the goal distribution;
-* from primary position: the Fig. 7 goals at the training snapshots (Figs. 7 and 10), the
-  Fig. 8 goals with pulse-step against step-only commands (the same D and k, the direct path
-  p(t) of eq. 2 removed), the Fig. 9 oblique set (velocity profiles) and the Fig. 11 set
-  (component cross-coupling).
+* from primary position: the Fig. 7 goals at the training snapshots (Figs. 7 and 10, once
+  per snapshot), the Fig. 8 goals with pulse-step against step-only commands (the same D and
+  k, the direct path p(t) of eq. 2 removed), the Fig. 9 oblique set (velocity profiles) and
+  the Fig. 11 set (component cross-coupling).
+
+This module simulates and measures; the figures are drawn by :mod:`eyesim.figures` and
+report.md is written by :mod:`eyesim.report` (its tables are rows of one table there).
 
 Orientation angles are axis * angle degrees unless a name says ``er`` (Euler-Rodrigues
 "degrees", tan(theta/2) n times 180/pi; the unit the paper's Table I torsion is held against).
