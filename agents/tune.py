@@ -118,23 +118,19 @@ class TuneChecks(SweepChecks):
 # ----------------------------------------------------------------------------- the trial
 def evaluate_trial(cfg: DictConfig, run_dir: Path) -> dict:
     """Evaluate a trained trial's checkpoint on the standard set (no figures, no recording)."""
-    from agents.checkpoint import load_checkpoint
-    from agents.sac import SAC
-    from agents.train import build_configs
+    from agents.runs import load_run
     from eyesim import evaluate
     from eyesim.env import SaccadeTask
 
-    env_cfg, _, _ = build_configs(cfg)
-    ck = load_checkpoint(run_dir / "checkpoint.pt", required=("agent", "config"))
-    agent = SAC.from_state_dict(ck["agent"])
-    task = SaccadeTask(env_cfg)
+    run = load_run(run_dir, cfg)
+    task = SaccadeTask(run.env_config)
     try:
         return evaluate.evaluate_policy(
-            lambda o: agent.act(o, deterministic=True), task, run_dir,
+            run.policy(), task, run_dir,
             n_chained=int(cfg.eval.n_chained), n_mild=int(cfg.eval.n_mild),
             seed=int(cfg.eval.seed), title=f"eyesim tuning trial {run_dir.name}",
-            notes=[f"Trial `{run_dir}`: {ck.get('state', {}).get('episodes', '?')} training "
-                   "episodes (the tuning budget)."], figures=False)
+            notes=[f"Trial `{run_dir}`: {run.episodes} training episodes (the tuning "
+                   "budget)."], figures=False)
     finally:
         task.rollout.close()
 
