@@ -30,7 +30,6 @@ from __future__ import annotations
 import csv
 import json
 import logging
-import math
 import os
 import sys
 from pathlib import Path
@@ -39,8 +38,10 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from agents import cli
 from agents.sweep_checks import SweepChecks
 from agents.train import CONF_DIR
+from eyesim import numfmt
 
 log = logging.getLogger(__name__)
 os.environ.setdefault("SQLALCHEMY_SILENCE_UBER_WARNING", "1")  # optuna 2.10 on SQLAlchemy 1.4
@@ -110,30 +111,26 @@ class TuneChecks(SweepChecks):
         from agents.sweep_checks import NTHREAD_KEY
 
         task = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
-        if not any(str(o).split("=", 1)[0] == NTHREAD_KEY for o in task):
+        if not any(cli.split_override(str(o))[0] == NTHREAD_KEY for o in task):
             self._set_nthread(config, [[]])
 
 
 # ----------------------------------------------------------------------------- the trial
 def evaluate_trial(cfg: DictConfig, run_dir: Path) -> dict:
     """Evaluate a trained trial's checkpoint on the standard set (no figures, no recording)."""
-    from agents.checkpoint import load_checkpoint
-    from agents.sac import SAC
-    from agents.train import build_configs
+    from agents.runs import load_run
     from eyesim import evaluate
     from eyesim.env import SaccadeTask
 
-    env_cfg, _, _ = build_configs(cfg)
-    ck = load_checkpoint(run_dir / "checkpoint.pt", required=("agent", "config"))
-    agent = SAC.from_state_dict(ck["agent"])
-    task = SaccadeTask(env_cfg)
+    run = load_run(run_dir, cfg)
+    task = SaccadeTask(run.env_config)
     try:
         return evaluate.evaluate_policy(
-            lambda o: agent.act(o, deterministic=True), task, run_dir,
+            run.policy(), task, run_dir,
             n_chained=int(cfg.eval.n_chained), n_mild=int(cfg.eval.n_mild),
             seed=int(cfg.eval.seed), title=f"eyesim tuning trial {run_dir.name}",
-            notes=[f"Trial `{run_dir}`: {ck.get('state', {}).get('episodes', '?')} training "
-                   "episodes (the tuning budget)."], figures=False)
+            notes=[f"Trial `{run_dir}`: {run.episodes} training episodes (the tuning "
+                   "budget)."], figures=False)
     finally:
         task.rollout.close()
 
@@ -160,11 +157,8 @@ def main(cfg: DictConfig) -> float:
 
 # ----------------------------------------------------------------------------- the table
 def _fmt(x, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    if isinstance(x, float):
-        return f"{x:.{digits}g}"
-    return str(x)
+    """A cell of tune.md: ``digits`` significant digits, "-" for a missing figure."""
+    return numfmt.sig(x, digits, na="-", exponent=True)
 
 
 def write_table(sweep_dir: str | Path, study_name: str | None = None,
@@ -246,6 +240,11 @@ def write_table(sweep_dir: str | Path, study_name: str | None = None,
 
 if __name__ == "__main__":
     if len(sys.argv) == 2 and sys.argv[1].startswith("table="):
-        print(write_table(sys.argv[1].split("=", 1)[1]))
+        try:
+            table = cli.parse(sys.argv[1:], {"table": str})["table"]
+        except cli.UsageError as exc:
+            raise SystemExit(f"error: {exc}\nusage: python -m agents.tune table=SWEEP_DIR") \
+                from None
+        print(write_table(table))
     else:
         main()
