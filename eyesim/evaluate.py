@@ -105,6 +105,9 @@ def _set_figures(res: SaccadeResult, threshold_deg_s: float, skew_small_max_deg:
     row["energy_unit"] = ENERGY_UNIT
     keep = ~np.asarray(res.diverged, bool)
     row["movement_duration_s"] = analysis._nanmean(met["movement_duration_s"][keep])
+    slack = np.asarray(met["slack_time_s"])[keep]
+    row["slack"] = {"fraction": float(np.mean(slack > 0)) if slack.size else float("nan"),
+                    "mean_time_s": analysis._nanmean(slack)}
     sub = traj[keep]
     amp = met["amplitude_deg"][keep]
     peak = met["peak_velocity_deg_s"][keep]
@@ -286,6 +289,12 @@ def evaluate_policy(
         verdicts["mild"] = _verdicts(mild, accuracy_limit_deg, overshoot_limit_pct)
     verdicts["cross_coupling"] = {"cos": "inside", "one": "outside"}.get(cc["nearer"], "n/a")
     human = analysis.human_likeness(jsonable(standard), jsonable(cc))
+    pairing = None
+    if task.plant.nominal_antagonists:  # do agonist-antagonist pairs emerge? (eye6)
+        ok = ~np.asarray(std_res.diverged, bool)
+        u = std_res.trajectory.u_deg
+        pairing = analysis.motor_pairing((u[:, -1] - u[:, 0])[ok], task.plant.motor_names,
+                                         task.plant.nominal_antagonists)
 
     out = dict(standard)  # the standard set's figures at the top level
     out.update(
@@ -305,7 +314,9 @@ def evaluate_policy(
         verdicts=verdicts,
         score=human["score"],
         human_likeness=human,
+        motor_pairing=pairing,
         files=[f for f in OUTPUTS if figures or f not in FIGURES]
+        + ([figs.PAIRING_FIGURE] if figures and pairing is not None else [])
         + (["saccades.rrd"] if record else []),
     )
     out = jsonable(out)
@@ -314,7 +325,8 @@ def evaluate_policy(
         figs.write(out_dir, t=t, stages=stages, fig8_result=fig8, step_traj=step_traj,
                    fig9_result=fig9, fig11_result=fig11, cross_coupling=cc, sets=sets,
                    fits=fits, listing_traj=std_arrays["traj"], table=out,
-                   window_s=profile_window_s, listing_stride=listing_stride, dpi=dpi)
+                   window_s=profile_window_s, listing_stride=listing_stride, dpi=dpi,
+                   pairing=pairing)
 
     if record or recorder is not None:
         if not _record(out_dir / "saccades.rrd" if record else None, std_res, task,

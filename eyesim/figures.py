@@ -15,6 +15,7 @@ from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from eyesim import analysis, metrics, numfmt, testsets
 from eyesim.analysis import HUMAN_BAND
@@ -234,11 +235,41 @@ def fig12(traj, row: dict, stride: int, description: str):
 
 
 
+#: Drawn only for a plant with nominal (not built-in) antagonists, e.g. eye6.
+PAIRING_FIGURE = "fig13_motor_pairing.png"
+
+
+def fig13(pairing: dict):
+    """Emergent pairing: correlations of the motors' changes across the standard set, with the
+    nominal antagonist pairs outlined (reciprocal innervation shows as r near -1)."""
+    r = np.array(pairing["r"], dtype=float)
+    names = pairing["motors"]
+    fig, ax = _figure(1, 1, (6.4, 5.4))
+    ax = ax[0, 0]
+    im = ax.imshow(r, vmin=-1.0, vmax=1.0, cmap="RdBu_r")
+    ax.set_xticks(range(len(names)), names)
+    ax.set_yticks(range(len(names)), names)
+    for i in range(len(names)):
+        for j in range(len(names)):
+            if np.isfinite(r[i, j]):
+                ax.text(j, i, f"{r[i, j]:.2f}", ha="center", va="center", fontsize=8)
+    index = {n: i for i, n in enumerate(names)}
+    for pair in pairing["pairs"]:
+        a, b = (index[x] for x in pair.split("-"))
+        for i, j in ((a, b), (b, a)):
+            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, lw=2.0,
+                                       ec="k"))
+    fig.colorbar(im, ax=ax, label="correlation of the motor-angle changes")
+    ax.set_title(f"motor pairing, {pairing['n_saccades']} saccades (boxes: nominal "
+                 "antagonists)")
+    return fig
+
+
 def write(out_dir: str | Path, *, t: np.ndarray, stages: Sequence[tuple[str, SaccadeResult]],
           fig8_result: SaccadeResult, step_traj, fig9_result: SaccadeResult,
           fig11_result: SaccadeResult, cross_coupling: dict, sets: dict, fits: dict,
           listing_traj, table: dict, window_s: float = 0.3, listing_stride: int = 4,
-          dpi: int = 100) -> list[Path]:
+          dpi: int = 100, pairing: dict | None = None) -> list[Path]:
     """Draw the six figures and save them into ``out_dir`` as :data:`FIGURES`.
 
     ``t`` (s) the task's sample times; ``stages`` (label, Fig. 7 set result) per training
@@ -261,7 +292,10 @@ def write(out_dir: str | Path, *, t: np.ndarray, stages: Sequence[tuple[str, Sac
         fig12(listing_traj, table, max(int(listing_stride), 1), "standard set"),
     )
     paths = []
-    for fig, name in zip(drawn, FIGURES, strict=True):
+    names = FIGURES
+    if pairing is not None:
+        drawn, names = (*drawn, fig13(pairing)), (*FIGURES, PAIRING_FIGURE)
+    for fig, name in zip(drawn, names, strict=True):
         fig.savefig(out_dir / name, dpi=dpi)
         paths.append(out_dir / name)
     return paths

@@ -125,6 +125,8 @@ SECTIONS: tuple[Section, ...] = (
         Row("energy", "energy", ENERGY_UNIT, paper="energy", paper_digits=0,
             paper_text="{paper} (the paper's kJ kg^-1 m^-2, not comparable)", band="none",
             digits=1),
+        Row("slack.fraction", "saccades with a slack string (tension 0 at some sample)",
+            digits=3),
         Row("n_saccades", "saccades used", paper_text="1000"),
         Row("n_diverged", "diverged simulations"),
     ), note="The paper's Listing's-plane columns are compared in Euler-Rodrigues units "
@@ -302,6 +304,24 @@ def render(out: dict, title: str, notes: Sequence[str] = ()) -> str:
                  for who in ("pulse_step", "step_only")]
         lines.append(f"| ({g[0]:g}, {g[1]:g}) | "
                      + " | ".join(numfmt.fixed(c, 3) for c in cells) + " |")
+    pairing = out.get("motor_pairing")
+    if pairing:
+        lines += [
+            "",
+            f"## Motor pairing ({pairing['n_saccades']} saccades of the standard set)",
+            "",
+            "Correlation, across saccades, of the changes of two motors' final angles (end - "
+            "start): reciprocal innervation of an agonist-antagonist pair shows as r near -1. "
+            "No pair is built into the plant; the nominal antagonists are anatomy's.",
+            "",
+            "| nominal pair | r | goal |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {k} | {numfmt.fixed(v, 3)} | <= -0.7 |" for k, v in
+                  pairing["pairs"].items()]
+        lines += ["", "| motor | strongest anti-correlated partner | r |", "|---|---|---|"]
+        lines += [f"| {m} | {p['motor']} | {numfmt.fixed(p['r'], 3)} |"
+                  for m, p in pairing["strongest_partner"].items()]
     lines += ["", "## Files", ""]
     lines += [f"- `{f}`" for f in out["files"]]
     return "\n".join(lines) + "\n"

@@ -386,3 +386,19 @@ def test_straightness_of_straight_bent_and_l_shaped_paths():
     assert st[0] < 1e-9
     # the corner (0.2, 0) is 0.2 / sqrt(2) from the diagonal of length 0.2 sqrt(2): 0.5
     assert st[1] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_motor_pairing_finds_reciprocal_pairs_in_synthetic_changes():
+    """Motors A, B move oppositely (B = -A + noise), C with A, D independently."""
+    from eyesim.analysis import motor_pairing
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=500)
+    du = np.column_stack([a, -a + 0.1 * rng.normal(size=500), 2 * a, rng.normal(size=500)])
+    out = motor_pairing(du, ("A", "B", "C", "D"), (("A", "B"), ("C", "D")))
+    expected = np.corrcoef(du, rowvar=False)
+    np.testing.assert_allclose(out["r"], expected)
+    assert out["pairs"]["A-B"] < -0.99 and abs(out["pairs"]["C-D"]) < 0.15
+    assert out["strongest_partner"]["A"]["motor"] == "B"
+    assert out["strongest_partner"]["C"]["motor"] == "B"
+    assert out["n_saccades"] == 500

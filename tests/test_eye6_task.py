@@ -13,7 +13,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from eyesim import metrics
-from eyesim.env import SaccadeConfig, SaccadeEnv, SaccadeVectorEnv
+from eyesim.env import SaccadeConfig, SaccadeEnv, SaccadeTask, SaccadeVectorEnv
 from eyesim.plant import ModelLoadError, load_model, model_file
 
 CABLES = ("IR", "MR", "SR", "LR", "IO", "SO")  # EYE6.md's order
@@ -121,3 +121,30 @@ def test_a_diverging_saccade_gets_the_penalty_and_the_chain_restarts_at_primary(
     obs, r, *_, info = env.step(np.random.default_rng(0).uniform(-1, 1, 18))
     assert info["diverged"] and r == -cfg.get("divergence_penalty", 100.0)
     np.testing.assert_allclose(obs[:9], 0.0, atol=1e-12)  # back at primary, motors too
+
+
+def test_evaluation_reports_slack_and_motor_pairing(tmp_path):
+    """A policy that shortens MR and lengthens LR by the goal's horizontal component (and so
+    pairs them reciprocally by construction) shows r(MR-LR) = -1 in table1.json and report.md."""
+    import json
+
+    from eyesim.evaluate import evaluate_policy
+
+    task = SaccadeTask(SaccadeConfig(**EYE6))
+    mr, lr = CABLES.index("MR"), CABLES.index("LR")
+
+    def policy(obs):
+        goal_z = obs[:, -1] * 40.0  # deg (obs_scale_goal_deg)
+        D = np.tile(task.primary_deg, (len(obs), 1))
+        D[:, mr] += 0.5 * goal_z
+        D[:, lr] -= 0.5 * goal_z
+        return task.params_to_action(np.full_like(D, 60.0), D, np.full_like(D, 10.0))
+
+    out = evaluate_policy(policy, task, tmp_path, n_chained=24, n_mild=0)
+    table = json.loads((tmp_path / "table1.json").read_text())
+    assert table["slack"]["fraction"] == 0.0
+    assert table["motor_pairing"]["pairs"]["MR-LR"] < -0.99
+    assert set(table["motor_pairing"]["pairs"]) == {"MR-LR", "SR-IR", "SO-IO"}
+    text = (tmp_path / "report.md").read_text()
+    assert "## Motor pairing" in text and "| MR-LR |" in text
+    assert (tmp_path / "fig13_motor_pairing.png").is_file() and out["motor_pairing"]

@@ -139,7 +139,9 @@
   <!-- eyesim's plant description: one linear motor per cable, in the order of every motor
        array: "<mocap body> linear <direction e> <gain r, m/rad>" (the spindle moves by
        r * theta along e). A motor's cable is the spatial tendon that starts on its body.
-       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary. -->
+       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.
+       eyesim:nominal_antagonists: anatomy's pairs, for the analysis of emergent pairing only
+       (nothing in the model or the task couples them). -->
   <custom>
     <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
     <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
@@ -147,6 +149,7 @@
     <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
     <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
     <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
+    <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>
     <numeric name="eyesim:primary_motors" data="2.01893712481317 1.96299387485996 1.9810629241832 2.03700617391867 1.97146423659847 2.02853581254045"/>
   </custom>
 

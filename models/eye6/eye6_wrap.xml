@@ -154,7 +154,9 @@
        r * theta along e). A motor's cable is the spatial tendon that starts on its body.
        eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.
        With wrapping they are not the straight model's reference angles: the
-       antagonist-pair correction of generate.py, wrapped_primary_angles. -->
+       antagonist-pair correction of generate.py, wrapped_primary_angles.
+       eyesim:nominal_antagonists: anatomy's pairs, for the analysis of emergent pairing only
+       (nothing in the model or the task couples them). -->
   <custom>
     <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
     <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
@@ -162,6 +164,7 @@
     <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
     <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
     <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
+    <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>
     <numeric name="eyesim:primary_motors" data="2.00284624838151 2.27654061432245 1.99715380061486 1.72345943445618 1.97136780414442 2.0286322449945"/>
   </custom>
 

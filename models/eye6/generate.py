@@ -223,12 +223,15 @@ def model_xml(wrap: bool, primary: np.ndarray | None = None) -> str:
     lines.append("""  <!-- eyesim's plant description: one linear motor per cable, in the order of every motor
        array: "<mocap body> linear <direction e> <gain r, m/rad>" (the spindle moves by
        r * theta along e). A motor's cable is the spatial tendon that starts on its body.
-       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.{wrap_note} -->
+       eyesim:primary_motors: the motor angles (rad) that hold the eye at primary.{wrap_note}
+       eyesim:nominal_antagonists: anatomy's pairs, for the analysis of emergent pairing only
+       (nothing in the model or the task couples them). -->
   <custom>""".format(wrap_note=(
         "\n       With wrapping they are not the straight model's reference angles: the\n"
         "       antagonist-pair correction of generate.py, wrapped_primary_angles." if wrap else "")))
     for i, c in enumerate(CABLES):
         lines.append(f'    <text name="eyesim:motor:{c}" data="spindle_{c} linear {_v(g["e"][i])} {SPINDLE_RADIUS!r}"/>')
+    lines.append('    <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>')
     lines.append(f'    <numeric name="eyesim:primary_motors" data="{_v(primary)}"/>')
     lines.append("  </custom>\n")
     lines.append("  <sensor>")
