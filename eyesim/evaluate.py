@@ -92,8 +92,9 @@ def _describe_set(res: SaccadeResult, states: np.ndarray, task: SaccadeTask, nom
     }
 
 
-def _set_figures(res: SaccadeResult, threshold_deg_s: float, skew_small_max_deg: float,
-                 skew_large_min_deg: float) -> tuple[dict, dict]:
+def set_figures(res: SaccadeResult, threshold_deg_s: float = 30.0,
+                skew_small_max_deg: float = 10.0,
+                skew_large_min_deg: float = 50.0) -> tuple[dict, dict]:
     """Table I row and the main-sequence, duration, skewness and torsion fits of one set.
 
     Returns (figures for JSON, per-saccade arrays for plotting); diverged saccades are left
@@ -250,7 +251,7 @@ def evaluate_policy(
                 f"{cfg.max_amplitude_deg:g} deg from the start; back to primary when the eye "
                 f"leaves +-{cfg.reset_limit_deg:g} deg")
     test_sets = {"standard": _describe_set(std_res, std_states, task, std_rule, seed)}
-    standard, std_arrays = _set_figures(std_res, threshold_deg_s, skew_small_max_deg,
+    standard, std_arrays = set_figures(std_res, threshold_deg_s, skew_small_max_deg,
                                         skew_large_min_deg)
     sets = {"standard": std_arrays}
     fits = {"standard": standard["main_sequence"]}
@@ -261,7 +262,7 @@ def evaluate_policy(
             mild_res, mild_states, task,
             "REFERENCE.md's milder set: 5-30 deg saccades in random directions within +-30 deg",
             seed)
-        mild, mild_arrays = _set_figures(mild_res, threshold_deg_s, skew_small_max_deg,
+        mild, mild_arrays = set_figures(mild_res, threshold_deg_s, skew_small_max_deg,
                                          skew_large_min_deg)
         sets["mild"] = mild_arrays
         fits["mild"] = mild["main_sequence"]

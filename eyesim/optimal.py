@@ -39,6 +39,7 @@ import numpy as np
 from eyesim import analysis, numfmt, report, testsets
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeResult, SaccadeTask
+from eyesim.evaluate import set_figures
 from eyesim.jsonio import jsonable
 from eyesim.reward import COST_NAMES
 from eyesim.trajectory import Trajectory
@@ -587,6 +588,15 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
         met = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
         props = saccade_properties(traj, met["amplitude_deg"], met["peak_velocity_deg_s"])
         props["cross_coupling"] = coupling(parts[1][0], goals, cfg.fig11_horizontal_deg)
+        # the human-likeness score S (README) of these saccades, as evaluate computes it
+        energy = np.concatenate([c._costs()["optimum" if who == "optimum" else "policy"]
+                                 ["energy"] for c in (comp, fig11)])
+        res = SaccadeResult(trajectory=traj, reward=np.zeros(traj.n), costs={"energy": energy},
+                            metrics=met, params={}, goal_deg=np.zeros((traj.n, 2)),
+                            n_clipped=np.zeros(traj.n, int), diverged=traj.diverged)
+        figures, _ = set_figures(res, task.config.weights.duration_threshold_deg_s)
+        props["human_likeness"] = analysis.human_likeness(jsonable(figures),
+                                                          props["cross_coupling"])
         out[who] = props
     return out
 
@@ -700,6 +710,9 @@ def _properties_lines(p: dict, st: dict) -> list[str]:
         row("fitted-plane thickness, axis*angle deg", "fit_thickness_deg", ".3f", "", li),
         row("fitted-plane thickness, Euler-Rodrigues deg", "fit_thickness_er_deg", ".3f", "",
             li),
+        f"| human-likeness score S (0 = every property in its band) | "
+        f"{_f(o.get('human_likeness', {}).get('score'), '.2f')} | "
+        f"{_f(pol.get('human_likeness', {}).get('score'), '.2f')} | 0 |",
         "",
         "Verdicts against the human band (optimum): "
         + ", ".join(f"{k} {v}" for k, v in o["main_sequence_verdict"].items())

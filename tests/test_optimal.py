@@ -241,6 +241,11 @@ def test_cli_writes_json_and_report_section(run_dir):
     assert props["optimum"]["listing"]["n_saccades"] == 8 + 3
     assert len(props["optimum"]["cross_coupling"]["vertical_deg"]) == 3
     assert "vmax" in props["optimum"]["main_sequence"]
+    for who in ("optimum", "policy"):  # S of each, from the same figures as evaluate's
+        hl = props[who]["human_likeness"]
+        assert hl["score"] == pytest.approx(sum(hl["terms"].values()))
+        assert hl["values"]["c_deg"] == pytest.approx(props[who]["main_sequence"]["c"],
+                                                      nan_ok=True)
 
     text = report.read_text()
     assert text.startswith("# Run report\n\nother section\n\n")
