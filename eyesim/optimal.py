@@ -301,14 +301,15 @@ class SaccadeSet:
         )
 
 
-def primary_set(goals_deg, prefix: str) -> SaccadeSet:
-    """Saccades from primary position (rest, motors at 0) to ``goals_deg`` (N, 2)."""
+def primary_set(goals_deg, prefix: str, primary_deg=(0.0, 0.0, 0.0)) -> SaccadeSet:
+    """Saccades from primary position (at rest, motors at the plant's ``primary_deg``: a
+    task's ``primary_deg``; eye3: 0) to ``goals_deg`` (N, 2)."""
     goals = np.atleast_2d(np.asarray(goals_deg, dtype=float))
     n = len(goals)
     return SaccadeSet(
         names=[f"{prefix} ({g[0]:g}, {g[1]:g})" for g in goals],
         quat0=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), omega0=np.zeros((n, 3)),
-        u0_deg=np.zeros((n, 3)), goal_deg=goals.copy(),
+        u0_deg=np.tile(np.asarray(primary_deg, dtype=float), (n, 1)), goal_deg=goals.copy(),
     )
 
 
@@ -350,8 +351,8 @@ def test_set(policy, task: SaccadeTask, n_chained: int = 50, seed: int = 2024,
     """Figs. 7 and 8 goals from primary position (if ``fig_goals``) plus ``n_chained``."""
     sets = []
     if fig_goals:
-        sets += [primary_set(testsets.FIG7_GOALS, "fig7"), primary_set(testsets.FIG8_GOALS,
-                                                                       "fig8")]
+        sets += [primary_set(testsets.FIG7_GOALS, "fig7", task.primary_deg),
+                 primary_set(testsets.FIG8_GOALS, "fig8", task.primary_deg)]
     sets.append(chained_set(policy, task, n_chained, seed, mild))
     return SaccadeSet.concatenate(sets)
 
@@ -576,7 +577,7 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
     main sequence and Listing's plane use the test set and that set together.
     """
     goals = testsets.fig11_goals(cfg.fig11_horizontal_deg, np.asarray(cfg.fig11_vertical_deg))
-    fig11 = compare(task, primary_set(goals, "fig11"), policy, untrained,
+    fig11 = compare(task, primary_set(goals, "fig11", task.primary_deg), policy, untrained,
                     replace(cfg.cma, seed=cfg.cma.seed + 1), cfg.start, cfg.progress)
     out = {"fig11_goals_deg": goals, "fig11": fig11.summary()}
     for who in ("optimum", "policy"):

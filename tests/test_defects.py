@@ -17,13 +17,16 @@ from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, SaccadeVectorEn
 from eyesim.plant import MODEL_PATH, ModelLoadError, load_model
 
 ROOT = Path(__file__).resolve().parent.parent
-ROD_H_POS = 'name="rod_H" mocap="true" pos="-0.323 0 0"'
-MOVED_ROD_H = 'name="rod_H" mocap="true" pos="-0.300 0 0"'
+ROD_H_POS = 'name="rod_H" mocap="true" childclass="eye3" pos="-0.323 0 0"'
+MOVED_ROD_H = 'name="rod_H" mocap="true" childclass="eye3" pos="-0.300 0 0"'
 
 
 def _model_file(tmp_path: Path, edit) -> Path:
     path = tmp_path / "eye_variant.xml"
-    path.write_text(edit(MODEL_PATH.read_text()))
+    text = MODEL_PATH.read_text()
+    edited = edit(text)
+    assert edited != text, "the edit did not change the model (has the MJCF changed?)"
+    path.write_text(edited)
     return path
 
 

@@ -148,3 +148,18 @@ def test_evaluation_reports_slack_and_motor_pairing(tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert "## Motor pairing" in text and "| MR-LR |" in text
     assert (tmp_path / "fig13_motor_pairing.png").is_file() and out["motor_pairing"]
+
+
+def test_the_optimiser_runs_on_eye6_from_primary_and_chained():
+    from eyesim import optimal
+
+    task = SaccadeTask(SaccadeConfig(**EYE6))
+
+    def policy(obs):
+        return np.zeros((len(obs), 18))
+
+    saccades = optimal.test_set(policy, task, 2, 2024, fig_goals=True)
+    np.testing.assert_array_equal(saccades.u0_deg[0], task.primary_deg)  # Fig. 7 from primary
+    comp = optimal.compare(task, saccades, policy, policy,
+                           optimal.CMAConfig(budget=48, popsize=8, restarts=0), "policy", False)
+    assert np.all(comp.gap >= -1e-12)  # started at the policy: never below it
