@@ -73,6 +73,10 @@ class SaccadeConfig:
     #: factor on the energy cost (eq. 9, motor deg^2/s): 1 for eye3; a plant whose motor
     #: degree moves its strings less sets (its string travel per degree / eye3's)^2
     energy_scale: float = 1.0
+    #: factor on the force cost (eq. 11, N^2): 1 for eye3; a plant whose strings must change
+    #: their tensions more to hold the same eccentric eye sets the ratio that brings its force
+    #: cost back to eye3's size, so that lambda_f keeps the paper's balance
+    force_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
@@ -96,8 +100,9 @@ class SaccadeConfig:
             v = getattr(self, f.name)
             if isinstance(f.default, float) and not (_is_real(v) and math.isfinite(v)):
                 raise ValueError(f"{f.name} must be a finite number, got {v!r}")
-        if self.energy_scale < 0:
-            raise ValueError(f"energy_scale must be >= 0, got {self.energy_scale}")
+        for name in ("energy_scale", "force_scale"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.horizon_s <= 0:
             raise ValueError(f"horizon_s must be > 0, got {self.horizon_s}")
         if not 0 <= self.min_amplitude_deg < self.max_amplitude_deg:
@@ -273,7 +278,7 @@ class SaccadeTask:
                 B=B[rows], D_deg=D[rows], k=k[rows], t_d=t_d, t_energy=t_energy,
                 metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
                 overshoot=met["overshoot_pct"] / 100.0, primary_tension=self.primary_tension,
-                energy_scale=self.config.energy_scale))
+                energy_scale=self.config.energy_scale, force_scale=self.config.force_scale))
             rotvec[rows] = part.rotvec
             return met, costs
 

@@ -159,6 +159,7 @@ class SaccadeContext:
     overshoot: np.ndarray | None = None  # eq. 12 (fraction) when the caller has it already
     primary_tension: np.ndarray | None = None  # (S,) N, the strings at the primary equilibrium
     energy_scale: float = 1.0  # factor on eq. 9 (a plant's motor degree in eye3's units)
+    force_scale: float = 1.0  # factor on eq. 11 (a plant's holding tensions in eye3's units)
 
 
 #: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
@@ -198,8 +199,10 @@ def _force(ctx: SaccadeContext) -> np.ndarray:
     cable, e.g. eye6) has :func:`tension_change_cost` as its force term instead."""
     pairs = EYE3_ANTAGONISTS if ctx.plant is None else ctx.plant.antagonists
     if not pairs and ctx.primary_tension is not None:
-        return tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
-    return force_cost(ctx.trajectory.tension[:, -1], pairs)
+        f = tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
+    else:
+        f = force_cost(ctx.trajectory.tension[:, -1], pairs)
+    return f if ctx.force_scale == 1.0 else ctx.force_scale * f
 
 
 @register_cost("overshoot")

@@ -20,3 +20,4 @@ k_scale: log                # action -> k: "log" (log-uniform, same range) or "l
 pulse: paper                # pulse shape (eq. 3): "paper" A t^2 e^{-Bt}, or "gamma3" / "gamma4": same peak
                             # time 2/B, 1.5x / 2x faster decay (eyesim/pulse.py)
 energy_scale: 1.0           # factor on the energy cost (eq. 9): 1 for eye3 (conf/plant/eye6.yaml)
+force_scale: 1.0            # factor on the force cost (eq. 11): 1 for eye3 (conf/plant/eye6.yaml)

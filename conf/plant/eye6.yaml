@@ -16,6 +16,10 @@ env:
   # eye3's (24 mm against ~120 mm per rad), so the same cable speed costs ~25x more:
   # (24/120)^2 = 0.04 keeps the paper's price per unit of cable speed
   energy_scale: 0.04
-# The force term (eq. 11) needs antagonist pairs, which eye6 has not (they are to emerge): for a
-# plant without pairs the force cost is sum_i (T_i - T_i^primary)^2 (N^2; eyesim/reward.py,
-# tension_change_cost), 0 at primary like eq. 11, under the paper's lambda_f.
+  # The force term (eq. 11) needs antagonist pairs, which eye6 has not (they are to emerge): for
+  # a plant without pairs the force cost is sum_i (T_i - T_i^primary)^2 (N^2; eyesim/reward.py,
+  # tension_change_cost), 0 at primary like eq. 11. The reward's optimum (CMA-ES, chained
+  # standard-set saccades) pays 0.89 N^2 of it on eye6 against eye3's 0.215 N^2 of eq. 11, about
+  # 4x: 1/4 brings it back to eye3's size, so lambda_f keeps the paper's balance against
+  # accuracy (README, "The six-cable eye")
+  force_scale: 0.25
