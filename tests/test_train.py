@@ -142,10 +142,13 @@ def test_nan_loss_stops_with_last_checkpoint(tmp_path, monkeypatch):
         assert torch.isfinite(v).all()
 
 
-def test_short_training_halves_accuracy_error(tmp_path):
-    """A few thousand saccades at least halve the untrained policy's error on a fixed test set."""
+@pytest.mark.parametrize("plant", ["eye3", "eye6"])
+def test_short_training_halves_accuracy_error(tmp_path, plant):
+    """A few thousand saccades at least halve the untrained policy's error on a fixed test set
+    (on the paper's eye and on the six-cable eye, whose 18 actions the same SAC learns)."""
     cfg = make_cfg(
         [
+            f"plant={plant}",
             "train.episodes=3072",
             "train.eval_every=3072",
             "train.eval_chains=4",
@@ -161,7 +164,7 @@ def test_short_training_halves_accuracy_error(tmp_path):
     trained = SAC.from_state_dict(
         torch.load(tmp_path / "checkpoint.pt", weights_only=False)["agent"]
     )
-    untrained = SAC(*dims(), sac_cfg)
+    untrained = SAC(*dims(env_cfg), sac_cfg)
 
     def error(agent):
         res, _ = testsets.chained(
