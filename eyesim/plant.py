@@ -283,19 +283,8 @@ class PlantDescription:
             rotary = [(m, mo) for m, mo in enumerate(self.motors) if mo.kind == "rotary"]
             if len(rotary) < self.nmocap:
                 quat[...] = self.mocap_rest_quat
-            half = 0.5 * u
             for m, motor in rotary:
-                q = quat[..., motor.mocap_id, :]
-                onehot = np.flatnonzero(motor.axis)
-                if len(onehot) == 1 and motor.axis[onehot[0]] == 1.0:
-                    q.fill(0.0)  # a coordinate axis: two components, the rest exactly zero
-                    np.cos(half[..., m], out=q[..., 0])
-                    np.sin(half[..., m], out=q[..., 1 + onehot[0]])
-                else:
-                    q[..., 0] = np.cos(half[..., m])
-                    q[..., 1:] = np.sin(half[..., m])[..., None] * motor.axis
-                if not np.array_equal(motor.rest_quat, _IDENTITY):
-                    q[...] = rotations.quat_mul(q, motor.rest_quat)
+                _rotary_quat(motor, u[..., m], quat[..., motor.mocap_id, :])
         return out
 
     def motor_frames(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -304,25 +293,14 @@ class PlantDescription:
         u = np.asarray(u, dtype=float)
         quat = np.empty(u.shape + (4,))
         shift = None
-        half = 0.5 * u
         for m, motor in enumerate(self.motors):
-            q = quat[..., m, :]
-            if motor.kind == "linear":
-                q[...] = motor.rest_quat
-                if shift is None:
-                    shift = np.zeros(u.shape + (3,))
-                shift[..., m, :] = (motor.gain * u[..., m])[..., None] * motor.axis
+            if motor.kind == "rotary":
+                _rotary_quat(motor, u[..., m], quat[..., m, :])
                 continue
-            onehot = np.flatnonzero(motor.axis)
-            if len(onehot) == 1 and motor.axis[onehot[0]] == 1.0:
-                q.fill(0.0)
-                np.cos(half[..., m], out=q[..., 0])
-                np.sin(half[..., m], out=q[..., 1 + onehot[0]])
-            else:
-                q[..., 0] = np.cos(half[..., m])
-                q[..., 1:] = np.sin(half[..., m])[..., None] * motor.axis
-            if not np.array_equal(motor.rest_quat, _IDENTITY):
-                q[...] = rotations.quat_mul(q, motor.rest_quat)
+            quat[..., m, :] = motor.rest_quat
+            if shift is None:
+                shift = np.zeros(u.shape + (3,))
+            shift[..., m, :] = (motor.gain * u[..., m])[..., None] * motor.axis
         return quat, shift
 
     def motor_angles(self, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> np.ndarray:
@@ -340,6 +318,22 @@ class PlantDescription:
     def action_index(self) -> np.ndarray:
         """Index into the motor order of each motor of :attr:`action_order`."""
         return np.array([self.motor_names.index(m) for m in self.action_order], int)
+
+
+def _rotary_quat(motor: Motor, u: np.ndarray, q: np.ndarray) -> None:
+    """Fill ``q`` (..., 4) with the orientation of a rotary motor's body at angles ``u`` (...)
+    rad: rotation(axis, u) * rest orientation."""
+    half = 0.5 * u
+    onehot = np.flatnonzero(motor.axis)
+    if len(onehot) == 1 and motor.axis[onehot[0]] == 1.0:
+        q.fill(0.0)  # a coordinate axis: two components, the rest exactly zero
+        np.cos(half, out=q[..., 0])
+        np.sin(half, out=q[..., 1 + onehot[0]])
+    else:
+        q[..., 0] = np.cos(half)
+        q[..., 1:] = np.sin(half)[..., None] * motor.axis
+    if not np.array_equal(motor.rest_quat, _IDENTITY):
+        q[...] = rotations.quat_mul(q, motor.rest_quat)
 
 
 def _custom_texts(model: mujoco.MjModel) -> dict[str, str]:
