@@ -163,3 +163,25 @@ def test_the_optimiser_runs_on_eye6_from_primary_and_chained():
     comp = optimal.compare(task, saccades, policy, policy,
                            optimal.CMAConfig(budget=48, popsize=8, restarts=0), "policy", False)
     assert np.all(comp.gap >= -1e-12)  # started at the policy: never below it
+
+
+def test_the_recorder_draws_eye6_where_mujoco_puts_it():
+    """Cable points of the drawing (eye turned, spindles moved) equal MuJoCo's site positions."""
+    from eyesim.recording import SceneGeometry
+
+    model = load_model(model_file("eye6"))
+    geometry = SceneGeometry.from_model(model)
+    assert geometry.rod_motors == () and len(geometry.string_points) == 6
+    rng = np.random.default_rng(5)
+    data = mujoco.MjData(model)
+    plant = geometry.plant
+    for _ in range(3):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        u = plant.primary_u + rng.uniform(-0.5, 0.5, 6)
+        pts = geometry.world_points(q, u)
+        data.qpos[model.joint("eye").qposadr[0]:][:4] = q
+        mujoco.mj_setState(model, data, plant.controls(u), plant.control_spec)
+        mujoco.mj_kinematics(model, data)
+        for name, x in zip(geometry.names, pts, strict=True):
+            np.testing.assert_allclose(x, data.site_xpos[model.site(name).id], atol=1e-12)
