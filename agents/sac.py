@@ -97,6 +97,18 @@ class SACConfig:
     actor_q: what the actor ascends: "min" of the twin critics (clipped double-Q, the
         paper's) or their "mean". With gamma = 0 nothing is bootstrapped, so the min's
         pessimism corrects no bias; it only keeps the actor out of actions it has not tried.
+    critic_heads: what each critic predicts. "total": the critic target y itself (one
+        output). "costs": ``n_costs`` non-negative outputs (softplus), one per weighted cost
+        of the reward (the caller stores them in the replay buffer), and
+        Q = -log(sum of the predicted costs + cost_eps), the transform of the critic target
+        (the training program sets ``cost_eps`` to its ``train.reward_eps``). Trained on
+        (Q - y)^2 plus ``critic_cost_weight`` times the mean over the costs of
+        (log(c_pred + critic_cost_eps) - log(c + critic_cost_eps))^2, which puts the small
+        costs on the scale of the large ones: the action-dependent part of one cost is then
+        not drowned by the state-dependent variance of another.
+    critic_cost_weight, critic_cost_eps, n_costs, cost_eps: see ``critic_heads``.
+    critic_layernorm: layer normalisation (with gain and bias) before each hidden ReLU of
+        the critics.
     seed: seed of the agent's torch.Generator.
     device: torch device string.
     """
@@ -118,6 +130,12 @@ class SACConfig:
     log_std_max: float = 2.0
     use_target_networks: bool | None = None
     actor_q: str = "min"
+    critic_heads: str = "total"
+    critic_cost_weight: float = 1.0
+    critic_cost_eps: float = 0.002
+    n_costs: int = 5
+    cost_eps: float = 0.01
+    critic_layernorm: bool = False
     seed: int = 0
     device: str = "cpu"
 
@@ -152,6 +170,17 @@ class SACConfig:
             fail("log_std_min", "must be below log_std_max")
         if self.actor_q not in ("min", "mean"):
             fail("actor_q", "must be 'min' or 'mean'")
+        if self.critic_heads not in ("total", "costs"):
+            fail("critic_heads", "must be 'total' or 'costs'")
+        if isinstance(self.n_costs, bool) or int(self.n_costs) != self.n_costs \
+                or self.n_costs < 1:
+            fail("n_costs", "must be a positive integer")
+        self.n_costs = int(self.n_costs)
+        for name in ("cost_eps", "critic_cost_eps"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                fail(name, "must be a positive finite number")
+        if not (math.isfinite(self.critic_cost_weight) and self.critic_cost_weight >= 0):
+            fail("critic_cost_weight", "must be a finite number >= 0")
         if self.use_target_networks is None:
             self.use_target_networks = self.gamma > 0
 
@@ -169,7 +198,8 @@ class MLP(nn.Module):
     1/sqrt(fan_in)) as in nn.Linear, drawn from ``generator`` (never the global RNG).
     """
 
-    def __init__(self, sizes: Sequence[int], generator: torch.Generator):
+    def __init__(self, sizes: Sequence[int], generator: torch.Generator,
+                 layernorm: bool = False):
         super().__init__()
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
@@ -178,17 +208,31 @@ class MLP(nn.Module):
             b = torch.empty(n_out).uniform_(-bound, bound, generator=generator)
             self.weights.append(nn.Parameter(w))
             self.biases.append(nn.Parameter(b))
+        # layernorm: h <- relu(LN(h W_i + b_i) * g_i + c_i) on the hidden layers (g = 1, c = 0)
+        self.norm_gains, self.norm_biases = nn.ParameterList(), nn.ParameterList()
+        if layernorm:
+            for n in sizes[1:-1]:
+                self.norm_gains.append(nn.Parameter(torch.ones(n)))
+                self.norm_biases.append(nn.Parameter(torch.zeros(n)))
+        self._set_layers()
+
+    def _set_layers(self) -> None:
         self._layers = list(zip(self.weights, self.biases, strict=True))  # fast to iterate
+        self._norms = list(zip(self.norm_gains, self.norm_biases, strict=True))
 
     def _apply(self, fn, recurse=True):  # .to() / .double() may replace the parameters
         out = super()._apply(fn, recurse)
-        self._layers = list(zip(self.weights, self.biases, strict=True))
+        self._set_layers()
         return out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         *hidden, (w_out, b_out) = self._layers
-        for w, b in hidden:
-            x = torch.addmm(b, x, w).relu_()
+        if self._norms:
+            for (w, b), (g, c) in zip(hidden, self._norms, strict=True):
+                x = F.layer_norm(torch.addmm(b, x, w), (w.shape[1],), g, c).relu_()
+        else:
+            for w, b in hidden:
+                x = torch.addmm(b, x, w).relu_()
         return torch.addmm(b_out, x, w_out)
 
 
@@ -342,7 +386,11 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q-network: Q(s, a) as a ReLU MLP on the concatenation [s, a]; output shape (..., 1)."""
+    """Q-network: Q(s, a) as a ReLU MLP on the concatenation [s, a]; output shape (..., n_out).
+
+    ``n_out`` is 1 (Q itself) or, with ``SACConfig.critic_heads = "costs"``, the number of
+    costs (pre-softplus outputs, see :meth:`SAC.critic_values`).
+    """
 
     def __init__(
         self,
@@ -350,10 +398,12 @@ class Critic(nn.Module):
         act_dim: int,
         hidden: Sequence[int] = (128, 64, 32),
         generator: torch.Generator | None = None,
+        n_out: int = 1,
+        layernorm: bool = False,
     ):
         super().__init__()
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
-        self.net = MLP([obs_dim + act_dim, *hidden, 1], generator)
+        self.net = MLP([obs_dim + act_dim, *hidden, n_out], generator, layernorm)
 
     def forward(self, obs_act: torch.Tensor) -> torch.Tensor:
         """Q of the already concatenated [s, a] (the caller concatenates once for both)."""
@@ -364,28 +414,35 @@ class Critic(nn.Module):
 
 
 class Batch(NamedTuple):
-    """A minibatch of transitions; rew and done have shape (B, 1)."""
+    """A minibatch of transitions; rew and done have shape (B, 1); costs (B, n_costs) or None."""
 
     obs: torch.Tensor
     act: torch.Tensor
     rew: torch.Tensor
     next_obs: torch.Tensor
     done: torch.Tensor
+    costs: torch.Tensor | None = None
 
 
 class ReplayBuffer:
     """Ring buffer of transitions in one preallocated tensor, sampled with one gather.
 
-    Each row is [obs, act, rew, next_obs, done]; the named fields are column views of it,
-    so a minibatch is a single index_select followed by free slicing.
+    Each row is [obs, act, rew, next_obs, done] and, with ``n_costs > 0``, the saccade's
+    ``n_costs`` weighted costs (for ``SACConfig.critic_heads = "costs"``); the named fields
+    are column views of it, so a minibatch is a single index_select followed by free slicing.
     """
 
-    def __init__(self, capacity: int, obs_dim: int, act_dim: int, device: str = "cpu"):
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, device: str = "cpu",
+                 n_costs: int = 0):
         if int(capacity) != capacity or capacity < 1:
             raise ValueError(f"ReplayBuffer capacity must be a positive integer (got {capacity})")
+        if int(n_costs) != n_costs or n_costs < 0:
+            raise ValueError(f"ReplayBuffer n_costs must be an integer >= 0 (got {n_costs})")
         self.capacity, self.obs_dim, self.act_dim = int(capacity), obs_dim, act_dim
+        self.n_costs = int(n_costs)
         self.device = torch.device(device)
-        edges = np.cumsum([0, obs_dim, act_dim, 1, obs_dim, 1])
+        widths = [obs_dim, act_dim, 1, obs_dim, 1] + ([self.n_costs] if self.n_costs else [])
+        edges = np.cumsum([0, *widths])
         self._cols = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
         self.data = torch.zeros(self.capacity, int(edges[-1]), device=self.device)
         self.pos = 0  # next row to write
@@ -399,12 +456,16 @@ class ReplayBuffer:
 
     @property
     def fields(self) -> Batch:
-        """Views of the filled part of the storage (obs, act, rew, next_obs, done)."""
+        """Views of the filled part of the storage (obs, act, rew, next_obs, done, costs)."""
         return self._fields(self.data[: self.size])
 
-    def add_batch(self, obs, act, rew, next_obs, done) -> None:
-        """Append n transitions at once (numpy arrays or tensors; rew/done of shape (n,))."""
-        parts = [obs, act, rew, next_obs, done]
+    def add_batch(self, obs, act, rew, next_obs, done, costs=None) -> None:
+        """Append n transitions at once (numpy arrays or tensors; rew/done of shape (n,),
+        ``costs`` (n, n_costs): required exactly when the buffer has ``n_costs > 0``)."""
+        if (costs is None) != (self.n_costs == 0):
+            raise ValueError(f"ReplayBuffer with n_costs = {self.n_costs} "
+                             f"{'needs' if self.n_costs else 'takes no'} costs")
+        parts = [obs, act, rew, next_obs, done] + ([costs] if self.n_costs else [])
         parts = [torch.as_tensor(p, dtype=self.data.dtype, device=self.device) for p in parts]
         n = parts[0].shape[0]
         widths = [c.stop - c.start for c in self._cols]
@@ -425,13 +486,19 @@ class ReplayBuffer:
 
     def state_dict(self) -> dict[str, Any]:
         return {"data": self.data[: self.size].clone(), "pos": self.pos, "size": self.size,
-                "capacity": self.capacity, "obs_dim": self.obs_dim, "act_dim": self.act_dim}
+                "capacity": self.capacity, "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "n_costs": self.n_costs}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for key in ("capacity", "obs_dim", "act_dim"):
-            if state[key] != getattr(self, key):
-                raise ValueError(f"ReplayBuffer {key} mismatch: {state[key]} != "
+        """Restore :meth:`state_dict`; a buffer saved before ``n_costs`` existed has none."""
+        for key in ("capacity", "obs_dim", "act_dim", "n_costs"):
+            saved = state.get(key, 0) if key == "n_costs" else state[key]
+            if saved != getattr(self, key):
+                raise ValueError(f"ReplayBuffer {key} mismatch: {saved} (saved) != "
                                  f"{getattr(self, key)}")
+        if state["data"].shape[1:] != self.data.shape[1:]:
+            raise ValueError(f"ReplayBuffer row width mismatch: {tuple(state['data'].shape[1:])}"
+                             f" (saved) != {tuple(self.data.shape[1:])}")
         self.data.zero_()
         self.data[: state["size"]] = state["data"].to(self.device)
         self.pos, self.size = int(state["pos"]), int(state["size"])
@@ -457,8 +524,11 @@ class SAC:
 
         self.actor = Actor(obs_dim, act_dim, cfg.actor_hidden, cfg.log_std_min,
                            cfg.log_std_max, init_gen).to(self.device)
-        self.critic1 = Critic(obs_dim, act_dim, cfg.critic1_hidden, init_gen).to(self.device)
-        self.critic2 = Critic(obs_dim, act_dim, cfg.critic2_hidden, init_gen).to(self.device)
+        n_out = cfg.n_costs if cfg.critic_heads == "costs" else 1
+        self.critic1 = Critic(obs_dim, act_dim, cfg.critic1_hidden, init_gen, n_out,
+                              cfg.critic_layernorm).to(self.device)
+        self.critic2 = Critic(obs_dim, act_dim, cfg.critic2_hidden, init_gen, n_out,
+                              cfg.critic_layernorm).to(self.device)
         self.critic_params = [*self.critic1.parameters(), *self.critic2.parameters()]
         self.actor_params = list(self.actor.parameters())
 
@@ -525,6 +595,24 @@ class SAC:
         if not math.isfinite(loss.item()):  # the one sync the guard needs
             raise NonFiniteLossError(name, self.n_updates, stepped)
 
+    def critic_values(self, out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(Q, predicted costs) of a critic's raw output: (out, None) with one head, else
+        c = softplus(out) and Q = -log(sum_i c_i + cost_eps) (``critic_heads = "costs"``)."""
+        if self.config.critic_heads == "total":
+            return out, None
+        c = F.softplus(out)
+        return torch.log(c.sum(-1, keepdim=True).add_(self.config.cost_eps)).neg_(), c
+
+    @torch.no_grad()
+    def q_values(self, obs, act) -> tuple[np.ndarray, np.ndarray]:
+        """The twin critics' Q(s, a), each of shape (n,), for arrays obs (n, obs_dim) and
+        act (n, act_dim) (a diagnostic)."""
+        o = torch.as_tensor(np.asarray(obs), dtype=torch.float32, device=self.device)
+        a = torch.as_tensor(np.asarray(act), dtype=torch.float32, device=self.device)
+        sa = torch.cat([o.reshape(-1, self.obs_dim), a.reshape(-1, self.act_dim)], dim=-1)
+        return tuple(self.critic_values(c(sa))[0][:, 0].cpu().numpy()
+                     for c in (self.critic1, self.critic2))
+
     def update(self, batch: Batch | Sequence[torch.Tensor], return_info: bool = True
                ) -> dict[str, float] | None:
         """One gradient step of critics, actor and temperature; floats only if return_info.
@@ -535,9 +623,14 @@ class SAC:
         Temperature: minimise E[-log alpha (log pi(a|s) + target_entropy)], whose gradient
         in log alpha is -(E[log pi] + target_entropy), from the actor step's own log pi.
         """
-        obs, act, rew, next_obs, done = batch
+        obs, act, rew, next_obs, done = batch[:5]
+        costs = batch[5] if len(batch) > 5 else None
         rew, done = rew.reshape(-1, 1), done.reshape(-1, 1)  # (B,) would broadcast to (B, B)
         alpha, cfg = self.alpha, self.config
+        by_costs = cfg.critic_heads == "costs"
+        if by_costs and (costs is None or costs.shape[-1] != cfg.n_costs):
+            raise ValueError(f"critic_heads='costs' needs a batch with {cfg.n_costs} costs per "
+                             f"transition (ReplayBuffer(..., n_costs={cfg.n_costs}))")
 
         # --- critics
         if cfg.gamma == 0.0:
@@ -548,11 +641,18 @@ class SAC:
                 q1_t, q2_t = self.targets if self.targets is not None else (self.critic1,
                                                                             self.critic2)
                 next_sa = torch.cat([next_obs, next_a], dim=-1)
-                soft_v = torch.min(q1_t(next_sa), q2_t(next_sa)) - alpha * next_logp
+                soft_v = (torch.min(self.critic_values(q1_t(next_sa))[0],
+                                    self.critic_values(q2_t(next_sa))[0]) - alpha * next_logp)
                 y = rew + cfg.gamma * (1.0 - done) * soft_v
         sa = torch.cat([obs, act], dim=-1)
-        q1, q2 = self.critic1(sa), self.critic2(sa)
+        (q1, c1), (q2, c2) = self.critic_values(self.critic1(sa)), self.critic_values(
+            self.critic2(sa))
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
+        if by_costs and cfg.critic_cost_weight > 0:
+            e = cfg.critic_cost_eps
+            log_c = torch.log(costs.clamp(min=0.0) + e)
+            critic_loss = critic_loss + cfg.critic_cost_weight * (
+                F.mse_loss(torch.log(c1 + e), log_c) + F.mse_loss(torch.log(c2 + e), log_c))
         self._check(critic_loss, "critic_loss")
         self.critic_flat.grad.zero_()  # in place: the parameters' grads are views of it
         critic_loss.backward()
@@ -562,7 +662,8 @@ class SAC:
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
         with _frozen(self.critic_params):  # the graph then carries no critic weight grads
-            q1_pi, q2_pi = self.critic1(sa_pi), self.critic2(sa_pi)
+            q1_pi = self.critic_values(self.critic1(sa_pi))[0]
+            q2_pi = self.critic_values(self.critic2(sa_pi))[0]
             q_pi = (torch.min(q1_pi, q2_pi) if cfg.actor_q == "min"
                     else torch.add(q1_pi, q2_pi).mul_(0.5))
         actor_loss = (alpha * logp - q_pi).mean()

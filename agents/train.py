@@ -52,7 +52,7 @@ from eyesim.atomic import write_atomic
 from eyesim.env import ACT_DIM, OBS_DIM, SaccadeConfig, SaccadeVectorEnv
 from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
-from eyesim.reward import RewardWeights
+from eyesim.reward import COST_NAMES, RewardWeights
 
 TRAIN_KEYS = {
     "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
@@ -221,6 +221,12 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
                           f"{train['reward_transform']!r}")
     if train["reward_transform"] == "log" and train["reward_eps"] <= 0:
         raise ConfigError("train.reward_eps must be > 0 with reward_transform=log")
+    if sac_cfg.critic_heads == "costs":
+        if train["reward_transform"] != "log":
+            raise ConfigError("agent.critic_heads=costs predicts -log(sum of the costs + eps): "
+                              "it needs train.reward_transform=log")
+        sac_cfg.cost_eps = float(train["reward_eps"])  # the critic's transform is the target's
+        sac_cfg.n_costs = len(COST_NAMES)
     return env_cfg, sac_cfg, train
 
 
@@ -274,6 +280,20 @@ def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
     if train["reward_transform"] == "log":
         return -np.log(np.maximum(-reward, 0.0) + float(train["reward_eps"]))
     return reward
+
+
+def weighted_costs(info: dict, reward: np.ndarray, env_cfg: SaccadeConfig) -> np.ndarray:
+    """(n, 5) lambda_i C_i of eq. 7 per saccade (``agent.critic_heads=costs``), summing to -R.
+
+    A diverged saccade (reward = -divergence_penalty, its costs undefined) puts the whole
+    penalty on the accuracy cost, so the sum is still the penalty the critic target sees.
+    """
+    w = env_cfg.weights.as_array()
+    c = np.stack([np.asarray(info[f"cost_{k}"], float) for k in COST_NAMES], axis=1) * w
+    bad = np.asarray(info["diverged"], bool) | ~np.all(np.isfinite(c), axis=1)
+    c[bad] = 0.0
+    c[bad, 0] = -np.asarray(reward, float)[bad]
+    return c
 
 
 # ---------------------------------------------------------------------------- checkpoints
@@ -334,7 +354,8 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     except ValueError as exc:  # what only the model knows (its time step)
         raise ConfigError(_env_message(exc)) from exc
     agent = SAC(OBS_DIM, ACT_DIM, sac_cfg)
-    buffer = ReplayBuffer(int(tr["buffer_size"]), OBS_DIM, ACT_DIM)
+    n_costs = sac_cfg.n_costs if sac_cfg.critic_heads == "costs" else 0
+    buffer = ReplayBuffer(int(tr["buffer_size"]), OBS_DIM, ACT_DIM, n_costs=n_costs)
     explore = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     obs, _ = env.reset(seed=seed)
     state = {"episodes": 0, "updates": 0, "wall_s": 0.0, "rows": [], "snapshots": [],
@@ -445,7 +466,8 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
             next_obs, rew, _, _, info = env.step(action)
         t = timed("simulate", t)
         buffer.add_batch(obs, action, critic_target(rew, tr), info["final_obs"],
-                         np.ones(env.num_envs))
+                         np.ones(env.num_envs),
+                         weighted_costs(info, rew, env_cfg) if n_costs else None)
         obs = next_obs
         state["episodes"] += env.num_envs
         t = timed("buffer", t)

@@ -18,12 +18,18 @@ need to reach the targets of the issue (gap <= 0.03, C in 6-15 deg, accuracy <= 
 ``n/a`` if a seed never does) and the ratio of the paper's 300,000 episodes to them.
 
     python -m bench.learning [--presets default,paper] [--seeds 0,1,2] [--n-random 24]
+        [--label NAME] [--out DIR] [HYDRA OVERRIDES ...]
+
+Extra Hydra overrides (e.g. ``agent.critic_heads=costs``) apply to every run; ``--label``
+names such a variant in the rows and the output files (``learning_<label>.csv``), and the
+optimum of the yardstick is kept in ``<out>/optimum_<n>_<budget>.npy`` for later runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -69,13 +75,31 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
 
 
+def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_opt) -> dict:
+    """The critics' view (min of the twins) against the truth, -log(cost + 0.01), at the
+    policy's actions and at the optimum's, averaged over the yardstick: whether the critic
+    rates the optimum above the policy, as it should."""
+    obs = stick.observation(task)
+    a_pol = agent.act(obs, deterministic=True)
+    r_pol = stick.step(task, a_pol).reward
+
+    def true(r):
+        return float(np.mean(-np.log(np.maximum(-r, 0.0) + 0.01)))
+
+    q = {name: float(np.mean(np.minimum(*agent.q_values(obs, a))))
+         for name, a in (("pol", a_pol), ("opt", a_opt))}
+    return {"q_pol": q["pol"], "true_pol": true(r_pol), "q_opt": q["opt"],
+            "true_opt": true(r_opt)}
+
+
 def reached(row: dict) -> bool:
     lo, hi = TARGETS["c_deg"]
     return (row["gap"] <= TARGETS["gap"] and row["accuracy_deg"] <= TARGETS["accuracy_deg"]
             and lo <= row["c_deg"] <= hi)
 
 
-def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt) -> list[dict]:
+def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, a_opt,
+            label: str | None = None) -> list[dict]:
     from hydra import compose, initialize_config_dir
 
     from agents.train import CONF_DIR, train
@@ -88,11 +112,14 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt) -> list[
 
     def on_eval(agent, task, row):
         m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt)
-        rows.append({"preset": preset, "seed": seed, "episodes": row["episodes"],
-                     "wall_s": row["wall_s"], **m})
+        m.update(critic_check(agent, task, stick, r_opt, a_opt))
+        rows.append({"preset": label or preset, "seed": seed, "episodes": row["episodes"],
+                     "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg, tmp, on_eval=on_eval)
+        summary = json.loads((Path(tmp) / "train_summary.json").read_text())
+    rows[-1]["profile_s"] = round(sum(summary["profile_s"].values()), 1)
     return rows
 
 
@@ -141,43 +168,62 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
     ap.add_argument("--keep", action="store_true",
                     help="keep the rows of an existing learning.csv and skip their runs")
+    ap.add_argument("--label", default=None,
+                    help="name of this variant in the rows and output files (with overrides)")
+    ap.add_argument("--out", type=Path, default=OUT, help="output folder")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     args = ap.parse_args()
-    OUT.mkdir(exist_ok=True)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"learning_{args.label}" if args.label else "learning"
+    csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
     task = SaccadeTask(SaccadeConfig())
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
-    starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
-    optima = optimal.optimise_many(task, starts, optimal.CMAConfig(budget=args.budget),
-                                   seeds=[[0, i] for i in range(len(stick))])
-    r_opt = np.array([o.reward for o in optima])
+    cache = out / f"optimum_{args.n_random}_{args.budget}.npz"
+    if cache.is_file():
+        with np.load(cache) as z:
+            r_opt, a_opt = z["reward"], z["action"]
+    else:
+        starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
+        optima = optimal.optimise_many(task, starts, optimal.CMAConfig(budget=args.budget),
+                                       seeds=[[0, i] for i in range(len(stick))])
+        r_opt = np.array([o.reward for o in optima])
+        a_opt = np.array([o.action for o in optima])
+        np.savez(cache, reward=r_opt, action=a_opt)
     print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f} "
           f"({time.perf_counter() - t0:.0f} s)")
     rows = []
-    if args.keep and (OUT / "learning.csv").is_file():
-        with open(OUT / "learning.csv") as fh:
+    if args.keep and csv_path.is_file():
+        with open(csv_path) as fh:
             rows = [{k: (v if k == "preset" else float(v)) for k, v in r.items()}
                     for r in csv.DictReader(fh)]
         for r in rows:
             r["seed"] = int(r["seed"])
     done = {(r["preset"], r["seed"]) for r in rows}
-    for preset in args.presets.split(","):
+    names = {p: (f"{p}+{args.label}" if args.label else p) for p in args.presets.split(",")}
+    for preset, name in names.items():
         for seed in (int(s) for s in args.seeds.split(",")):
-            if (preset, seed) in done:
+            if (name, seed) in done:
                 continue
-            rows += run_one(preset, seed, args.overrides, stick, r_opt)
+            rows += run_one(preset, seed, args.overrides, stick, r_opt, a_opt,
+                            name if args.label else None)
             last = rows[-1]
-            print(f"{preset} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s  "
-                  f"gap {last['gap']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
-                  f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s", flush=True)
-            with open(OUT / "learning.csv", "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan")
+            print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
+                  f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f}  "
+                  f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
+                  f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
+                  f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
+                  f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum", flush=True)
+            with open(csv_path, "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan",
+                                   extrasaction="ignore")
                 w.writeheader()
                 w.writerows(rows)
-            plot(rows, OUT / "learning.png")
+            plot(rows, png_path)
     print(f"\n{'preset':8s} {'final gap':>16s} {'episodes to targets':>22s} "
           f"{'seconds':>10s} {'x fewer than 300k':>18s}")
-    for preset in args.presets.split(","):
+    for preset in names.values():
         seeds = sorted({r["seed"] for r in rows if r["preset"] == preset})
         need_ep, need_s, gaps = [], [], []
         for s in seeds:
@@ -193,8 +239,7 @@ def main() -> None:
               f"{ep if np.isfinite(ep) else 'n/a':>22} {sec if np.isfinite(sec) else 'n/a':>10} "
               f"{ratio:>18s}")
     print(f"(episodes/seconds: the slowest seed's first evaluation meeting every target; "
-          f"ratio = {PAPER_EPISODES:,} / that)\nwrote {OUT / 'learning.csv'}, "
-          f"{OUT / 'learning.png'}")
+          f"ratio = {PAPER_EPISODES:,} / that)\nwrote {csv_path}, {png_path}")
 
 
 if __name__ == "__main__":

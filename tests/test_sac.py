@@ -577,3 +577,128 @@ def test_actor_q_mean_ascends_the_average_of_the_twin_critics():
         assert info["q_pi_mean"] == pytest.approx(want.mean().item(), rel=1e-5)
         losses[mode] = info["actor_loss"]
     assert losses["min"] != losses["mean"]
+
+
+# ----------------------------------------------------------------------------- cost heads
+
+
+def cost_bandit(obs, act):
+    """Three non-negative costs of a contextual bandit, as in the saccade's reward: a large
+    one that depends on the state only (the force at the goal), a small one that depends on
+    the action (the duration), and a tiny one on another action dimension (the energy)."""
+    big = 0.4 + 0.3 * obs[:, 0]
+    small = 0.05 * (act[:, 0] - 0.5 * obs[:, 1]) ** 2
+    tiny = 0.004 * (1.0 + act[:, 1])
+    return np.stack([big, small, tiny], axis=1)
+
+
+def cost_buffer(n, seed, n_costs=3, obs_dim=2, act_dim=2):
+    rng = np.random.default_rng(seed)
+    obs = rng.uniform(-1, 1, (n, obs_dim)).astype(np.float32)
+    act = rng.uniform(-1, 1, (n, act_dim)).astype(np.float32)
+    costs = cost_bandit(obs, act)[:, :n_costs]
+    buf = ReplayBuffer(n, obs_dim, act_dim, n_costs=n_costs)
+    buf.add_batch(obs, act, -np.log(costs.sum(1) + 0.01), obs, np.ones(n), costs)
+    return buf
+
+
+def test_cost_heads_critic_learns_each_cost_and_their_transformed_sum():
+    """critic_heads=costs: each twin critic's softplus heads regress the per-saccade costs,
+    and its Q is -log(sum + cost_eps), the critic target of the total."""
+    agent = SAC(2, 2, SACConfig(seed=2, critic_heads="costs", n_costs=3, cost_eps=0.01))
+    buf = cost_buffer(20_000, 0)
+    for _ in range(2500):
+        agent.update(buf.sample(256, agent.generator), return_info=False)
+    rng = np.random.default_rng(9)
+    obs = rng.uniform(-0.9, 0.9, (1000, 2)).astype(np.float32)
+    act = rng.uniform(-0.9, 0.9, (1000, 2)).astype(np.float32)
+    true = cost_bandit(obs, act)
+    with torch.no_grad():
+        sa = torch.cat([torch.as_tensor(obs), torch.as_tensor(act)], 1)
+        for critic in (agent.critic1, agent.critic2):
+            q, c = agent.critic_values(critic(sa))
+            c = c.numpy()
+            assert c.shape == (1000, 3) and np.all(c >= 0)
+            np.testing.assert_allclose(q[:, 0].numpy(), -np.log(c.sum(1) + 0.01), rtol=1e-5)
+            for i, scale in enumerate((0.7, 0.1, 0.008)):  # each within 5 % of its own range
+                err = np.abs(c[:, i] - true[:, i]).mean()
+                assert err < 0.05 * scale, (i, err)
+    q1, q2 = agent.q_values(obs, act)
+    target = -np.log(true.sum(1) + 0.01)
+    assert np.abs(q1 - target).mean() < 0.02 and np.abs(q2 - target).mean() < 0.02
+    # the small cost's action dependence is resolved under the big cost's state variance
+    a_opt = np.stack([0.5 * obs[:, 1], -np.ones(1000)], 1).astype(np.float32)
+    q_opt = np.minimum(*agent.q_values(obs, np.clip(a_opt, -0.9, 0.9)))
+    assert np.mean(q_opt > np.minimum(q1, q2)) > 0.9
+
+
+def test_cost_heads_need_costs_in_the_batch():
+    agent = SAC(OBS, ACT, SACConfig(seed=0, critic_heads="costs"))
+    with pytest.raises(ValueError, match="costs"):
+        agent.update(random_buffer(300).sample(64, agent.generator))
+    with pytest.raises(ValueError, match="n_costs"):
+        ReplayBuffer(10, 2, 2, n_costs=3).add_batch(
+            np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 2)), np.ones(2))
+    with pytest.raises(ValueError, match="n_costs"):
+        ReplayBuffer(10, 2, 2).add_batch(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2),
+                                         np.zeros((2, 2)), np.ones(2), np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("heads,layernorm", [("costs", False), ("costs", True),
+                                             ("total", True)])
+def test_cost_heads_and_layernorm_checkpoint_round_trip_is_exact(heads, layernorm):
+    cfg = dict(critic_heads=heads, n_costs=3, critic_layernorm=layernorm)
+    buf = cost_buffer(2000, 1)
+    if heads == "total":  # the same transitions without their costs
+        f, buf = buf.fields, ReplayBuffer(2000, 2, 2)
+        buf.add_batch(f.obs, f.act, f.rew, f.next_obs, f.done)
+    agent = SAC(2, 2, SACConfig(seed=7, **cfg))
+    train(agent, buf, 20)
+    blob = io.BytesIO()
+    torch.save({"agent": agent.state_dict(), "buffer": buf.state_dict()}, blob)
+    blob.seek(0)
+    saved = torch.load(blob, weights_only=False)
+    restored = SAC(2, 2, SACConfig(seed=123, **cfg))
+    restored.load_state_dict(saved["agent"])
+    buf2 = ReplayBuffer(buf.capacity, 2, 2, n_costs=buf.n_costs)
+    buf2.load_state_dict(saved["buffer"])
+    assert torch.equal(buf2.data, buf.data)
+    for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
+        assert a == b
+    assert train(SAC.from_state_dict(agent.state_dict()), buf, 1) == train(agent, buf, 1)
+
+
+def test_buffer_saved_without_costs_loads_as_before_and_refuses_a_cost_buffer():
+    buf = ReplayBuffer(50, 2, 2)
+    buf.add_batch(np.ones((5, 2)), np.ones((5, 2)), np.arange(5.0), np.ones((5, 2)), np.ones(5))
+    old = buf.state_dict()
+    del old["n_costs"]  # as written before cost heads existed
+    same = ReplayBuffer(50, 2, 2)
+    same.load_state_dict(old)
+    assert torch.equal(same.data, buf.data)
+    with pytest.raises(ValueError, match="n_costs mismatch: 0 \\(saved\\) != 5"):
+        ReplayBuffer(50, 2, 2, n_costs=5).load_state_dict(old)
+
+
+def test_critic_layernorm_matches_torch_layer_norm():
+    agent = SAC(3, 2, SACConfig(seed=4, critic_layernorm=True, critic1_hidden=(16, 8)))
+    net = agent.critic1.net
+    x = torch.randn(5, 5)
+    h = x
+    for i, (w, b) in enumerate(net._layers[:-1]):
+        ln = torch.nn.LayerNorm(w.shape[1])
+        with torch.no_grad():
+            ln.weight.copy_(net.norm_gains[i])
+            ln.bias.copy_(net.norm_biases[i])
+        h = torch.relu(ln(h @ w + b))
+    w, b = net._layers[-1]
+    torch.testing.assert_close(net(x), h @ w + b)
+    assert len(agent.actor.net.norm_gains) == 0  # the actor has none
+
+
+@pytest.mark.parametrize("field,value", [("critic_heads", "each"), ("n_costs", 0),
+                                         ("cost_eps", 0.0), ("critic_cost_eps", -1.0),
+                                         ("critic_cost_weight", float("nan"))])
+def test_bad_cost_head_config_raises_naming_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        SACConfig(**{field: value})

@@ -16,3 +16,8 @@ log_std_min: -5.0
 log_std_max: 2.0
 use_target_networks: null   # null = only when gamma > 0
 actor_q: min             # actor ascends the "min" of the twin critics (paper) or their "mean"
+critic_heads: total      # "total": each critic predicts the log-cost target; "costs": the five
+                         # weighted costs of eq. 7 (softplus heads), Q = -log(sum + train.reward_eps)
+critic_cost_weight: 1.0  # critic_heads=costs: weight of the per-cost loss on log(c + critic_cost_eps)
+critic_cost_eps: 0.002   # critic_heads=costs: offset of that per-cost log (cost units of eq. 7)
+critic_layernorm: false  # layer normalisation before each hidden ReLU of the critics
