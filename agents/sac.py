@@ -414,14 +414,24 @@ class Critic(nn.Module):
 
 
 class Batch(NamedTuple):
-    """A minibatch of transitions; rew and done have shape (B, 1); costs (B, n_costs) or None."""
+    """A minibatch of transitions; rew and done have shape (B, 1)."""
 
     obs: torch.Tensor
     act: torch.Tensor
     rew: torch.Tensor
     next_obs: torch.Tensor
     done: torch.Tensor
-    costs: torch.Tensor | None = None
+
+
+class CostBatch(NamedTuple):
+    """A :class:`Batch` with the transitions' weighted costs, shape (B, n_costs), last."""
+
+    obs: torch.Tensor
+    act: torch.Tensor
+    rew: torch.Tensor
+    next_obs: torch.Tensor
+    done: torch.Tensor
+    costs: torch.Tensor
 
 
 class ReplayBuffer:
@@ -451,11 +461,11 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def _fields(self, rows: torch.Tensor) -> Batch:
-        return Batch(*(rows[:, c] for c in self._cols))
+    def _fields(self, rows: torch.Tensor) -> Batch | CostBatch:
+        return (CostBatch if self.n_costs else Batch)(*(rows[:, c] for c in self._cols))
 
     @property
-    def fields(self) -> Batch:
+    def fields(self) -> Batch | CostBatch:
         """Views of the filled part of the storage (obs, act, rew, next_obs, done, costs)."""
         return self._fields(self.data[: self.size])
 
@@ -477,7 +487,8 @@ class ReplayBuffer:
         self.pos = (self.pos + k) % self.capacity
         self.size = min(self.size + k, self.capacity)
 
-    def sample(self, batch_size: int, generator: torch.Generator | None = None) -> Batch:
+    def sample(self, batch_size: int, generator: torch.Generator | None = None
+               ) -> Batch | CostBatch:
         """Uniform minibatch (with replacement) drawn with ``generator``."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty ReplayBuffer")
@@ -613,12 +624,15 @@ class SAC:
         return tuple(self.critic_values(c(sa))[0][:, 0].cpu().numpy()
                      for c in (self.critic1, self.critic2))
 
-    def update(self, batch: Batch | Sequence[torch.Tensor], return_info: bool = True
+    def update(self, batch: Batch | CostBatch | Sequence[torch.Tensor], return_info: bool = True
                ) -> dict[str, float] | None:
         """One gradient step of critics, actor and temperature; floats only if return_info.
 
         Critics: minimise sum_k E[(Q_k(s, a) - y)^2], y = r (gamma = 0) or
         y = r + gamma (1 - d) [min_k Q'_k(s', a') - alpha log pi(a'|s')], a' ~ pi(s').
+        With ``critic_heads = "costs"`` (the batch's sixth field holds the costs c),
+        Q_k = -log(sum_i c_k,i(s, a) + cost_eps), plus ``critic_cost_weight`` times
+        sum_k E[mean_i (log(c_k,i + e) - log(c_i + e))^2], e = ``critic_cost_eps``.
         Actor: minimise E[alpha log pi(a|s) - min_k Q_k(s, a)], a ~ pi(s) reparameterised.
         Temperature: minimise E[-log alpha (log pi(a|s) + target_entropy)], whose gradient
         in log alpha is -(E[log pi] + target_entropy), from the actor step's own log pi.
