@@ -282,14 +282,14 @@ def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
     return reward
 
 
-def weighted_costs(info: dict, reward: np.ndarray, env_cfg: SaccadeConfig) -> np.ndarray:
+def weighted_costs(info: dict, reward: np.ndarray, reward_fn: Reward) -> np.ndarray:
     """(n, K) w_i C_i of eq. 7 per saccade, one column per reward term (the paper's five, then
     ``reward.extra``'s; ``agent.critic_heads=costs``), summing to -R.
 
     A diverged saccade (reward = -divergence_penalty, its costs undefined) puts the whole
     penalty on the accuracy cost, so the sum is still the penalty the critic target sees.
     """
-    terms = Reward.from_weights(env_cfg.weights).weights
+    terms = reward_fn.weights  # the env task's reward: its terms and weights
     w = np.array(list(terms.values()))
     c = np.stack([np.asarray(info[f"cost_{k}"], float) for k in terms], axis=1) * w
     bad = np.asarray(info["diverged"], bool) | ~np.all(np.isfinite(c), axis=1)
@@ -465,7 +465,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
         t = timed("simulate", t)
         buffer.add_batch(obs, action, critic_target(rew, tr), info["final_obs"],
                          np.ones(env.num_envs),
-                         weighted_costs(info, rew, env_cfg) if n_costs else None)
+                         weighted_costs(info, rew, env.task.reward) if n_costs else None)
         obs = next_obs
         state["episodes"] += env.num_envs
         t = timed("buffer", t)

@@ -212,8 +212,7 @@ class SaccadeTask:
             c = self._log
             x[:, c] = self._lo[c] * (self._hi[c] / self._lo[c]) ** frac[:, c]
         x = x.reshape(-1, self.n_motors, 3)[:, self._motor_to_act]  # (N, motor, (B, D, k))
-        D = x[..., 1] + self.primary_deg if self.primary_deg.any() else x[..., 1]
-        params = {"B": x[..., 0], "D": D, "k": x[..., 2]}
+        params = {"B": x[..., 0], "D": x[..., 1] + self.primary_deg, "k": x[..., 2]}
         return params, n_clipped
 
     def params_to_action(self, B, D_deg, k) -> np.ndarray:
@@ -309,9 +308,7 @@ class SaccadeTask:
         """State of eq. 1, scaled: (N, 3 + M + 2) float32 (motors relative to primary)."""
         cfg = self.config
         rot = np.degrees(rotations.quat_to_rotvec(quat0)) / cfg.obs_scale_rot_deg
-        u0 = np.asarray(u0_deg)
-        if self.primary_deg.any():
-            u0 = u0 - self.primary_deg
+        u0 = np.asarray(u0_deg) - self.primary_deg
         mot = u0[:, self._act_to_motor] / cfg.obs_scale_motor_deg
         goal = np.asarray(goal_deg) / cfg.obs_scale_goal_deg
         obs = np.concatenate([rot, mot, goal], axis=1)
@@ -334,10 +331,6 @@ def equilibrium_quat(
     u = np.repeat(np.radians(u_deg)[:, None], steps + 1, axis=1)
     traj = rollout.simulate(u, np.tile([1.0, 0, 0, 0], (len(u_deg), 1)))
     return traj.quat[:, -1]
-
-
-#: Goal draws per saccade before a goal sampler gives up (:data:`eyesim.goals.GOAL_DRAWS`).
-GOAL_DRAWS = goals.GOAL_DRAWS
 
 
 class SaccadeBatch:
@@ -453,7 +446,7 @@ class SaccadeBatch:
         away = np.any(np.abs(end) > lim, axis=1)
         # a slow pulse-step may leave a motor far beyond D (e.g. opposed vertical motors,
         # which only twist the eye): keep motor states, and so the observation, bounded
-        off = self.u_deg - self.task.primary_deg if self.task.primary_deg.any() else self.u_deg
+        off = self.u_deg - self.task.primary_deg
         away |= np.any(np.abs(off) > self.config.motor_reset_limit_deg, axis=1)
         self.to_primary(res.diverged | away)
         return res

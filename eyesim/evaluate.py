@@ -100,11 +100,19 @@ def set_figures(res: SaccadeResult, threshold_deg_s: float = 30.0,
     Returns (figures for JSON, per-saccade arrays for plotting); diverged saccades are left
     out of the fits (``table1_row`` counts them).
     """
-    traj, met = res.trajectory, res.metrics
+    return trajectory_figures(res.trajectory, res.metrics, res.costs["energy"], res.diverged,
+                              threshold_deg_s, skew_small_max_deg, skew_large_min_deg)
+
+
+def trajectory_figures(traj, met: dict, energy, diverged, threshold_deg_s: float = 30.0,
+                       skew_small_max_deg: float = 10.0,
+                       skew_large_min_deg: float = 50.0) -> tuple[dict, dict]:
+    """:func:`set_figures` of saccades given as their trajectory, metrics
+    (:func:`eyesim.metrics.saccade_metrics`), energy costs and divergence flags."""
     row = analysis.table1_row(met["accuracy_error_deg"], met["settling_time_s"],
-                              met["overshoot_pct"], res.costs["energy"], traj)
+                              met["overshoot_pct"], energy, traj)
     row["energy_unit"] = ENERGY_UNIT
-    keep = ~np.asarray(res.diverged, bool)
+    keep = ~np.asarray(diverged, bool)
     row["movement_duration_s"] = analysis._nanmean(met["movement_duration_s"][keep])
     slack = np.asarray(met["slack_time_s"])[keep]
     row["slack"] = {"fraction": float(np.mean(slack > 0)) if slack.size else float("nan"),

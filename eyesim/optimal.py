@@ -39,7 +39,7 @@ import numpy as np
 from eyesim import analysis, numfmt, report, testsets
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeResult, SaccadeTask
-from eyesim.evaluate import set_figures
+from eyesim.evaluate import trajectory_figures
 from eyesim.jsonio import jsonable
 from eyesim.reward import COST_NAMES
 from eyesim.trajectory import Trajectory
@@ -592,10 +592,8 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
         # the human-likeness score S (README) of these saccades, as evaluate computes it
         energy = np.concatenate([c._costs()["optimum" if who == "optimum" else "policy"]
                                  ["energy"] for c in (comp, fig11)])
-        res = SaccadeResult(trajectory=traj, reward=np.zeros(traj.n), costs={"energy": energy},
-                            metrics=met, params={}, goal_deg=np.zeros((traj.n, 2)),
-                            n_clipped=np.zeros(traj.n, int), diverged=traj.diverged)
-        figures, _ = set_figures(res, task.config.weights.duration_threshold_deg_s)
+        figures, _ = trajectory_figures(traj, met, energy, traj.diverged,
+                                        task.config.weights.duration_threshold_deg_s)
         props["human_likeness"] = analysis.human_likeness(jsonable(figures),
                                                           props["cross_coupling"])
         out[who] = props

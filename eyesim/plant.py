@@ -43,7 +43,8 @@ def model_file(plant: str) -> Path:
 
 #: Prefix of the MJCF ``<custom>`` entries that describe the plant (:class:`PlantDescription`).
 PREFIX = "eyesim:"
-MOTOR_KINDS = ("rotary", "linear")
+#: The motor kinds of a ``eyesim:motor:NAME`` text and the words its data holds.
+MOTOR_WORDS = {"rotary": 5, "linear": 6}  # BODY KIND AX AY AZ [GAIN]
 _IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
@@ -129,7 +130,7 @@ class PlantDescription:
         motors_raw = []
         for name, data in motor_texts:
             words = data.split()
-            n_expected = {"rotary": 5, "linear": 6}.get(words[1] if len(words) > 1 else "", 0)
+            n_expected = MOTOR_WORDS.get(words[1] if len(words) > 1 else "", 0)
             if len(words) != n_expected or not n_expected:
                 problems.append(f"motor {name!r}: data must be 'BODY rotary AX AY AZ' or "
                                 f"'BODY linear DX DY DZ GAIN', got {data!r}")
