@@ -29,6 +29,11 @@ ALLOWED_ON_RESUME = ("resume", "train.episodes", "train.progress", "train.torch_
 #: What a training checkpoint holds (agents.train).
 TRAIN_PARTS = ("agent", "buffer", "chains", "explore", "obs", "state", "config")
 _ABSENT = object()
+#: Config keys added after runs were made, with the value that means what their absence meant:
+#: a checkpoint written before a key existed resumes under this value.
+ADDED_KEYS = {"train.explore_fraction": 0.0, "train.explore_std": 0.3,
+              "train.explore_std_final": 0.3, "agent.critic_fourier": 0,
+              "agent.critic_fourier_scale": 1.0}
 
 
 class CheckpointError(ValueError):
@@ -113,7 +118,7 @@ def resume_changes(stored: dict, new: dict) -> list[tuple[str, Any, Any]]:
     a, b = _flatten(stored), _flatten(new)
     changes = []
     for key in sorted(set(a) | set(b)):
-        old, now = a.get(key, _ABSENT), b.get(key, _ABSENT)
+        old, now = (d.get(key, ADDED_KEYS.get(key, _ABSENT)) for d in (a, b))
         if allowed_on_resume(key) or key == "hydra" or key.startswith("hydra."):
             continue
         same = old == now and type(old) is type(now) or (

@@ -39,6 +39,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from agents.checkpoint import (
+    ADDED_KEYS,
     CheckpointError,
     allowed_summary,
     format_changes,
@@ -58,7 +59,7 @@ TRAIN_KEYS = {
     "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
     "buffer_size", "reward_transform", "reward_eps", "eval_every", "eval_chains",
     "eval_saccades", "snapshot_fractions", "torch_threads", "progress", "lr_final_fraction",
-    "overlap",
+    "overlap", "explore_fraction", "explore_std", "explore_std_final",
 }
 METRIC_FIELDS = [
     "episodes", "updates", "wall_s", "reward", "cost_accuracy", "cost_energy", "cost_duration",
@@ -204,8 +205,15 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
         train[key] = _integer(train[key], f"train.{key}", 1)
     for key in ("random_episodes", "learning_starts"):
         train[key] = _integer(train[key], f"train.{key}", 0)
-    for key in ("updates_per_saccade", "reward_eps"):
+    for key, value in ADDED_KEYS.items():  # a config written before the key existed
+        if key.startswith("train."):
+            train.setdefault(key.removeprefix("train."), value)
+    for key in ("updates_per_saccade", "reward_eps", "explore_std", "explore_std_final"):
         train[key] = _real(train[key], f"train.{key}", 0.0)
+    frac = _real(train["explore_fraction"], "train.explore_fraction")
+    if not 0.0 <= frac <= 1.0:
+        raise ConfigError(f"train.explore_fraction must be in [0, 1], got {frac}")
+    train["explore_fraction"] = frac
     lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
     if not 0.0 < lr_final <= 1.0:
         raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")
@@ -453,6 +461,13 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
             action = explore.uniform(-1.0, 1.0, size=(env.num_envs, act_dim))
         else:
             action = agent.act(obs)
+            n_wide = int(round(float(tr["explore_fraction"]) * env.num_envs))
+            if n_wide > 0:  # wide Gaussian exploration about the policy's mean (pre-tanh)
+                p = min(state["episodes"] / total, 1.0)
+                std = tr["explore_std"] + (tr["explore_std_final"] - tr["explore_std"]) * p
+                mean = np.arctanh(np.clip(agent.act(obs[:n_wide], deterministic=True),
+                                          -0.999999, 0.999999))
+                action[:n_wide] = np.tanh(mean + std * explore.standard_normal(mean.shape))
         t = timed("act", t)
         if pool is not None:
             future = pool.submit(env.step, action)

@@ -20,6 +20,17 @@ need to reach the targets of the issue (gap <= 0.03, C in 6-15 deg, accuracy <= 
     python -m bench.learning [--presets default,paper] [--seeds 0,1,2] [--n-random 24]
         [--label NAME] [--out DIR] [HYDRA OVERRIDES ...]
 
+The optimum is the per-saccade best of ``--searches`` CMA-ES searches (the first from the
+box centre with eq. 6's linear k, the others from random starts with log-uniform k) among the
+saccades whose command has reached D by the end of the horizon
+(``SaccadeTask.command_settled``, which the searches also require: without it searches from
+random starts find rewards up to 0.4 higher with commands that have not, whose eye drifts
+7-16 deg off the goal after the horizon). It is kept as physical parameters (B, D, k), so the
+critic check scores the optimum's own saccades whatever the run's action map. The last row of
+each run also holds how sharp the reward is about each action: the mean reward when the
+pulse parameters (every B and k, D untouched) get Gaussian noise of ``SHARPNESS_SIGMAS`` in
+the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_opt_*``).
+
 Extra Hydra overrides (e.g. ``agent.critic_heads=costs``) apply to every run; ``--label``
 names such a variant in the rows and the output files (``learning_<label>.csv``), and the
 optimum of the yardstick is kept in ``<out>/optimum_<n>_<budget>.npy`` for later runs.
@@ -40,6 +51,7 @@ from eyesim import analysis, numfmt, optimal, testsets
 from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, equilibrium_quat
 
 PAPER_EPISODES = 300_000
+SHARPNESS_SIGMAS = (0.03, 0.1, 0.3)  # pre-tanh std of the pulse-parameter noise
 TARGETS = {"gap": 0.03, "accuracy_deg": 0.64, "c_deg": (6.0, 15.0)}
 OUT = Path(__file__).resolve().parent / "out"
 
@@ -75,6 +87,20 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
 
 
+def pulse_noise_reward(task: SaccadeTask, stick: optimal.SaccadeSet, action: np.ndarray,
+                       sigma: float, k: int = 16, seed: int = 0) -> float:
+    """Mean reward of ``k`` copies of each saccade whose pulse parameters (B and k of every
+    motor, not D) get N(0, sigma^2) noise in the pre-tanh action: how sharp the reward is
+    about ``action``."""
+    idx = np.repeat(np.arange(len(stick)), k)
+    many = optimal.SaccadeSet([stick.names[i] for i in idx], stick.quat0[idx],
+                              stick.omega0[idx], stick.u0_deg[idx], stick.goal_deg[idx])
+    x = np.arctanh(np.clip(np.repeat(action, k, axis=0), -0.999999, 0.999999))
+    noise = sigma * np.random.default_rng(seed).standard_normal(x.shape)
+    noise[:, 1::3] = 0.0  # the (B, D, k) x motor layout: D stays
+    return float(np.mean(many.step(task, np.tanh(x + noise)).reward))
+
+
 def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_opt) -> dict:
     """The critics' view (min of the twins) against the truth, -log(cost + 0.01), at the
     policy's actions and at the optimum's, averaged over the yardstick: whether the critic
@@ -92,13 +118,57 @@ def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_o
             "true_opt": true(r_opt)}
 
 
+def search(stick: optimal.SaccadeSet, budget: int, i: int) -> tuple[np.ndarray, dict]:
+    """CMA-ES search ``i`` of every yardstick saccade: rewards (N,) and parameters B, D, k
+    (N, M). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
+    uniform random actions (seed i) with log-uniform k (another path to the optimum)."""
+    task = SaccadeTask(SaccadeConfig(k_scale="linear" if i == 0 else "log"))
+    starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
+    x0 = None if i == 0 else np.random.default_rng([i, 99]).uniform(
+        -1.0, 1.0, (len(stick), task.act_dim))
+    optima = optimal.optimise_many(task, starts, optimal.CMAConfig(budget=budget, seed=i),
+                                   x0=x0, seeds=[[i, j] for j in range(len(stick))])
+    params = task.action_to_params(np.array([o.action for o in optima]))[0]
+    task.rollout.close()
+    return np.array([o.reward for o in optima]), params
+
+
+def best_optimum(stick: optimal.SaccadeSet, out: Path, budget: int, searches: int):
+    """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
+    ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
+    number of saccades no search settled)."""
+    rewards, params = [], []
+    for i in range(searches):
+        cache = out / f"optimum_{len(stick)}_{budget}_settled_search{i}.npz"
+        if cache.is_file():
+            with np.load(cache) as z:
+                r, p = z["reward"], {key: z[key] for key in ("B", "D", "k")}
+        else:
+            r, p = search(stick, budget, i)
+            np.savez(cache, reward=r, **p)
+        rewards.append(r)
+        params.append(p)
+    task = SaccadeTask(SaccadeConfig())
+    ok = np.stack([task.command_settled(stick.u0_deg, p["B"], p["D"], p["k"])
+                   for p in params])  # (searches, N)
+    score = np.where(ok, np.stack(rewards), -np.inf)
+    none = ~ok.any(axis=0)  # no settled search: keep the best of all, and count it
+    score[:, none] = np.stack(rewards)[:, none]
+    best = np.argmax(score, axis=0)
+    rows = np.arange(len(stick))
+    r_opt = np.stack(rewards)[best, rows]
+    p_opt = {key: np.stack([p[key] for p in params])[best, rows] for key in ("B", "D", "k")}
+    task.rollout.close()
+    return r_opt, p_opt, rewards, ok, int(none.sum())
+
+
 def reached(row: dict) -> bool:
     lo, hi = TARGETS["c_deg"]
     return (row["gap"] <= TARGETS["gap"] and row["accuracy_deg"] <= TARGETS["accuracy_deg"]
             and lo <= row["c_deg"] <= hi)
 
 
-def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, a_opt,
+def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_params,
             label: str | None = None) -> list[dict]:
     from hydra import compose, initialize_config_dir
 
@@ -109,10 +179,19 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, a_opt,
                                            "eval.enabled=false", "record.enabled=false",
                                            "train.progress=false", *overrides])
     rows: list[dict] = []
+    total = int(cfg.train.episodes)
 
     def on_eval(agent, task, row):
         m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt)
-        m.update(critic_check(agent, task, stick, r_opt, a_opt))
+        # the optimum's saccades in this run's action map (B, D, k are physical)
+        a_run = np.clip(task.params_to_action(opt_params["B"], opt_params["D"],
+                                              opt_params["k"]), -1.0, 1.0)
+        m.update(critic_check(agent, task, stick, r_opt, a_run))
+        if row["episodes"] >= total:
+            a_pol = agent.act(stick.observation(task), deterministic=True)
+            for sig in SHARPNESS_SIGMAS:
+                m[f"sharp_pol_{sig}"] = pulse_noise_reward(task, stick, a_pol, sig)
+                m[f"sharp_opt_{sig}"] = pulse_noise_reward(task, stick, a_run, sig)
         rows.append({"preset": label or preset, "seed": seed, "episodes": row["episodes"],
                      "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
@@ -166,6 +245,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--n-random", type=int, default=24)
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
+    ap.add_argument("--searches", type=int, default=3,
+                    help="CMA-ES searches per saccade; the optimum is the best of them")
     ap.add_argument("--keep", action="store_true",
                     help="keep the rows of an existing learning.csv and skip their runs")
     ap.add_argument("--label", default=None,
@@ -180,18 +261,13 @@ def main() -> None:
     task = SaccadeTask(SaccadeConfig())
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
-    cache = out / f"optimum_{args.n_random}_{args.budget}.npz"
-    if cache.is_file():
-        with np.load(cache) as z:
-            r_opt, a_opt = z["reward"], z["action"]
-    else:
-        starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
-        optima = optimal.optimise_many(task, starts, optimal.CMAConfig(budget=args.budget),
-                                       seeds=[[0, i] for i in range(len(stick))])
-        r_opt = np.array([o.reward for o in optima])
-        a_opt = np.array([o.action for o in optima])
-        np.savez(cache, reward=r_opt, action=a_opt)
-    print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f} "
+    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(stick, out, args.budget,
+                                                              args.searches)
+    each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"
+                     for r, k in zip(r_each, ok, strict=True))
+    print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f}, the "
+          f"best settled saccade of {args.searches} searches (each alone: {each}"
+          f"; {n_unsettled} saccades with no settled search keep their best) "
           f"({time.perf_counter() - t0:.0f} s)")
     rows = []
     if args.keep and csv_path.is_file():
@@ -206,7 +282,7 @@ def main() -> None:
         for seed in (int(s) for s in args.seeds.split(",")):
             if (name, seed) in done:
                 continue
-            rows += run_one(preset, seed, args.overrides, stick, r_opt, a_opt,
+            rows += run_one(preset, seed, args.overrides, stick, r_opt, opt_params,
                             name if args.label else None)
             last = rows[-1]
             print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
@@ -215,6 +291,9 @@ def main() -> None:
                   f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
                   f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
                   f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum", flush=True)
+            print("  reward under pulse noise (pre-tanh std: policy / optimum): " + ", ".join(
+                f"{sig}: {last[f'sharp_pol_{sig}']:.4f} / {last[f'sharp_opt_{sig}']:.4f}"
+                for sig in SHARPNESS_SIGMAS), flush=True)
             with open(csv_path, "w", newline="") as fh:
                 w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan",
                                    extrasaction="ignore")

@@ -18,6 +18,9 @@ train:
   lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
   overlap: true         # simulate the next batch while the last one's updates run (one-batch lag)
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
+  explore_fraction: 0.0  # fraction of each batch acting with wide Gaussian noise about the policy's mean
+  explore_std: 0.3      # its std in the pre-tanh action at the start ...
+  explore_std_final: 0.3  # ... and at the end (linear)
   learning_starts: 1024 # no updates before the buffer holds this many saccades
   buffer_size: 300000   # replay capacity, saccades
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)

@@ -233,6 +233,22 @@ class SaccadeTask:
             return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
         return np.radians(pulse.get_shape(self.config.pulse).command(self.t, u0_deg, B, D_deg, k))
 
+    def command_settled(self, u0_deg, B, D_deg, k, rel: float = 0.05,
+                        tol_deg: float = 0.5) -> np.ndarray:
+        """Whether each saccade's command has reached its D by the end of the horizon,
+        ``|u_m(T) - D_m| <= rel |D_m - u0_m| + tol_deg`` on every motor (eq. 4), (N,) bool.
+        D is u(inf) (eq. 5), not u(T): a pulse with k well below B overshoots D in command and
+        returns slowly, and a saccade scored at T before that passes through the goal and
+        drifts on after the horizon."""
+        u0_deg, D_deg = np.asarray(u0_deg, dtype=float), np.asarray(D_deg, dtype=float)
+        t_end = self.t[-1:]
+        if self.config.pulse == "paper":
+            u_end = pulse.pulse_step(t_end, u0_deg, B, D_deg, k)[..., 0, :]
+        else:
+            u_end = pulse.get_shape(self.config.pulse).command(t_end, u0_deg, B, D_deg,
+                                                               k)[..., 0, :]
+        return np.all(np.abs(u_end - D_deg) <= rel * np.abs(D_deg - u0_deg) + tol_deg, axis=-1)
+
     def pulses(self, u0_deg, B, D_deg, k) -> np.ndarray:
         """The pulse p(t) alone (N, T+1, M) in deg, of the configured shape (eq. 3)."""
         return pulse.get_shape(self.config.pulse).pulse(self.t, u0_deg, B, D_deg, k)

@@ -55,6 +55,10 @@ REPORT_END = report.OPTIMAL_END
 # ---------------------------------------------------------------------------------------
 
 
+#: what an unsettled candidate loses in the search's ranking (CMAConfig.settled_only)
+UNSETTLED_PENALTY = 1000.0
+
+
 @dataclass
 class CMAConfig:
     """Settings of the CMA-ES search in the normalised action space [-1, 1]^(3M) (eq. 6)."""
@@ -68,6 +72,10 @@ class CMAConfig:
     tolfun: float = 1e-6  # a run stops when recent rewards span less than this (reward units)
     tolx: float = 1e-5  # ... or when its steps shrink below this (action units)
     seed: int = 0  # seeds every run (cma seeds are drawn from it; cma's seed 0 is "random")
+    #: only saccades whose command has reached D by the end of the horizon count
+    #: (SaccadeTask.command_settled): the others rank below every settled one (reward - 1000)
+    #: and are the optimum only if no settled one was found (Optimum.settled False)
+    settled_only: bool = True
 
     def __post_init__(self) -> None:
         if self.popsize < 2:
@@ -105,6 +113,7 @@ class Optimum:
     runs: list[dict]  # per run: popsize, evaluations, best_reward, stop
     eval_time_s: float  # time spent in the batched rollouts (task.step)
     wall_s: float  # total time
+    settled: bool = True  # its command reached D by the end of the horizon (CMAConfig)
 
 
 def _tile(x, n: int) -> np.ndarray:
@@ -204,6 +213,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
     eval_time = 0.0
     used = 0
     best_reward, best_action, best_res = -math.inf, None, None
+    best_settled = False
     first_gen_best = None
     hist = {k: [] for k in ("run", "evaluations", "best", "generation_best",
                             "generation_median", "sigma")}
@@ -239,12 +249,16 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
             eval_time += seconds
             used += popsize
             r = res.reward
-            es.tell(list(X), list(-r))
-            i = int(np.argmax(r))
+            ok = (task.command_settled(u, res.params["B"], res.params["D"], res.params["k"])
+                  if cfg.settled_only else np.ones(len(r), dtype=bool))
+            fitness = np.where(ok, r, r - UNSETTLED_PENALTY)
+            es.tell(list(X), list(-fitness))
+            i = int(np.argmax(fitness))
             if first_gen_best is None:
                 first_gen_best = float(r[i])
-            if r[i] > best_reward:
+            if (ok[i], r[i]) > (best_settled, best_reward):
                 best_reward, best_action, best_res = float(r[i]), X[i].copy(), _select(res, i)
+                best_settled = bool(ok[i])
             run_best = max(run_best, float(r[i]))
             for key, val in (("run", run), ("evaluations", used), ("best", best_reward),
                              ("generation_best", float(r[i])),
@@ -265,6 +279,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
         runs=runs,
         eval_time_s=eval_time,
         wall_s=time.perf_counter() - t_wall,
+        settled=best_settled,
     )
 
 
@@ -417,6 +432,7 @@ class Comparison:
             "n_not_converged": int(np.count_nonzero(self.not_converged)),
             "not_converged": [self.saccades.names[i] for i in np.flatnonzero(self.not_converged)],
             "n_evaluations": int(sum(o.n_evaluations for o in self.optima)),
+            "n_unsettled": int(sum(not o.settled for o in self.optima)),
         }
         for who, costs in self._costs().items():
             out[f"costs_{who}"] = {k: float(np.mean(v)) for k, v in costs.items()}
@@ -634,6 +650,14 @@ def report_section(doc: dict) -> str:
             f"**Warning: the optimiser did not converge on {s['n_not_converged']} saccade(s): "
             f"the policy beats it there (negative gap): {', '.join(s['not_converged'])}. "
             f"Those gaps are kept as they are in every mean below; raise the budget.**",
+            "",
+        ]
+    if st.get("cma", {}).get("settled_only", False):
+        lines += [
+            "Only saccades whose command has reached D by the end of the horizon count as the "
+            "optimum (`cma.settled_only`; `SaccadeTask.command_settled`)"
+            + (f"; on {s['n_unsettled']} saccade(s) no such saccade was found, and the best "
+               f"unsettled one stands." if s.get("n_unsettled") else "."),
             "",
         ]
     lines += [

@@ -59,6 +59,9 @@ class SpyTask:
         self.calls.append((np.array(action), res.reward.copy()))
         return res
 
+    def command_settled(self, *args, **kw):
+        return self.task.command_settled(*args, **kw)
+
 
 def hand_tuned_action(task, amplitude_deg=15.0):
     """Matched pulse-step of a horizontal saccade from primary (B 120/s, k (17.7, 5, 5)/s)."""
@@ -125,7 +128,9 @@ def test_reproducible_under_seed_and_never_below_first_generation(task):
 def test_ipop_restarts_grow_the_population_within_the_budget(task):
     # tolfun so loose that every run stops after one generation; 5 restarts are allowed but
     # after 6 + 12 + 24 + 48 = 90 evaluations a population of 96 no longer fits the budget
-    cfg = optimal.CMAConfig(budget=100, popsize=6, restarts=5, tolfun=1e3, seed=1)
+    # (settled_only off: its penalty on unsettled candidates would widen the reward span)
+    cfg = optimal.CMAConfig(budget=100, popsize=6, restarts=5, tolfun=1e3, seed=1,
+                            settled_only=False)
     spy = SpyTask(task)
     opt = optimal.optimise(spy, *PRIMARY, (5.0, 5.0), cfg)
     sizes = [len(r) for _, r in spy.calls]
@@ -141,6 +146,55 @@ def test_start_is_injected_so_optimum_never_below_it(task):
     opt = optimal.optimise(spy, *PRIMARY, goal, optimal.CMAConfig(budget=12, popsize=12), x0=x0)
     np.testing.assert_allclose(spy.calls[0][0][0], x0)
     assert opt.reward >= step_one(task, x0, goal).reward[0]
+
+
+class RuleTask(SpyTask):
+    """A SpyTask whose "settled" rule is a test's own: settled iff action[0] < 0."""
+
+    def step(self, action, *start):
+        self.last_action = np.array(action)
+        return super().step(action, *start)
+
+    def command_settled(self, u0_deg, B, D, k):
+        return self.last_action[:, 0] < 0
+
+
+def test_settled_only_ranks_unsettled_saccades_below_every_settled_one(task):
+    goal = (10.0, -5.0)
+    cfg = optimal.CMAConfig(budget=240, popsize=12, seed=2)
+    free = optimal.optimise(SpyTask(task), *PRIMARY, goal,
+                            optimal.CMAConfig(budget=240, popsize=12, seed=2,
+                                              settled_only=False))
+    assert free.action[0] > 0  # the unconstrained optimum lies where the rule forbids
+    spy = RuleTask(task)
+    opt = optimal.optimise(spy, *PRIMARY, goal, cfg)
+    assert opt.settled and opt.action[0] < 0
+    allowed = [r[x[:, 0] < 0] for x, r in spy.calls]
+    assert opt.reward == max(np.max(r) for r in allowed if len(r))
+
+
+def test_without_any_settled_saccade_the_best_is_kept_and_flagged(task):
+    class NeverSettled(RuleTask):
+        def command_settled(self, u0_deg, B, D, k):
+            return np.zeros(len(self.last_action), dtype=bool)
+
+    spy = NeverSettled(task)
+    opt = optimal.optimise(spy, *PRIMARY, (5.0, 5.0), optimal.CMAConfig(budget=48, popsize=12))
+    assert not opt.settled
+    assert opt.reward == max(np.max(r) for _, r in spy.calls)
+
+
+def test_command_settled_is_the_rule_on_the_closed_form_command(task):
+    """Eq. 4 at the horizon's end: a fast pulse has reached D; k far below B still overshoots."""
+    from eyesim import pulse
+
+    u0 = np.zeros((2, 3))
+    B = np.array([[60.0] * 3, [8.0] * 3])
+    k = np.array([[10.0] * 3, [1.0] * 3])
+    D = np.full((2, 3), 15.0)
+    resid = np.abs(pulse.pulse_step(task.t[-1], u0, B, D, k) - D).max(axis=1)
+    assert resid[0] < 1e-6 and resid[1] > 1.0
+    assert task.command_settled(u0, B, D, k).tolist() == [True, False]
 
 
 def test_bad_cma_config_is_rejected():

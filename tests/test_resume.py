@@ -123,6 +123,17 @@ def test_resume_changes_lists_every_disallowed_difference():
                                         ("env.B_range", [1.0, 150.0], [1.0, 100.0])]
 
 
+def test_a_key_added_later_resumes_a_checkpoint_without_it_at_its_neutral_value():
+    """A checkpoint written before ``train.explore_*`` existed resumes when they have the
+    value that means what their absence did, and is refused otherwise."""
+    old = {"train": {"episodes": 10}}
+    new = {"train": {"episodes": 10, **{k.split(".")[1]: v
+                                        for k, v in ckpt_mod.ADDED_KEYS.items()}}}
+    assert resume_changes(old, new) == []
+    new["train"]["explore_fraction"] = 0.5
+    assert resume_changes(old, new) == [("train.explore_fraction", 0.0, 0.5)]
+
+
 @pytest.fixture(scope="module")
 def cli_run(tmp_path_factory) -> Path:
     """A run made by the CLI, so it has Hydra's .hydra/ and train.log."""

@@ -44,6 +44,8 @@ def make_cfg(overrides=()):
         ("+reward.lambda_z=1", "lambda_z"),
         ("+env.horizon=1", "horizon"),
         ("train.episodes=0", "episodes"),
+        ("train.explore_fraction=1.5", "explore_fraction"),
+        ("train.explore_std=-0.1", "explore_std"),
     ],
 )
 def test_bad_config_stops_before_training(tmp_path, override, needle):
@@ -79,9 +81,13 @@ def test_same_seed_same_results(tmp_path):
     assert c["reward"] != a["reward"]
 
 
-def test_checkpoint_resume_continues(tmp_path, monkeypatch):
-    """A run killed right after its first checkpoint and resumed equals one never killed."""
-    straight = train_mod.train(make_cfg(TINY), tmp_path / "straight")
+@pytest.mark.parametrize("extra", [(), ("train.explore_fraction=0.5",
+                                    "train.explore_std_final=0.1")], ids=["default", "explore"])
+def test_checkpoint_resume_continues(tmp_path, monkeypatch, extra):
+    """A run killed right after its first checkpoint and resumed equals one never killed
+    (also with wide exploration, whose noise comes from the checkpointed explore RNG)."""
+    tiny = [*TINY, *extra]
+    straight = train_mod.train(make_cfg(tiny), tmp_path / "straight")
     run = tmp_path / "resumed"
     real_save = train_mod.save_atomic
 
@@ -92,12 +98,12 @@ def test_checkpoint_resume_continues(tmp_path, monkeypatch):
 
     monkeypatch.setattr(train_mod, "save_atomic", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        train_mod.train(make_cfg(TINY), run)
+        train_mod.train(make_cfg(tiny), run)
     monkeypatch.undo()
     ck = torch.load(run / "checkpoint.pt", weights_only=False)
     assert ck["state"]["episodes"] == 256
     assert ck["buffer"]["size"] == 256
-    resumed = train_mod.train(make_cfg([*TINY, "resume=true"]), run)
+    resumed = train_mod.train(make_cfg([*tiny, "resume=true"]), run)
     ck2 = torch.load(run / "checkpoint.pt", weights_only=False)
     assert ck2["state"]["episodes"] == 512
     assert ck2["buffer"]["size"] == 512
