@@ -50,7 +50,7 @@ replay: $(STAMP)
 
 optimal: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make optimal RUN=path/to/run_dir" && exit 2)
-	$(BIN)/python -m agents.optimal run_dir=$(RUN)
+	$(BIN)/python -m agents.optimal run_dir=$(RUN) $(ARGS)
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

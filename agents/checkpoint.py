@@ -32,8 +32,7 @@ _ABSENT = object()
 #: Config keys added after runs were made, with the value that means what their absence meant:
 #: a checkpoint written before a key existed resumes under this value.
 ADDED_KEYS = {"train.explore_fraction": 0.0, "train.explore_std": 0.3,
-              "train.explore_std_final": 0.3, "agent.critic_fourier": 0,
-              "agent.critic_fourier_scale": 1.0}
+              "train.explore_std_final": 0.3}
 
 
 class CheckpointError(ValueError):

@@ -109,10 +109,6 @@ class SACConfig:
     critic_cost_weight, critic_cost_eps, n_costs, cost_eps: see ``critic_heads``.
     critic_layernorm: layer normalisation (with gain and bias) before each hidden ReLU of
         the critics.
-    critic_fourier, critic_fourier_scale: with ``critic_fourier`` = F > 0 each critic sees
-        [x, sin(2 pi x W), cos(2 pi x W)] of its input x = [s, a], W (dim x F) fixed,
-        ~ N(0, scale^2) (Fourier features against the spectral bias of MLPs: Tancik et al.
-        2020; for critics, Yang et al. 2022).
     seed: seed of the agent's torch.Generator.
     device: torch device string.
     """
@@ -140,8 +136,6 @@ class SACConfig:
     n_costs: int = 5
     cost_eps: float = 0.01
     critic_layernorm: bool = False
-    critic_fourier: int = 0
-    critic_fourier_scale: float = 1.0
     seed: int = 0
     device: str = "cpu"
 
@@ -187,12 +181,6 @@ class SACConfig:
                 fail(name, "must be a positive finite number")
         if not (math.isfinite(self.critic_cost_weight) and self.critic_cost_weight >= 0):
             fail("critic_cost_weight", "must be a finite number >= 0")
-        if isinstance(self.critic_fourier, bool) or int(self.critic_fourier) != \
-                self.critic_fourier or self.critic_fourier < 0:
-            fail("critic_fourier", "must be an integer >= 0")
-        self.critic_fourier = int(self.critic_fourier)
-        if not (math.isfinite(self.critic_fourier_scale) and self.critic_fourier_scale > 0):
-            fail("critic_fourier_scale", "must be a positive finite number")
         if self.use_target_networks is None:
             self.use_target_networks = self.gamma > 0
 
@@ -412,23 +400,13 @@ class Critic(nn.Module):
         generator: torch.Generator | None = None,
         n_out: int = 1,
         layernorm: bool = False,
-        fourier: int = 0,
-        fourier_scale: float = 1.0,
     ):
         super().__init__()
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
-        dim = obs_dim + act_dim
-        w = None
-        if fourier > 0:  # fixed frequencies 2 pi W, W ~ N(0, scale^2) (SACConfig)
-            w = torch.randn(dim, fourier, generator=generator) * (2.0 * math.pi * fourier_scale)
-        self.register_buffer("fourier", w)  # None: not in the state dict
-        self.net = MLP([dim + 2 * fourier, *hidden, n_out], generator, layernorm)
+        self.net = MLP([obs_dim + act_dim, *hidden, n_out], generator, layernorm)
 
     def forward(self, obs_act: torch.Tensor) -> torch.Tensor:
         """Q of the already concatenated [s, a] (the caller concatenates once for both)."""
-        if self.fourier is not None:
-            z = obs_act @ self.fourier
-            obs_act = torch.cat([obs_act, torch.sin(z), torch.cos(z)], dim=-1)
         return self.net(obs_act)
 
 
@@ -558,10 +536,10 @@ class SAC:
         self.actor = Actor(obs_dim, act_dim, cfg.actor_hidden, cfg.log_std_min,
                            cfg.log_std_max, init_gen).to(self.device)
         n_out = cfg.n_costs if cfg.critic_heads == "costs" else 1
-        self.critic1, self.critic2 = (
-            Critic(obs_dim, act_dim, hidden, init_gen, n_out, cfg.critic_layernorm,
-                   cfg.critic_fourier, cfg.critic_fourier_scale).to(self.device)
-            for hidden in (cfg.critic1_hidden, cfg.critic2_hidden))
+        self.critic1 = Critic(obs_dim, act_dim, cfg.critic1_hidden, init_gen, n_out,
+                              cfg.critic_layernorm).to(self.device)
+        self.critic2 = Critic(obs_dim, act_dim, cfg.critic2_hidden, init_gen, n_out,
+                              cfg.critic_layernorm).to(self.device)
         self.critic_params = [*self.critic1.parameters(), *self.critic2.parameters()]
         self.actor_params = list(self.actor.parameters())
 

@@ -21,5 +21,3 @@ critic_heads: total      # "total": each critic predicts the log-cost target; "c
 critic_cost_weight: 1.0  # critic_heads=costs: weight of the per-cost loss on log(c + critic_cost_eps)
 critic_cost_eps: 0.002   # critic_heads=costs: offset of that per-cost log (cost units of eq. 7)
 critic_layernorm: false  # layer normalisation before each hidden ReLU of the critics
-critic_fourier: 0        # > 0: each critic also sees sin/cos of this many random projections of [s, a]
-critic_fourier_scale: 1.0  # std of those projections' frequencies (cycles per unit of input)
