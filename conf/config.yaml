@@ -22,7 +22,7 @@ train:
   explore_std: 0.3      # its std in the pre-tanh action at the start ...
   explore_std_final: 0.3  # ... and at the end (linear)
   learning_starts: 1024 # no updates before the buffer holds this many saccades
-  buffer_size: 300000   # replay capacity, saccades
+  buffer_size: 30000    # replay capacity, saccades: the critics fit the last 30,000 (README, "The learner")
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)
   reward_eps: 0.01      # offset of the log transform (cost units of eq. 7)
   eval_every: 4000      # saccades between evaluations (metrics.csv rows, checkpoint)
