@@ -215,7 +215,7 @@ def test_untrained_policy_has_larger_gap_than_trained(run_dir):
         optimal.chained_set(policy, task, 2, seed=2024),
     ])
     comp = optimal.compare(task, saccades, policy, untrained,
-                           optimal.CMAConfig(budget=240, seed=0))
+                           optimal.CMAConfig(budget=600, seed=0))
     s = comp.summary()
     assert s["gap_untrained"] > s["gap"]
     assert 0 <= s["gap_fraction"] < 1
