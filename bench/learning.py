@@ -33,7 +33,8 @@ the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_o
 
 Extra Hydra overrides (e.g. ``agent.critic_heads=costs``) apply to every run; ``--label``
 names such a variant in the rows and the output files (``learning_<label>.csv``), and the
-optimum of the yardstick is kept in ``<out>/optimum_<n>_<budget>.npy`` for later runs.
+searches of the yardstick's optimum are kept in
+``<out>/optimum_<n>_<budget>_settled_search<i>.npz`` for later runs.
 """
 
 from __future__ import annotations
@@ -133,7 +134,8 @@ def search(stick: optimal.SaccadeSet, budget: int, i: int) -> tuple[np.ndarray, 
     return np.array([o.reward for o in optima]), params
 
 
-def best_optimum(stick: optimal.SaccadeSet, out: Path, budget: int, searches: int):
+def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget: int,
+                 searches: int):
     """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
     number of saccades no search settled)."""
@@ -148,18 +150,14 @@ def best_optimum(stick: optimal.SaccadeSet, out: Path, budget: int, searches: in
             np.savez(cache, reward=r, **p)
         rewards.append(r)
         params.append(p)
-    task = SaccadeTask(SaccadeConfig())
     ok = np.stack([task.command_settled(stick.u0_deg, p["B"], p["D"], p["k"])
                    for p in params])  # (searches, N)
-    score = np.where(ok, np.stack(rewards), -np.inf)
+    r_all = np.stack(rewards)
     none = ~ok.any(axis=0)  # no settled search: keep the best of all, and count it
-    score[:, none] = np.stack(rewards)[:, none]
-    best = np.argmax(score, axis=0)
+    best = np.argmax(np.where(ok | none, r_all, -np.inf), axis=0)
     rows = np.arange(len(stick))
-    r_opt = np.stack(rewards)[best, rows]
     p_opt = {key: np.stack([p[key] for p in params])[best, rows] for key in ("B", "D", "k")}
-    task.rollout.close()
-    return r_opt, p_opt, rewards, ok, int(none.sum())
+    return r_all[best, rows], p_opt, rewards, ok, int(none.sum())
 
 
 def reached(row: dict) -> bool:
@@ -261,7 +259,7 @@ def main() -> None:
     task = SaccadeTask(SaccadeConfig())
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
-    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(stick, out, args.budget,
+    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(task, stick, out, args.budget,
                                                               args.searches)
     each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"
                      for r, k in zip(r_each, ok, strict=True))

@@ -226,12 +226,16 @@ class SaccadeTask:
             frac[:, c] = np.log(x[:, c] / self._lo[c]) / np.log(self._hi[c] / self._lo[c])
         return 2.0 * frac - 1.0
 
+    def _command_deg(self, t, u0_deg, B, D_deg, k) -> np.ndarray:
+        """u(t) (..., len(t), M) in deg: eq. 4, or the configured ``pulse`` shape's closed form."""
+        if self.config.pulse == "paper":
+            return pulse.pulse_step(t, u0_deg, B, D_deg, k)
+        return pulse.get_shape(self.config.pulse).command(t, u0_deg, B, D_deg, k)
+
     def commands(self, u0_deg, B, D_deg, k) -> np.ndarray:
         """Motor commands u(t) (N, T+1, M) in rad from pulse-step parameters (eq. 4, or the
         closed form of the configured ``pulse`` shape)."""
-        if self.config.pulse == "paper":
-            return np.radians(pulse.pulse_step(self.t, u0_deg, B, D_deg, k))
-        return np.radians(pulse.get_shape(self.config.pulse).command(self.t, u0_deg, B, D_deg, k))
+        return np.radians(self._command_deg(self.t, u0_deg, B, D_deg, k))
 
     def command_settled(self, u0_deg, B, D_deg, k, rel: float = 0.05,
                         tol_deg: float = 0.5) -> np.ndarray:
@@ -241,12 +245,7 @@ class SaccadeTask:
         returns slowly, and a saccade scored at T before that passes through the goal and
         drifts on after the horizon."""
         u0_deg, D_deg = np.asarray(u0_deg, dtype=float), np.asarray(D_deg, dtype=float)
-        t_end = self.t[-1:]
-        if self.config.pulse == "paper":
-            u_end = pulse.pulse_step(t_end, u0_deg, B, D_deg, k)[..., 0, :]
-        else:
-            u_end = pulse.get_shape(self.config.pulse).command(t_end, u0_deg, B, D_deg,
-                                                               k)[..., 0, :]
+        u_end = self._command_deg(self.t[-1:], u0_deg, B, D_deg, k)[..., 0, :]
         return np.all(np.abs(u_end - D_deg) <= rel * np.abs(D_deg - u0_deg) + tol_deg, axis=-1)
 
     def pulses(self, u0_deg, B, D_deg, k) -> np.ndarray:

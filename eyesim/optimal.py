@@ -107,7 +107,8 @@ class Optimum:
     costs: dict[str, float]  # the five unweighted costs (reward.py units)
     metrics: dict[str, float]  # metrics.saccade_metrics of the best saccade
     result: SaccadeResult  # the best saccade's batch result (N = 1), trajectory included
-    first_generation_best: float  # best reward of the first generation of the first run
+    first_generation_best: float  # reward of the first generation's best-ranked candidate
+    # (its best reward; with CMAConfig.settled_only its best settled one, if any)
     n_evaluations: int
     history: dict[str, np.ndarray]  # per generation: run, evaluations, best, ... (see optimise)
     runs: list[dict]  # per run: popsize, evaluations, best_reward, stop
