@@ -32,7 +32,8 @@ _ABSENT = object()
 #: Config keys added after runs were made, with the value that means what their absence meant:
 #: a checkpoint written before a key existed resumes under this value.
 ADDED_KEYS = {"train.explore_fraction": 0.0, "train.explore_std": 0.3,
-              "train.explore_std_final": 0.3}
+              "train.explore_std_final": 0.3, "train.restart_fraction": 0.0,
+              "train.restart_range_deg": 15.0}
 
 
 class CheckpointError(ValueError):

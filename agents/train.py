@@ -50,7 +50,7 @@ from agents.checkpoint import (
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer, SACConfig
 from eyesim import testsets
 from eyesim.atomic import write_atomic
-from eyesim.env import SaccadeConfig, SaccadeVectorEnv
+from eyesim.env import Restarts, SaccadeConfig, SaccadeVectorEnv
 from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward, RewardWeights
@@ -59,7 +59,8 @@ TRAIN_KEYS = {
     "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
     "buffer_size", "reward_transform", "reward_eps", "eval_every", "eval_chains",
     "eval_saccades", "snapshot_fractions", "torch_threads", "progress", "lr_final_fraction",
-    "overlap", "explore_fraction", "explore_std", "explore_std_final",
+    "overlap", "explore_fraction", "explore_std", "explore_std_final", "restart_fraction",
+    "restart_range_deg",
 }
 METRIC_FIELDS = [
     "episodes", "updates", "wall_s", "reward", "cost_accuracy", "cost_energy", "cost_duration",
@@ -214,6 +215,11 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     if not 0.0 <= frac <= 1.0:
         raise ConfigError(f"train.explore_fraction must be in [0, 1], got {frac}")
     train["explore_fraction"] = frac
+    restart = _real(train["restart_fraction"], "train.restart_fraction")
+    if not 0.0 <= restart <= 1.0:
+        raise ConfigError(f"train.restart_fraction must be in [0, 1], got {restart}")
+    train["restart_fraction"] = restart
+    train["restart_range_deg"] = _real(train["restart_range_deg"], "train.restart_range_deg", 0.0)
     lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
     if not 0.0 < lr_final <= 1.0:
         raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")
@@ -352,7 +358,8 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     seed = int(cfg.seed)
 
     try:
-        env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg)
+        env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg,
+                               restarts=Restarts(tr["restart_fraction"], tr["restart_range_deg"]))
     except ModelLoadError as exc:
         raise ConfigError(f"env.model_path: {exc}") from exc
     except ValueError as exc:  # what only the model knows (its time step)

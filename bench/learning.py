@@ -5,8 +5,9 @@ and at every evaluation the policy is measured on fixed yardsticks:
 
 * **gap**: mean reward of the CMA-ES optimum minus the policy's, on a fixed set of saccades
   whose starts do not depend on the policy (Figs. 7 and 8 goals from primary position, and
-  ``--n-random`` saccades from settled eccentric starts with goals drawn as in training). The
-  optimum is found once per benchmark run (``eyesim.optimal.optimise_many``, batched).
+  ``--n-random`` saccades from settled eccentric starts with goals drawn as in training), and
+  apart on those two parts (``gap_primary``, ``gap_eccentric``). The optimum is found once
+  per benchmark run (``eyesim.optimal.optimise_many``, batched).
 * **accuracy** (deg) and **C** (deg, the main sequence's saturation constant, fitted on a
   300-saccade chained set), the **95 % settling time** (s) and the **straightness** of the
   oblique Figs. 7/10 saccades from primary (``analysis.straightness``), all deterministic.
@@ -77,12 +78,15 @@ def yardstick(task: SaccadeTask, n_random: int, seed: int = 7) -> optimal.Saccad
 def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndarray) -> dict:
     """The yardsticks of one policy (module doc)."""
     r_pol = stick.step(task, policy(stick.observation(task))).reward
+    primary = np.array([not name.startswith("random") for name in stick.names])
     res, _ = testsets.chained(policy, task, n_saccades=300, seed=2024, n_chains=4,
                               keep_trajectories=False)
     ms = analysis.fit_main_sequence(res.metrics["amplitude_deg"],
                                     res.metrics["peak_velocity_deg_s"])
     fig7, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
     return {"gap": float(np.mean(r_opt - r_pol)),
+            "gap_primary": float(np.mean((r_opt - r_pol)[primary])),
+            "gap_eccentric": float(np.mean((r_opt - r_pol)[~primary])),
             "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
             "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"])),
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
@@ -284,7 +288,8 @@ def main() -> None:
                             name if args.label else None)
             last = rows[-1]
             print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
-                  f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f}  "
+                  f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
+                  f"{last['gap_primary']:.4f}, eccentric {last['gap_eccentric']:.4f})  "
                   f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
                   f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
                   f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "

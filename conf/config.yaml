@@ -21,6 +21,9 @@ train:
   explore_fraction: 0.0  # fraction of each batch acting with wide Gaussian noise about the policy's mean
   explore_std: 0.3      # its std in the pre-tanh action at the start ...
   explore_std_final: 0.3  # ... and at the end (linear)
+  restart_fraction: 0.25  # after each saccade a chain restarts, with this probability, settled at ...
+  restart_range_deg: 15.0  # ... motor angles uniform in primary +- this: starts off the policy's
+                           # own end points (README, "The learner"); 0: chains only return to primary
   learning_starts: 1024 # no updates before the buffer holds this many saccades
   buffer_size: 30000    # replay capacity, saccades: the critics fit the last 30,000 (README, "The learner")
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)

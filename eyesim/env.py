@@ -348,6 +348,32 @@ def equilibrium_quat(
     return traj.quat[:, -1]
 
 
+@dataclass(frozen=True)
+class Restarts:
+    """Random restarts of training chains (``train.restart_fraction``, ``restart_range_deg``).
+
+    After each saccade a chain starts over, with probability ``fraction``, with its motors
+    uniform in primary +- ``range_deg`` deg and the eye settled there
+    (:func:`equilibrium_quat` over ``settle_s``; eye3's slow torsional mode leaves 0.012 deg
+    from the 8 s equilibrium after 2.4 s, 2 deg after 0.8 s): starts off the policy's own end
+    points (e.g. twisted ones), as :mod:`bench.learning`'s yardstick has. 0 (the default):
+    chains only return to primary.
+    """
+
+    fraction: float = 0.0
+    range_deg: float = 15.0
+    settle_s: float = 2.4
+
+    def __post_init__(self):
+        if not (math.isfinite(self.fraction) and 0.0 <= self.fraction <= 1.0):
+            raise ValueError(f"restart fraction must be in [0, 1], got {self.fraction!r}")
+        if not (math.isfinite(self.range_deg) and self.range_deg >= 0.0):
+            raise ValueError(f"restart range must be a finite angle >= 0 deg, got "
+                             f"{self.range_deg!r}")
+        if not (math.isfinite(self.settle_s) and self.settle_s > 0.0):
+            raise ValueError(f"restart settle time must be > 0 s, got {self.settle_s!r}")
+
+
 class SaccadeBatch:
     """The chain state of ``n`` independent saccade sequences, each with its own RNG.
 
@@ -358,10 +384,12 @@ class SaccadeBatch:
     """
 
     def __init__(self, task: SaccadeTask, n: int, config: SaccadeConfig | None = None,
-                 goal_sampler: goals.GoalSampler | None = None):
+                 goal_sampler: goals.GoalSampler | None = None,
+                 restarts: Restarts | None = None):
         self.task = task
         self.config = config or task.config
         self.goal_sampler = goal_sampler or goals.UniformGoals.from_config(self.config)
+        self.restarts = restarts or Restarts()
         self.n = n
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.omega = np.zeros((n, 3))
@@ -464,7 +492,29 @@ class SaccadeBatch:
         off = self.u_deg - self.task.primary_deg
         away |= np.any(np.abs(off) > self.config.motor_reset_limit_deg, axis=1)
         self.to_primary(res.diverged | away)
+        self._restart()
         return res
+
+    def _restart(self) -> None:
+        """:class:`Restarts`: each chain, with its own RNG, restarts settled at random motor
+        angles with probability ``fraction`` (no draw at all when it is 0), or at primary when
+    that equilibrium lies beyond ``reset_limit_deg``."""
+        frac = self.restarts.fraction
+        if frac <= 0.0:
+            return
+        idx = [i for i in range(self.n) if self.rngs[i].random() < frac]
+        if not idx:
+            return
+        lim = self.restarts.range_deg
+        u = np.array([self.task.primary_deg + self.rngs[i].uniform(-lim, lim, self.task.n_motors)
+                      for i in idx])
+        self.quat[idx] = equilibrium_quat(u, self.task.rollout, self.restarts.settle_s)
+        self.omega[idx] = 0.0
+        self.u_deg[idx] = u
+        gaze = np.degrees(rotations.quat_to_rotvec(self.quat[idx]))[:, 1:3]
+        out = np.zeros(self.n, bool)  # an equilibrium beyond the limits: primary instead
+        out[idx] = np.any(np.abs(gaze) > self.config.reset_limit_deg, axis=1)
+        self.to_primary(out)
 
 
 def _info(res: SaccadeResult, i: int) -> dict:
@@ -626,20 +676,22 @@ class SaccadeVectorEnv(VectorEnv):
     Every episode is one step, so each ``step`` returns the reward of the saccades just made
     and, as observation, the start state of the next saccade with its new goal (autoreset in
     the same step). ``info["final_obs"]`` is the chain state after the saccade with the old
-    goal (after a return to primary, if the eye left the range); the true end orientation is
-    in the trajectory (``last_result``).
+    goal (after a return to primary, if the eye left the range, or a random restart, see
+    :class:`Restarts`); the true end orientation is in the trajectory (``last_result``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, config: SaccadeConfig | dict | None = None, *,
                  goal_sampler: goals.GoalSampler | None = None,
-                 reward_fn: reward.Reward | None = None, **overrides):
+                 reward_fn: reward.Reward | None = None, restarts: Restarts | None = None,
+                 **overrides):
         config = _with_overrides(config, overrides)
         self.config = config
         self.num_envs = int(num_envs)
         self.task = SaccadeTask(config, reward_fn=reward_fn)
-        self.batch = SaccadeBatch(self.task, self.num_envs, goal_sampler=goal_sampler)
+        self.batch = SaccadeBatch(self.task, self.num_envs, goal_sampler=goal_sampler,
+                                  restarts=restarts)
         self.single_observation_space, self.single_action_space = _spaces(self.task)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, self.num_envs

@@ -583,7 +583,14 @@ class OptimalConfig:
     fig11_vertical_deg: list[float] = field(default_factory=lambda: [-20.0, -10.0, 0.0, 10.0,
                                                                      20.0])  # ... and these
     progress: bool = True  # progress bar
+    nthread: int = 0  # rollout threads (0: one per core, whatever env.nthread the run trained with)
     cma: CMAConfig = field(default_factory=CMAConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.nthread, bool) or int(self.nthread) != self.nthread \
+                or self.nthread < 0:
+            raise ValueError(f"nthread must be an integer >= 0 (0: one per core), got "
+                             f"{self.nthread!r}")
 
 
 def properties(task: SaccadeTask, comp: Comparison, policy, untrained,

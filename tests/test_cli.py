@@ -78,6 +78,9 @@ def test_the_commands_share_it():
                                "progress=false"]).cma.budget == 24
     with pytest.raises(cli.UsageError, match="did you mean n_chained"):
         optimal.parse_args(["run_dir=r", "n_chaned=3"])
+    assert optimal.parse_args(["run_dir=r", "nthread=2"]).nthread == 2
+    with pytest.raises(ValueError, match="nthread"):
+        optimal.parse_args(["run_dir=r", "nthread=-1"])
     assert ablation.split_override is cli.split_override
     assert cli.split_override("+reward.lambda_f=2") == ("reward.lambda_f", "2")
     assert cli.split_override("~seed") == ("seed", "")

@@ -370,3 +370,39 @@ def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
     np.testing.assert_array_equal(a.trajectory.rotvec, b.trajectory.rotvec)
     np.testing.assert_array_equal(a.trajectory.tension, b.trajectory.tension)
     np.testing.assert_array_equal(a.trajectory.u, b.trajectory.u)
+
+
+def test_random_restarts_start_chains_settled_at_random_motor_angles():
+    """``Restarts``: with fraction 1 every next start has its motors within primary +- range
+    (not where the last saccade ended) and the eye at rest there: held motors move it by less
+    than 0.05 deg in 0.5 s. With fraction 0 the chains are those of an env without restarts,
+    and with 0.5 about half the chains restart."""
+    from eyesim.env import Restarts, SaccadeVectorEnv
+
+    n = 48
+    envs = {f: SaccadeVectorEnv(n, nthread=1, restarts=Restarts(f, 10.0) if f is not None
+                                else None) for f in (None, 0.0, 0.5, 1.0)}
+    obs = {f: e.reset(seed=3)[0] for f, e in envs.items()}
+    act = np.random.default_rng(0).uniform(-1, 1, (n, 9))
+    for f, e in envs.items():
+        obs[f] = e.step(act)[0]
+    np.testing.assert_array_equal(obs[0.0], obs[None])
+    env = envs[1.0]
+    u_end = np.degrees(env.last_result.trajectory.u[:, -1])
+    u_start = env.batch.u_deg
+    assert np.all(np.abs(u_start - env.task.primary_deg) <= 10.0)
+    assert np.all(np.abs(u_start - u_end).max(axis=1) > 1e-6)
+    np.testing.assert_array_equal(env.batch.omega, 0.0)
+    rollout = env.task.rollout
+    steps = int(round(0.5 / rollout.dt))
+    held = rollout.simulate(np.repeat(np.radians(u_start)[:, None], steps + 1, axis=1),
+                            env.batch.quat)
+    drift = np.degrees(np.linalg.norm(held.rotvec[:, -1] - held.rotvec[:, 0], axis=1))
+    assert drift.max() < 0.05
+    half = envs[0.5]
+    moved = np.abs(half.batch.u_deg - envs[0.0].batch.u_deg).max(axis=1)  # same first saccade
+    assert 12 <= np.count_nonzero(moved > 1e-9) <= 36
+    with pytest.raises(ValueError, match="restart fraction"):
+        Restarts(1.5)
+    for e in envs.values():
+        e.close()

@@ -46,6 +46,8 @@ def make_cfg(overrides=()):
         ("train.episodes=0", "episodes"),
         ("train.explore_fraction=1.5", "explore_fraction"),
         ("train.explore_std=-0.1", "explore_std"),
+        ("train.restart_fraction=-0.1", "restart_fraction"),
+        ("train.restart_range_deg=nan", "restart_range_deg"),
     ],
 )
 def test_bad_config_stops_before_training(tmp_path, override, needle):
@@ -82,10 +84,13 @@ def test_same_seed_same_results(tmp_path):
 
 
 @pytest.mark.parametrize("extra", [(), ("train.explore_fraction=0.5",
-                                    "train.explore_std_final=0.1")], ids=["default", "explore"])
+                                    "train.explore_std_final=0.1"),
+                                   ("train.restart_fraction=0.3",)],
+                         ids=["default", "explore", "restarts"])
 def test_checkpoint_resume_continues(tmp_path, monkeypatch, extra):
     """A run killed right after its first checkpoint and resumed equals one never killed
-    (also with wide exploration, whose noise comes from the checkpointed explore RNG)."""
+    (also with wide exploration, whose noise comes from the checkpointed explore RNG, and
+    with random restarts, drawn from the checkpointed chain RNGs)."""
     tiny = [*TINY, *extra]
     straight = train_mod.train(make_cfg(tiny), tmp_path / "straight")
     run = tmp_path / "resumed"

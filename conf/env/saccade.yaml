@@ -12,7 +12,8 @@ obs_scale_rot_deg: 40.0     # state scaling (eq. 1 -> about [-1, 1])
 obs_scale_motor_deg: 30.0
 obs_scale_goal_deg: 40.0
 divergence_penalty: 100.0   # reward of a diverged simulation: minus this
-nthread: null               # rollout threads; null = one per core
+nthread: 1                  # rollout threads (null = one per core); 1: with train.overlap the
+                            # simulation takes one core and the updates the other
 plant: eye3                 # the plant (set by the plant group, conf/plant): models/<plant>/
 model_path: null            # another MJCF file; null = the plant's models/<plant>/<plant>.xml
 B_scale: linear             # action -> B: "linear" (eq. 6) or "log" (log-uniform, same range)

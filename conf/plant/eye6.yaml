@@ -1,7 +1,8 @@
 # @package _global_
 # The six-cable eye of the paper's future work (models/eye6/, EYE6.md): one motor per cable,
 # IR MR SR LR IO SO; no antagonist pairs built in. `make train ARGS="plant=eye6"`.
-# Only env keys differ from eye3 (the reward presets, conf/reward, stay the paper's weights):
+# Only env keys (and train.restart_fraction, below) differ from eye3 (the reward presets,
+# conf/reward, stay the paper's weights):
 env:
   plant: eye6                 # models/eye6/eye6.xml: straight cable paths (the wrapped variant:
                               # env.model_path=<checkout>/models/eye6/eye6_wrap.xml)
@@ -23,3 +24,8 @@ env:
   # 4x: 1/4 brings it back to eye3's size, so lambda_f keeps the paper's balance against
   # accuracy (README, "The six-cable eye")
   force_scale: 0.25
+train:
+  # no random restarts: eye6's cables are not in antagonist pairs, so independent random motor
+  # angles slacken or over-stretch them (eye3's restarts, README "The learner", were not
+  # measured on eye6, whose results in the README come from chains without them)
+  restart_fraction: 0.0

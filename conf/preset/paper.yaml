@@ -1,12 +1,14 @@
 # @package _global_
 # The learner as the paper describes it and as eyesim first ran it: eq. 6's linear action map,
 # SAC's usual fixed target entropy (-act_dim), 0.5 updates per saccade on 30,000 saccades, no
-# overlap of simulation and learning, plain critics and a replay buffer of 300,000 saccades.
+# overlap of simulation and learning (so the simulation gets every core), plain critics, a
+# replay buffer of 300,000 saccades and no random restarts of the chains.
 # Same networks, reward and batch as the default.
 # `make train ARGS="preset=paper"`.
 env:
   B_scale: linear
   k_scale: linear
+  nthread: null
 agent:
   target_entropy: null
   target_entropy_final: null
@@ -18,3 +20,4 @@ train:
   updates_per_saccade: 0.5
   eval_every: 2000
   overlap: false
+  restart_fraction: 0.0
