@@ -32,6 +32,12 @@ each run also holds how sharp the reward is about each action: the mean reward w
 pulse parameters (every B and k, D untouched) get Gaussian noise of ``SHARPNESS_SIGMAS`` in
 the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_opt_*``).
 
+``--horizon`` (s) searches the optimum and scores the gap at a longer horizon than training's
+0.8 s (the policy's actions are the same): settled commands alone still let the optimum end
+with the eye moving slowly on at 0.8 s, which re-simulated longer leaves it off the goal
+(README, "The learner"); at 1.6 s such saccades pay for it. Its caches are
+``..._settled_h<horizon>_search<i>.npz``.
+
 Extra Hydra overrides (e.g. ``agent.critic_heads=costs``) apply to every run; ``--label``
 names such a variant in the rows and the output files (``learning_<label>.csv``), and the
 searches of the yardstick's optimum are kept in
@@ -45,6 +51,7 @@ import csv
 import json
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -75,9 +82,12 @@ def yardstick(task: SaccadeTask, n_random: int, seed: int = 7) -> optimal.Saccad
     return optimal.SaccadeSet.concatenate(sets)
 
 
-def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndarray) -> dict:
-    """The yardsticks of one policy (module doc)."""
-    r_pol = stick.step(task, policy(stick.observation(task))).reward
+def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndarray,
+            score_task: SaccadeTask | None = None) -> dict:
+    """The yardsticks of one policy (module doc); the gap is scored on ``score_task`` (the
+    optimum's horizon, ``--horizon``) if given, the rest on ``task``."""
+    score_task = score_task or task
+    r_pol = stick.step(score_task, policy(stick.observation(task))).reward
     primary = np.array([not name.startswith("random") for name in stick.names])
     res, _ = testsets.chained(policy, task, n_saccades=300, seed=2024, n_chains=4,
                               keep_trajectories=False)
@@ -123,11 +133,13 @@ def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_o
             "true_opt": true(r_opt)}
 
 
-def search(stick: optimal.SaccadeSet, budget: int, i: int) -> tuple[np.ndarray, dict]:
+def search(stick: optimal.SaccadeSet, budget: int, i: int, horizon_s: float = 0.8
+           ) -> tuple[np.ndarray, dict]:
     """CMA-ES search ``i`` of every yardstick saccade: rewards (N,) and parameters B, D, k
     (N, M). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
     uniform random actions (seed i) with log-uniform k (another path to the optimum)."""
-    task = SaccadeTask(SaccadeConfig(k_scale="linear" if i == 0 else "log"))
+    task = SaccadeTask(SaccadeConfig(k_scale="linear" if i == 0 else "log",
+                                     horizon_s=horizon_s))
     starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
     x0 = None if i == 0 else np.random.default_rng([i, 99]).uniform(
         -1.0, 1.0, (len(stick), task.act_dim))
@@ -144,13 +156,15 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
     number of saccades no search settled)."""
     rewards, params = [], []
+    h = task.config.horizon_s
+    tag = "" if h == SaccadeConfig().horizon_s else f"_h{h:g}"
     for i in range(searches):
-        cache = out / f"optimum_{len(stick)}_{budget}_settled_search{i}.npz"
+        cache = out / f"optimum_{len(stick)}_{budget}_settled{tag}_search{i}.npz"
         if cache.is_file():
             with np.load(cache) as z:
                 r, p = z["reward"], {key: z[key] for key in ("B", "D", "k")}
         else:
-            r, p = search(stick, budget, i)
+            r, p = search(stick, budget, i, h)
             np.savez(cache, reward=r, **p)
         rewards.append(r)
         params.append(p)
@@ -171,7 +185,7 @@ def reached(row: dict) -> bool:
 
 
 def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_params,
-            label: str | None = None) -> list[dict]:
+            label: str | None = None, horizon_s: float | None = None) -> list[dict]:
     from hydra import compose, initialize_config_dir
 
     from agents.train import CONF_DIR, train
@@ -183,17 +197,23 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_para
     rows: list[dict] = []
     total = int(cfg.train.episodes)
 
+    scoring: dict = {}
+
     def on_eval(agent, task, row):
-        m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt)
+        if horizon_s is not None and horizon_s != task.config.horizon_s and not scoring:
+            scoring["task"] = SaccadeTask(replace(task.config, horizon_s=horizon_s))
+        m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt,
+                    scoring.get("task"))
         # the optimum's saccades in this run's action map (B, D, k are physical)
         a_run = np.clip(task.params_to_action(opt_params["B"], opt_params["D"],
                                               opt_params["k"]), -1.0, 1.0)
         m.update(critic_check(agent, task, stick, r_opt, a_run))
         if row["episodes"] >= total:
             a_pol = agent.act(stick.observation(task), deterministic=True)
+            st = scoring.get("task", task)  # the optimum's horizon
             for sig in SHARPNESS_SIGMAS:
-                m[f"sharp_pol_{sig}"] = pulse_noise_reward(task, stick, a_pol, sig)
-                m[f"sharp_opt_{sig}"] = pulse_noise_reward(task, stick, a_run, sig)
+                m[f"sharp_pol_{sig}"] = pulse_noise_reward(st, stick, a_pol, sig)
+                m[f"sharp_opt_{sig}"] = pulse_noise_reward(st, stick, a_run, sig)
         rows.append({"preset": label or preset, "seed": seed, "episodes": row["episodes"],
                      "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
@@ -249,6 +269,9 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
     ap.add_argument("--searches", type=int, default=3,
                     help="CMA-ES searches per saccade; the optimum is the best of them")
+    ap.add_argument("--horizon", type=float, default=SaccadeConfig().horizon_s,
+                    help="horizon (s) at which the optimum is searched and the gap scored "
+                         "(longer than training's: no optimum whose eye is still moving)")
     ap.add_argument("--keep", action="store_true",
                     help="keep the rows of an existing learning.csv and skip their runs")
     ap.add_argument("--label", default=None,
@@ -260,7 +283,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.label}" if args.label else "learning"
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
-    task = SaccadeTask(SaccadeConfig())
+    task = SaccadeTask(SaccadeConfig(horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
     r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(task, stick, out, args.budget,
@@ -285,7 +308,7 @@ def main() -> None:
             if (name, seed) in done:
                 continue
             rows += run_one(preset, seed, args.overrides, stick, r_opt, opt_params,
-                            name if args.label else None)
+                            name if args.label else None, args.horizon)
             last = rows[-1]
             print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
                   f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
