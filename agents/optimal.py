@@ -37,8 +37,9 @@ def run(cfg: OptimalConfig) -> dict:
         raise ValueError("run_dir=PATH is required")
     run_dir = Path(cfg.run_dir)
     env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
-    if cfg.horizon_s > 0:
-        env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s)
+    train_horizon = env_cfg.horizon_s
+    env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s if cfg.horizon_s > 0
+                      else round(cfg.horizon_factor * train_horizon, 9))
     env_cfg = replace(env_cfg, nthread=cfg.nthread or None)  # a machine setting, not the task's
     seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
                                                                                        2024))
@@ -48,6 +49,7 @@ def run(cfg: OptimalConfig) -> dict:
     comp = opt.compare(task, saccades, policy, untrained, cfg.cma, cfg.start, cfg.progress)
     doc = {
         "settings": {**asdict(cfg), "chain_seed": seed, "horizon_s": env_cfg.horizon_s,
+                     "train_horizon_s": train_horizon,
                      "weights": asdict(env_cfg.weights)},
         "summary": comp.summary(),
         "saccades": comp.records(),

@@ -577,7 +577,12 @@ class OptimalConfig:
     mild: bool = False  # chained saccades from the milder set instead
     fig_goals: bool = True  # include the Figs. 7 and 8 goals from primary position
     start: str = "zero"  # where CMA-ES starts: zero, policy, random
-    horizon_s: float = 0.0  # simulated time per saccade, s (0: the run's env horizon)
+    horizon_s: float = 0.0  # simulated time per saccade, s (0: horizon_factor x the run's)
+    #: with horizon_s = 0, the optimum is searched and policy and optimum are scored at this
+    #: many times the run's horizon: a saccade whose eye is at rest at the run's horizon scores
+    #: the same, one that passes the goal at the horizon's end with the eye still moving does
+    #: not (README, "The learner"); 1: the run's own task
+    horizon_factor: float = 2.0
     properties: bool = True  # also test main sequence, cross-coupling, Listing's law
     fig11_horizontal_deg: float = 20.0  # cross-coupling set: this horizontal component ...
     fig11_vertical_deg: list[float] = field(default_factory=lambda: [-20.0, -10.0, 0.0, 10.0,
@@ -587,10 +592,24 @@ class OptimalConfig:
     cma: CMAConfig = field(default_factory=CMAConfig)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.horizon_s) and self.horizon_s >= 0.0):
+            raise ValueError(f"horizon_s must be a finite number >= 0 (0: horizon_factor x "
+                             f"the run's), got {self.horizon_s!r}")
+        if not (math.isfinite(self.horizon_factor) and self.horizon_factor > 0.0):
+            raise ValueError(f"horizon_factor must be a finite number > 0, got "
+                             f"{self.horizon_factor!r}")
         if isinstance(self.nthread, bool) or int(self.nthread) != self.nthread \
                 or self.nthread < 0:
             raise ValueError(f"nthread must be an integer >= 0 (0: one per core), got "
                              f"{self.nthread!r}")
+
+
+def _trained_at(settings: dict) -> str:
+    """`` (the run trained at T s)`` when the optimum's horizon is not the run's."""
+    t = settings.get("train_horizon_s")
+    return "" if t is None or t == settings["horizon_s"] else (
+        f" (the run trained at {t} s; policy and optimum are both scored at the longer horizon, "
+        f"where a saccade whose eye still moves at {t} s pays for it)")
 
 
 def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
@@ -644,7 +663,8 @@ def report_section(doc: dict) -> str:
         f"Each saccade's 9 pulse-step parameters were optimised for the reward of eq. 7 with "
         f"CMA-ES (start `{st['start']}`, sigma0 {c['sigma0']}, popsize {c['popsize']}, "
         f"{c['restarts']} {c['restart_mode']} restarts, budget {c['budget']} evaluations, seed "
-        f"{c['seed']}) on the same plant, horizon ({st['horizon_s']} s) and weights. Test set: "
+        f"{c['seed']}) on the same plant and weights, simulated for {st['horizon_s']} s"
+        f"{_trained_at(st)}. Test set: "
         f"{s['n']} saccades (Figs. 7 and 8 goals from primary position: "
         f"{'yes' if st['fig_goals'] else 'no'}; {st['n_chained']} "
         f"{'mild ' if st['mild'] else ''}chained saccades, seed {st['chain_seed']}, each "

@@ -81,6 +81,8 @@ def test_the_commands_share_it():
     assert optimal.parse_args(["run_dir=r", "nthread=2"]).nthread == 2
     with pytest.raises(ValueError, match="nthread"):
         optimal.parse_args(["run_dir=r", "nthread=-1"])
+    with pytest.raises(ValueError, match="horizon_factor"):
+        optimal.parse_args(["run_dir=r", "horizon_factor=0"])
     assert ablation.split_override is cli.split_override
     assert cli.split_override("+reward.lambda_f=2") == ("reward.lambda_f", "2")
     assert cli.split_override("~seed") == ("seed", "")

@@ -7,7 +7,7 @@ Every reward below that the tests compare with is recomputed here with ``Saccade
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -285,9 +285,12 @@ def test_cli_writes_json_and_report_section(run_dir):
         assert r["not_converged"] == (r["gap"] < 0)
         assert set(r["costs"]["optimum"]) == {"accuracy", "energy", "duration", "force",
                                               "overshoot"}
-    # the Fig. 7 records are the trained policy's own saccades from primary position
+    # the Fig. 7 records are the trained policy's own saccades from primary position, scored
+    # (as the optimum is) at twice the run's horizon
     env_cfg, policy, _, _ = optimal_cli.load_policies(run_dir)
-    task = SaccadeTask(env_cfg)
+    assert doc["settings"]["train_horizon_s"] == env_cfg.horizon_s
+    assert doc["settings"]["horizon_s"] == pytest.approx(2 * env_cfg.horizon_s)
+    task = SaccadeTask(replace(env_cfg, horizon_s=doc["settings"]["horizon_s"]))
     res, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
     np.testing.assert_allclose([r["reward_policy"] for r in recs[:3]], res.reward)
     task.rollout.close()
