@@ -32,11 +32,12 @@ each run also holds how sharp the reward is about each action: the mean reward w
 pulse parameters (every B and k, D untouched) get Gaussian noise of ``SHARPNESS_SIGMAS`` in
 the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_opt_*``).
 
-``--horizon`` (s) searches the optimum and scores the gap at a longer horizon than training's
-0.8 s (the policy's actions are the same): settled commands alone still let the optimum end
-with the eye moving slowly on at 0.8 s, which re-simulated longer leaves it off the goal
-(README, "The learner"); at 1.6 s such saccades pay for it. Its caches are
-``..._settled_h<horizon>_search<i>.npz``.
+``--horizon`` (s, default 1.6, twice training's 0.8 s, as ``make optimal``) is where the
+optimum is searched and the gap scored (the policy's actions are the same): settled commands
+alone still let the optimum pass the goal at 0.8 s with the eye moving on at up to 33 deg/s,
+4-10 deg off the goal by 1.6 s (README, "The learner"); at 1.6 s such saccades pay for it,
+while the policies' score the same to 0.002. Its caches are
+``..._settled_h<horizon>_search<i>.npz`` (``--horizon 0.8``: ``..._settled_search<i>.npz``).
 
 Extra Hydra overrides (e.g. ``agent.critic_heads=costs``) apply to every run; ``--label``
 names such a variant in the rows and the output files (``learning_<label>.csv``), and the
@@ -269,9 +270,10 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
     ap.add_argument("--searches", type=int, default=3,
                     help="CMA-ES searches per saccade; the optimum is the best of them")
-    ap.add_argument("--horizon", type=float, default=SaccadeConfig().horizon_s,
+    ap.add_argument("--horizon", type=float, default=2.0 * SaccadeConfig().horizon_s,
                     help="horizon (s) at which the optimum is searched and the gap scored "
-                         "(longer than training's: no optimum whose eye is still moving)")
+                         "(default twice training's, as make optimal: no optimum whose eye is "
+                         "still moving; 0.8 for training's own)")
     ap.add_argument("--keep", action="store_true",
                     help="keep the rows of an existing learning.csv and skip their runs")
     ap.add_argument("--label", default=None,
