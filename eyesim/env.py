@@ -497,8 +497,8 @@ class SaccadeBatch:
 
     def _restart(self) -> None:
         """:class:`Restarts`: each chain, with its own RNG, restarts settled at random motor
-        angles with probability ``fraction`` (no draw at all when it is 0), or at primary when
-    that equilibrium lies beyond ``reset_limit_deg``."""
+        angles with probability ``fraction`` (no draw at all when it is 0), or at primary
+        when that equilibrium lies beyond ``reset_limit_deg``."""
         frac = self.restarts.fraction
         if frac <= 0.0:
             return
