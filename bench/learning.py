@@ -179,10 +179,11 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
     return r_all[best, rows], p_opt, rewards, ok, int(none.sum())
 
 
-def reached(row: dict) -> bool:
+def reached(row: dict, main_sequence: bool = True) -> bool:
+    """Whether an evaluation row meets the targets (without C when not ``main_sequence``)."""
     lo, hi = TARGETS["c_deg"]
     return (row["gap"] <= TARGETS["gap"] and row["accuracy_deg"] <= TARGETS["accuracy_deg"]
-            and lo <= row["c_deg"] <= hi)
+            and (not main_sequence or lo <= row["c_deg"] <= hi))
 
 
 def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_params,
@@ -328,24 +329,27 @@ def main() -> None:
                 w.writeheader()
                 w.writerows(rows)
             plot(rows, png_path)
-    print(f"\n{'preset':8s} {'final gap':>16s} {'episodes to targets':>22s} "
-          f"{'seconds':>10s} {'x fewer than 300k':>18s}")
-    for preset in names.values():
-        seeds = sorted({r["seed"] for r in rows if r["preset"] == preset})
-        need_ep, need_s, gaps = [], [], []
-        for s in seeds:
-            rr = [r for r in rows if r["preset"] == preset and r["seed"] == s]
-            gaps.append(rr[-1]["gap"])
-            hit = next((r for r in rr if reached(r)), None)
-            need_ep.append(hit["episodes"] if hit else np.nan)
-            need_s.append(hit["wall_s"] if hit else np.nan)
-        ep = np.nanmax(need_ep) if np.all(np.isfinite(need_ep)) else np.nan
-        sec = np.nanmax(need_s) if np.all(np.isfinite(need_s)) else np.nan
-        ratio = numfmt.spec(PAPER_EPISODES / ep, ".1f")
-        print(f"{preset:8s} {np.mean(gaps):8.4f} +- {np.std(gaps):.4f} "
-              f"{numfmt.spec(ep, ''):>22} {numfmt.spec(sec, ''):>10} {ratio:>18s}")
-    print(f"(episodes/seconds: the slowest seed's first evaluation meeting every target; "
-          f"ratio = {PAPER_EPISODES:,} / that)\nwrote {csv_path}, {png_path}")
+    for main_sequence in (True, False):
+        what = "targets" if main_sequence else "gap+accuracy"
+        print(f"\n{'preset':8s} {'final gap':>16s} {'episodes to ' + what:>26s} "
+              f"{'seconds':>10s} {'x fewer than 300k':>18s}")
+        for preset in names.values():
+            seeds = sorted({r["seed"] for r in rows if r["preset"] == preset})
+            need_ep, need_s, gaps = [], [], []
+            for s in seeds:
+                rr = [r for r in rows if r["preset"] == preset and r["seed"] == s]
+                gaps.append(rr[-1]["gap"])
+                hit = next((r for r in rr if reached(r, main_sequence)), None)
+                need_ep.append(hit["episodes"] if hit else np.nan)
+                need_s.append(hit["wall_s"] if hit else np.nan)
+            ep = np.nanmax(need_ep) if np.all(np.isfinite(need_ep)) else np.nan
+            sec = np.nanmax(need_s) if np.all(np.isfinite(need_s)) else np.nan
+            ratio = numfmt.spec(PAPER_EPISODES / ep, ".1f")
+            print(f"{preset:8s} {np.mean(gaps):8.4f} +- {np.std(gaps):.4f} "
+                  f"{numfmt.spec(ep, '.0f'):>26} {numfmt.spec(sec, '.0f'):>10} {ratio:>18s}")
+    print(f"(episodes/seconds: the slowest seed's first evaluation meeting every target, then "
+          f"the gap and accuracy targets alone; ratio = {PAPER_EPISODES:,} / that)\n"
+          f"wrote {csv_path}, {png_path}")
 
 
 if __name__ == "__main__":
