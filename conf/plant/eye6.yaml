@@ -24,6 +24,9 @@ env:
   # 4x: 1/4 brings it back to eye3's size, so lambda_f keeps the paper's balance against
   # accuracy (README, "The six-cable eye")
   force_scale: 0.25
+  # a rollout thread per core: eye6's six motors simulate slower, and without restarts the
+  # simulation gains more than it takes from the updates (make train: 287 s; on one thread 307 s)
+  nthread: null
 train:
   # no random restarts: eye6's cables are not in antagonist pairs, so independent random motor
   # angles slacken or over-stretch them (eye3's restarts, README "The learner", were not
