@@ -3,8 +3,9 @@ defaults:
   - agent: sac
   - env: saccade
   - reward: full
-  - plant: eye3         # the eye model (conf/plant): eye3 = models/eye3/
   - _self_
+  - plant: eye3         # the eye model (conf/plant): eye3 = models/eye3/ (after _self_: a plant
+                        # may set train keys too, e.g. eye6's restart_fraction)
   - preset: default     # "paper": the paper's learner (conf/preset/paper.yaml)
   - override hydra/launcher: local   # --multirun: joblib, one job per core (conf/hydra/launcher)
 
