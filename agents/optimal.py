@@ -39,8 +39,8 @@ def run(cfg: OptimalConfig) -> dict:
     env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
     train_horizon = env_cfg.horizon_s
     env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s if cfg.horizon_s > 0
-                      else round(cfg.horizon_factor * train_horizon, 9))
-    env_cfg = replace(env_cfg, nthread=cfg.nthread or None)  # a machine setting, not the task's
+                      else round(cfg.horizon_factor * train_horizon, 9),
+                      nthread=cfg.nthread or None)  # threads: a machine setting, not the task's
     seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
                                                                                        2024))
     task = SaccadeTask(env_cfg)

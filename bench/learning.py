@@ -95,9 +95,9 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
     ms = analysis.fit_main_sequence(res.metrics["amplitude_deg"],
                                     res.metrics["peak_velocity_deg_s"])
     fig7, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
-    return {"gap": float(np.mean(r_opt - r_pol)),
-            "gap_primary": float(np.mean((r_opt - r_pol)[primary])),
-            "gap_eccentric": float(np.mean((r_opt - r_pol)[~primary])),
+    gap = r_opt - r_pol
+    return {"gap": float(np.mean(gap)), "gap_primary": float(np.mean(gap[primary])),
+            "gap_eccentric": float(np.mean(gap[~primary])),
             "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
             "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"])),
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
@@ -134,8 +134,8 @@ def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_o
             "true_opt": true(r_opt)}
 
 
-def search(stick: optimal.SaccadeSet, budget: int, i: int, horizon_s: float = 0.8
-           ) -> tuple[np.ndarray, dict]:
+def search(stick: optimal.SaccadeSet, budget: int, i: int,
+           horizon_s: float = SaccadeConfig.horizon_s) -> tuple[np.ndarray, dict]:
     """CMA-ES search ``i`` of every yardstick saccade: rewards (N,) and parameters B, D, k
     (N, M). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
     uniform random actions (seed i) with log-uniform k (another path to the optimum)."""
@@ -158,7 +158,7 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
     number of saccades no search settled)."""
     rewards, params = [], []
     h = task.config.horizon_s
-    tag = "" if h == SaccadeConfig().horizon_s else f"_h{h:g}"
+    tag = "" if h == SaccadeConfig.horizon_s else f"_h{h:g}"
     for i in range(searches):
         cache = out / f"optimum_{len(stick)}_{budget}_settled{tag}_search{i}.npz"
         if cache.is_file():
@@ -199,29 +199,32 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_para
     rows: list[dict] = []
     total = int(cfg.train.episodes)
 
-    scoring: dict = {}
+    scoring: dict = {}  # the run's task at the optimum's horizon, made at the first evaluation
 
     def on_eval(agent, task, row):
-        if horizon_s is not None and horizon_s != task.config.horizon_s and not scoring:
-            scoring["task"] = SaccadeTask(replace(task.config, horizon_s=horizon_s))
+        if "task" not in scoring:
+            own = horizon_s not in (None, task.config.horizon_s)
+            scoring.update(own=own, task=SaccadeTask(replace(task.config, horizon_s=horizon_s))
+                           if own else task)
         m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt,
-                    scoring.get("task"))
+                    scoring["task"])
         # the optimum's saccades in this run's action map (B, D, k are physical)
         a_run = np.clip(task.params_to_action(opt_params["B"], opt_params["D"],
                                               opt_params["k"]), -1.0, 1.0)
         m.update(critic_check(agent, task, stick, r_opt, a_run))
         if row["episodes"] >= total:
             a_pol = agent.act(stick.observation(task), deterministic=True)
-            st = scoring.get("task", task)  # the optimum's horizon
-            for sig in SHARPNESS_SIGMAS:
-                m[f"sharp_pol_{sig}"] = pulse_noise_reward(st, stick, a_pol, sig)
-                m[f"sharp_opt_{sig}"] = pulse_noise_reward(st, stick, a_run, sig)
+            for sig in SHARPNESS_SIGMAS:  # at the optimum's horizon
+                m[f"sharp_pol_{sig}"] = pulse_noise_reward(scoring["task"], stick, a_pol, sig)
+                m[f"sharp_opt_{sig}"] = pulse_noise_reward(scoring["task"], stick, a_run, sig)
         rows.append({"preset": label or preset, "seed": seed, "episodes": row["episodes"],
                      "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg, tmp, on_eval=on_eval)
         summary = json.loads((Path(tmp) / "train_summary.json").read_text())
+    if scoring.get("own"):  # the run's own task is train's to close
+        scoring["task"].rollout.close()
     rows[-1]["profile_s"] = round(sum(summary["profile_s"].values()), 1)
     return rows
 
@@ -271,7 +274,7 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
     ap.add_argument("--searches", type=int, default=3,
                     help="CMA-ES searches per saccade; the optimum is the best of them")
-    ap.add_argument("--horizon", type=float, default=2.0 * SaccadeConfig().horizon_s,
+    ap.add_argument("--horizon", type=float, default=2.0 * SaccadeConfig.horizon_s,
                     help="horizon (s) at which the optimum is searched and the gap scored "
                          "(default twice training's, as make optimal: no optimum whose eye is "
                          "still moving; 0.8 for training's own)")
