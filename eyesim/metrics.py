@@ -154,10 +154,18 @@ def track_velocity_from_omega(quat: np.ndarray, omega: np.ndarray) -> np.ndarray
     """
     g = rotations.gaze_direction(quat)
     w = np.asarray(omega, dtype=float)
-    cx = w[..., 1] * g[..., 2] - w[..., 2] * g[..., 1]
-    cy = w[..., 2] * g[..., 0] - w[..., 0] * g[..., 2]
-    cz = w[..., 0] * g[..., 1] - w[..., 1] * g[..., 0]
-    return np.sqrt(cx * cx + cy * cy + cz * cz)
+    cx = w[..., 1] * g[..., 2]
+    cx -= w[..., 2] * g[..., 1]
+    cy = w[..., 2] * g[..., 0]
+    cy -= w[..., 0] * g[..., 2]
+    cz = w[..., 0] * g[..., 1]
+    cz -= w[..., 1] * g[..., 0]
+    cx *= cx  # in place, the same operations in the same order as the textbook expression
+    cy *= cy
+    cz *= cz
+    cx += cy
+    cx += cz
+    return np.sqrt(cx, out=cx)
 
 
 def track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:

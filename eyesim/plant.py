@@ -327,9 +327,12 @@ def _rotary_quat(motor: Motor, u: np.ndarray, q: np.ndarray) -> None:
     half = 0.5 * u
     onehot = np.flatnonzero(motor.axis)
     if len(onehot) == 1 and motor.axis[onehot[0]] == 1.0:
-        q.fill(0.0)  # a coordinate axis: two components, the rest exactly zero
+        axis = 1 + int(onehot[0])  # a coordinate axis: two components, the rest exactly zero
+        for j in range(1, 4):
+            if j != axis:
+                q[..., j] = 0.0
         np.cos(half, out=q[..., 0])
-        np.sin(half, out=q[..., 1 + onehot[0]])
+        np.sin(half, out=q[..., axis])
     else:
         q[..., 0] = np.cos(half)
         q[..., 1:] = np.sin(half)[..., None] * motor.axis

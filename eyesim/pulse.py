@@ -66,8 +66,20 @@ def pulse_step(t, u0, B, D, k) -> np.ndarray:
     """
     t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
     bt = B * t
-    shape = 1.0 + bt + 0.5 * bt**2 * (1.0 - B / k)
-    return u0 + (D - u0) * (1.0 - np.exp(-bt) * shape)
+    if not isinstance(bt, np.ndarray):  # scalars
+        return u0 + (D - u0) * (1.0 - np.exp(-bt) * (1.0 + bt + 0.5 * bt**2 * (1.0 - B / k)))
+    quad = bt * bt  # in place below: the operations of the formula, in its order
+    quad *= 0.5
+    quad *= 1.0 - B / k
+    shape = 1.0 + bt
+    shape += quad
+    np.negative(bt, out=bt)
+    decay = np.exp(bt, out=bt)
+    decay *= shape
+    np.subtract(1.0, decay, out=decay)
+    decay *= D - u0
+    decay += u0
+    return decay
 
 
 def pulse_step_velocity(t, u0, B, D, k) -> np.ndarray:

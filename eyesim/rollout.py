@@ -51,7 +51,10 @@ class BatchRollout:
         self._qpos = slice(1 + self.plant.qpos_adr, 1 + self.plant.qpos_adr + 4)
         nq = self.model.nq
         self._qvel = slice(1 + nq + self.plant.dof_adr, 1 + nq + self.plant.dof_adr + 3)
-        self._sensor = self.plant.sensor_adr
+        adr = np.asarray(self.plant.sensor_adr)
+        consecutive = len(adr) > 0 and np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
+        # consecutive string sensors are read as a view of sensordata, not a fancy-index copy
+        self._sensor = slice(int(adr[0]), int(adr[0]) + len(adr)) if consecutive else adr
         rest = mujoco.MjData(self.model)  # the model's reset state: mocap poses at rest
         self._rest_state = np.empty(self._nstate)
         mujoco.mj_getState(self.model, rest, self._rest_state, self._spec)
@@ -127,14 +130,21 @@ class BatchRollout:
             self.description.controls(u[rows], out=control[rows])
 
         self.map_rows(fill, n)
-        state, sensordata = self._pool.rollout(
-            self.model,
+        # every input already has its full shape and dtype (checked above): skip_checks spares
+        # mujoco.rollout's np.tile copies of the controls, and the outputs are allocated here
+        state = np.empty((n, steps, self._nstate))
+        sensordata = np.empty((n, steps, self.model.nsensordata))
+        self._pool.rollout(
+            [self.model] * n,
             self._datas,
             state0,
             control,
             control_spec=self._ctrl_spec,
+            skip_checks=True,
             nstep=steps,
             initial_warmstart=np.zeros((n, self.model.nv)),
+            state=state,
+            sensordata=sensordata,
         )
         # sensordata[:, k] is computed from the state at t_k (before step k): orientation,
         # head-frame angular velocity and string lengths all come from MuJoCo's sensors

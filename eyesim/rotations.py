@@ -19,6 +19,8 @@ _EPS = 1e-12
 def _canonical(q: np.ndarray) -> np.ndarray:
     """Return ``q`` with a non-negative scalar part (``q`` and ``-q`` are one rotation)."""
     q = np.asarray(q, dtype=float)
+    if not np.any(q[..., 0] < 0):  # the usual case (an eye turns far less than 180 deg): no copy
+        return q
     return np.where(q[..., :1] < 0, -q, q)
 
 
@@ -39,7 +41,8 @@ def er_to_quat(r: np.ndarray) -> np.ndarray:
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     """Quaternion -> rotation vector ``theta n`` (radians), theta in [0, pi]."""
     q = _canonical(q)
-    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    x, y, z = q[..., 1:2], q[..., 2:3], q[..., 3:4]
+    s = np.sqrt(x * x + y * y + z * z)
     theta = 2.0 * np.arctan2(s, q[..., :1])
     # theta / sin(theta/2) -> 2 as s -> 0
     scale = np.where(s > _EPS, theta / np.maximum(s, _EPS), 2.0)
