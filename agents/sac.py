@@ -91,6 +91,8 @@ class SACConfig:
     target_entropy_final: nats; when set, :meth:`set_progress` moves the target linearly
         from ``target_entropy`` (start of training) to this (end): an entropy schedule,
         broad exploration first, a precise policy last. None: a fixed target.
+    target_entropy_end: fraction of training in (0, 1] at which the schedule reaches
+        ``target_entropy_final``; the target stays there for the rest (1: at the end).
     actor_hidden, critic1_hidden, critic2_hidden: hidden layer widths (paper's by default).
     log_std_min, log_std_max: clamp of the Gaussian's log standard deviation.
     use_target_networks: None means "only when gamma > 0".
@@ -123,6 +125,7 @@ class SACConfig:
     autotune: bool = True
     target_entropy: float | None = None
     target_entropy_final: float | None = None
+    target_entropy_end: float = 1.0
     actor_hidden: tuple[int, ...] = (32, 32, 32)
     critic1_hidden: tuple[int, ...] = (128, 64, 32)
     critic2_hidden: tuple[int, ...] = (128, 128, 16)
@@ -160,6 +163,10 @@ class SACConfig:
         for name in ("target_entropy", "target_entropy_final"):
             if getattr(self, name) is not None and not math.isfinite(getattr(self, name)):
                 fail(name, "must be finite or None")
+        if not (isinstance(self.target_entropy_end, (int, float))
+                and not isinstance(self.target_entropy_end, bool)
+                and 0.0 < self.target_entropy_end <= 1.0):
+            fail("target_entropy_end", "must be a fraction of training in (0, 1]")
         for name in ("actor_hidden", "critic1_hidden", "critic2_hidden"):
             sizes = getattr(self, name)
             if isinstance(sizes, (int, str)) or len(sizes) == 0 \
@@ -581,13 +588,14 @@ class SAC:
     def set_progress(self, progress: float, lr_final_fraction: float = 1.0) -> None:
         """Schedules at ``progress`` in [0, 1] of training: learning rates fall linearly to
         ``lr_final_fraction`` of their configured values, and the target entropy moves
-        linearly to ``target_entropy_final`` (if set)."""
+        linearly to ``target_entropy_final`` (if set), reached at ``target_entropy_end``."""
         p = min(max(float(progress), 0.0), 1.0)
         self.scale_learning_rates(1.0 - (1.0 - lr_final_fraction) * p)
         final = self.config.target_entropy_final
         if final is not None:
             start = self.target_entropy_start
-            self.target_entropy = start + (final - start) * p
+            q = min(p / self.config.target_entropy_end, 1.0)
+            self.target_entropy = start + (final - start) * q
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:

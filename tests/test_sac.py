@@ -549,6 +549,20 @@ def test_set_progress_anneals_target_entropy_and_learning_rates():
     assert clone.target_entropy == pytest.approx(-6.0)
 
 
+def test_target_entropy_end_reaches_the_final_target_early_and_holds_it():
+    agent = SAC(2, 3, SACConfig(seed=0, target_entropy=0.0, target_entropy_final=-12.0,
+                                target_entropy_end=0.5))
+    agent.set_progress(0.25)
+    assert agent.target_entropy == pytest.approx(-6.0)  # half way to the end at 0.5
+    for p in (0.5, 0.75, 1.0):
+        agent.set_progress(p, lr_final_fraction=0.2)
+        assert agent.target_entropy == pytest.approx(-12.0)
+    assert agent.actor_opt.lr == pytest.approx(SACConfig().actor_lr * 0.2)  # lr: whole run
+    for bad in (0.0, -0.1, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match="target_entropy_end"):
+            SACConfig(target_entropy_end=bad)
+
+
 def test_actor_q_mean_ascends_the_average_of_the_twin_critics():
     """With the critics' weights fixed, the actor loss is alpha log pi - Q where Q is the min
     (default) or the mean of the two critics, evaluated at the same sampled actions."""

@@ -9,6 +9,7 @@ init_alpha: 0.01        # entropy temperature at start (small: one-step task, re
 autotune: true          # tune alpha toward target_entropy
 target_entropy: 0.0     # nats at the start of training (null = -act_dim, SAC's usual fixed target)
 target_entropy_final: -36.0 # nats at the end, reached linearly (-4 per action dim; null: fixed)
+target_entropy_end: 1.0  # fraction of training at which it is reached (then held)
 actor_hidden: [32, 32, 32]
 critic1_hidden: [128, 64, 32]
 critic2_hidden: [128, 128, 16]
