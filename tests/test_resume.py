@@ -127,8 +127,10 @@ def test_a_key_added_later_resumes_a_checkpoint_without_it_at_its_neutral_value(
     """A checkpoint written before ``train.explore_*`` existed resumes when they have the
     value that means what their absence did, and is refused otherwise."""
     old = {"train": {"episodes": 10}}
-    new = {"train": {"episodes": 10, **{k.split(".")[1]: v
-                                        for k, v in ckpt_mod.ADDED_KEYS.items()}}}
+    new = {"train": {"episodes": 10}}
+    for key, value in ckpt_mod.ADDED_KEYS.items():
+        group, name = key.split(".")
+        new.setdefault(group, {})[name] = value
     assert resume_changes(old, new) == []
     new["train"]["explore_fraction"] = 0.5
     assert resume_changes(old, new) == [("train.explore_fraction", 0.0, 0.5)]
