@@ -242,12 +242,16 @@ def saccade_metrics(
         "movement_offset_s": offset,
         "movement_duration_s": np.where(np.isnan(onset) & np.all(np.isfinite(spd), axis=-1),
                                         0.0, offset - onset),
-        "slack_time_s": slack_time(traj.t, traj.tension),
+        "slack_time_s": _slack_time(traj.t, traj.slack),
     }
 
 
 def slack_time(t: np.ndarray, tension: np.ndarray) -> np.ndarray:
     """Time (s) during which at least one string or cable is slack (tension exactly 0: the
     tension-only law exerts nothing, so the eye has lost that string's pull), (N,)."""
-    slack = np.any(np.asarray(tension) <= 0.0, axis=-1)  # (N, T+1)
-    return np.count_nonzero(slack, axis=-1) * float(t[1] - t[0])
+    return _slack_time(t, np.asarray(tension) <= 0.0)
+
+
+def _slack_time(t: np.ndarray, slack: np.ndarray) -> np.ndarray:
+    """:func:`slack_time` from the strings' slack mask (N, T+1, S)."""
+    return np.count_nonzero(np.any(slack, axis=-1), axis=-1) * float(t[1] - t[0])

@@ -387,6 +387,11 @@ class StringLaw:
         np.maximum(out, 0.0, out=out)
         return np.multiply(out, self.stiffness, out=out)
 
+    def slack(self, length: np.ndarray) -> np.ndarray:
+        """Whether each string is slack, ``L <= L0`` (..., S) bool: its tension is exactly 0
+        (or a string without stiffness), without computing the tension."""
+        return (np.asarray(length) <= self.rest_length) | (self.stiffness <= 0.0)
+
 
 class Plant:
     """One simulated eye: set motors, step, read orientation, velocity and string forces."""

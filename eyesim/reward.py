@@ -199,9 +199,9 @@ def _force(ctx: SaccadeContext) -> np.ndarray:
     cable, e.g. eye6) has :func:`tension_change_cost` as its force term instead."""
     pairs = EYE3_ANTAGONISTS if ctx.plant is None else ctx.plant.antagonists
     if not pairs and ctx.primary_tension is not None:
-        f = tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
+        f = tension_change_cost(ctx.trajectory.tension_final, ctx.primary_tension)
     else:
-        f = force_cost(ctx.trajectory.tension[:, -1], pairs)
+        f = force_cost(ctx.trajectory.tension_final, pairs)
     return f if ctx.force_scale == 1.0 else ctx.force_scale * f
 
 
@@ -214,7 +214,7 @@ def _overshoot(ctx: SaccadeContext) -> np.ndarray:
 
 @register_cost("cocontraction")
 def _cocontraction(ctx: SaccadeContext) -> np.ndarray:
-    return cocontraction_cost(ctx.trajectory.tension[:, -1])
+    return cocontraction_cost(ctx.trajectory.tension_final)
 
 
 def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:
@@ -231,7 +231,7 @@ def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) 
 def _tension_change(ctx: SaccadeContext) -> np.ndarray:
     if ctx.primary_tension is None:
         raise ValueError("the tension_change cost needs the primary tensions (SaccadeTask)")
-    return tension_change_cost(ctx.trajectory.tension[:, -1], ctx.primary_tension)
+    return tension_change_cost(ctx.trajectory.tension_final, ctx.primary_tension)
 
 
 @dataclass(frozen=True)

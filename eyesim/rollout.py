@@ -166,18 +166,12 @@ class BatchRollout:
                                  [1.0, 0.0, 0.0, 0.0])
             omega[bad] = np.nan_to_num(omega[bad], posinf=0.0, neginf=0.0)
             length[bad] = np.nan_to_num(length[bad], posinf=0.0, neginf=0.0)
-        tension = np.empty(length.shape)
-
-        def tensions(rows):
-            self.plant.strings.tension(length[rows], out=tension[rows])
-
-        self.map_rows(tensions, n)
-        return Trajectory(
-            t=np.arange(steps) * self.dt,
+        return Trajectory(  # tensions on first use (Trajectory.tension): most callers
+            t=np.arange(steps) * self.dt,  # read only the last sample's
             quat=quat,
             omega=omega,
             u=u,
             length=length,
-            tension=tension,
             diverged=diverged,
+            string_law=self.plant.strings,
         )

@@ -13,7 +13,7 @@ omega    (N, T+1, 3)    eye angular velocity in the head frame, rad/s
 u        (N, T+1, M)    motor angles, rad, in the plant's motor order (eye3: H, R, L)
 length   (N, T+1, S)    string path lengths, m, in the plant's string order
                         (eye3: MR, LR, SO, IR, SR, IO)
-tension  (N, T+1, S)    string tensions k max(L - L0, 0), N
+tension  (N, T+1, S)    string tensions k max(L - L0, 0), N (given, or on first use)
 diverged (N,)           non-finite state, reset by MuJoCo (time stopped), or speed > 1e4 rad/s
 ======== ============== ===========================================================
 
@@ -24,7 +24,6 @@ the rotation vector ``rotvec`` (axis * angle, rad), both (N, T+1, 3), and degree
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -32,19 +31,57 @@ import numpy as np
 from eyesim import rotations
 
 
-@dataclass
 class Trajectory:
-    t: np.ndarray
-    quat: np.ndarray
-    omega: np.ndarray
-    u: np.ndarray
-    length: np.ndarray
-    tension: np.ndarray
-    diverged: np.ndarray = field(default=None)  # type: ignore[assignment]
+    """A batch of saccades on one time grid (module doc). ``tension`` is either given or
+    computed from ``length`` on first use by ``string_law`` (an object with
+    ``tension(length, out=None)``, :class:`eyesim.plant.StringLaw`): the batched rollout
+    leaves it to the callers that read it, since the reward needs only its last sample
+    (:attr:`tension_final`) and :func:`metrics.slack_time` only which strings are slack."""
 
-    def __post_init__(self) -> None:
-        if self.diverged is None:
-            self.diverged = np.zeros(self.quat.shape[0], dtype=bool)
+    def __init__(self, t: np.ndarray, quat: np.ndarray, omega: np.ndarray, u: np.ndarray,
+                 length: np.ndarray, tension: np.ndarray | None = None,
+                 diverged: np.ndarray | None = None, string_law=None) -> None:
+        if tension is None and string_law is None:
+            raise ValueError("a Trajectory needs its tensions or the string law that gives them")
+        self.t, self.quat, self.omega, self.u, self.length = t, quat, omega, u, length
+        self.string_law = string_law
+        if tension is not None:
+            self.__dict__["tension"] = tension
+        self.diverged = (np.zeros(quat.shape[0], dtype=bool) if diverged is None
+                         else diverged)
+
+    @cached_property
+    def tension(self) -> np.ndarray:
+        """String tensions (N, T+1, S), N: given, or ``string_law`` of ``length``."""
+        return self.string_law.tension(self.length)
+
+    @property
+    def tension_final(self) -> np.ndarray:
+        """Tensions at the last sample (N, S), N, without computing the rest."""
+        if "tension" in self.__dict__ or self.string_law is None:
+            return self.tension[:, -1]
+        return self.string_law.tension(self.length[:, -1])
+
+    @property
+    def slack(self) -> np.ndarray:
+        """Whether each string is slack (tension exactly 0), (N, T+1, S) bool. From the
+        lengths when the tensions are not computed: k max(L - L0, 0) = 0 iff L <= L0."""
+        if "tension" in self.__dict__ or self.string_law is None:
+            return self.tension <= 0.0
+        return self.string_law.slack(self.length)
+
+    def __repr__(self) -> str:
+        return (f"Trajectory(n={self.n}, samples={len(self.t)}, "
+                f"strings={self.length.shape[-1]}, diverged={int(np.sum(self.diverged))})")
+
+    def _with(self, sel) -> dict:
+        """Constructor keywords of the saccades ``sel``; tensions only if computed."""
+        kw = dict(t=self.t, quat=self.quat[sel], omega=self.omega[sel], u=self.u[sel],
+                  length=self.length[sel], diverged=self.diverged[sel],
+                  string_law=self.string_law)
+        if "tension" in self.__dict__:
+            kw["tension"] = self.__dict__["tension"][sel]
+        return kw
 
     @property
     def n(self) -> int:
@@ -81,22 +118,11 @@ class Trajectory:
 
     def __getitem__(self, idx) -> Trajectory:
         """Select saccades (first axis) and keep the time grid."""
-        idx = np.atleast_1d(np.arange(self.n)[idx])
-        return Trajectory(
-            t=self.t,
-            quat=self.quat[idx],
-            omega=self.omega[idx],
-            u=self.u[idx],
-            length=self.length[idx],
-            tension=self.tension[idx],
-            diverged=self.diverged[idx],
-        )
+        return Trajectory(**self._with(np.atleast_1d(np.arange(self.n)[idx])))
 
     def rows(self, sl: slice) -> Trajectory:
         """Saccades ``sl`` (a slice) as views, no copy; cached views come along as views."""
-        view = Trajectory(t=self.t, quat=self.quat[sl], omega=self.omega[sl], u=self.u[sl],
-                          length=self.length[sl], tension=self.tension[sl],
-                          diverged=self.diverged[sl])
+        view = Trajectory(**self._with(sl))
         for name in ("er", "rotvec"):
             if name in self.__dict__:
                 view.__dict__[name] = self.__dict__[name][sl]

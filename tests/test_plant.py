@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from eyesim.plant import MODEL_PATH, ModelLoadError, Plant, load_model
 from eyesim.rollout import BatchRollout
+from eyesim.trajectory import Trajectory
 
 # ----------------------------------------------------------------------------------------------
 # Figures typed in from PLANT.md ("Motors and rods", "Strings"); strings MR LR SO IR SR IO.
@@ -364,3 +365,30 @@ def test_omega_is_head_frame_derivative_of_quat(rollout):
     # the same comparison in the eye frame fails: the check can tell the frames apart
     body = rot[1:-1].inv().apply(omega)
     assert np.linalg.norm(fd - body, axis=-1)[after].max() > 0.05 * peak
+
+
+def test_rollout_tensions_on_first_use_are_the_string_law_of_the_lengths(rollout):
+    """The batched rollout leaves the tensions to first use: the whole array, the last
+    sample and the slack mask agree with K max(L - L0, 0) of the recorded lengths, also for
+    a slack string (one stretched too little, a string law with its L0 raised)."""
+    u = np.radians([[10.0, -5.0, 3.0], [-20.0, 8.0, 8.0]])
+    traj = rollout.simulate(hold(u, 50), np.tile(PRIMARY, (2, 1)))
+    assert "tension" not in traj.__dict__
+    final = traj.tension_final
+    slack = traj.slack
+    assert "tension" not in traj.__dict__  # neither computed the whole array
+    expected = K * np.maximum(traj.length - L0, 0.0)
+    np.testing.assert_allclose(traj.tension, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(final, traj.tension[:, -1])
+    np.testing.assert_array_equal(slack, traj.tension <= 0.0)
+    # a law under which string 0 is slack at some samples and taut at others
+    law = copy.copy(traj.string_law)
+    law.rest_length = law.rest_length.copy()
+    law.rest_length[0] = np.median(traj.length[..., 0])
+    lazy = Trajectory(t=traj.t, quat=traj.quat, omega=traj.omega, u=traj.u,
+                      length=traj.length, string_law=law)
+    assert 0 < lazy.slack[..., 0].sum() < lazy.slack[..., 0].size
+    np.testing.assert_array_equal(lazy.slack, lazy.tension <= 0.0)
+    np.testing.assert_array_equal(lazy.rows(slice(1, 2)).tension_final, lazy.tension[1:, -1])
+    with pytest.raises(ValueError, match="string law"):
+        Trajectory(t=traj.t, quat=traj.quat, omega=traj.omega, u=traj.u, length=traj.length)
