@@ -65,10 +65,8 @@ def pulse_step(t, u0, B, D, k) -> np.ndarray:
     ``u(inf) = D``. Shapes and units: module doc.
     """
     t, u0, B, D, k = _time_and_params(t, u0, B, D, k)
-    bt = B * t
-    if not isinstance(bt, np.ndarray):  # scalars
-        return u0 + (D - u0) * (1.0 - np.exp(-bt) * (1.0 + bt + 0.5 * bt**2 * (1.0 - B / k)))
-    quad = bt * bt  # in place below: the operations of the formula, in its order
+    bt = np.asarray(B * t)  # an array also for scalars (0-d), so that it can be written in
+    quad = bt * bt  # place below: the operations of the formula, in its order
     quad *= 0.5
     quad *= 1.0 - B / k
     shape = 1.0 + bt
@@ -79,7 +77,7 @@ def pulse_step(t, u0, B, D, k) -> np.ndarray:
     np.subtract(1.0, decay, out=decay)
     decay *= D - u0
     decay += u0
-    return decay
+    return decay if decay.ndim else decay[()]  # scalars in, a scalar out
 
 
 def pulse_step_velocity(t, u0, B, D, k) -> np.ndarray:

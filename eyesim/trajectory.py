@@ -58,7 +58,7 @@ class Trajectory:
     @property
     def tension_final(self) -> np.ndarray:
         """Tensions at the last sample (N, S), N, without computing the rest."""
-        if "tension" in self.__dict__ or self.string_law is None:
+        if "tension" in self.__dict__:  # given or computed (without a law it is given)
             return self.tension[:, -1]
         return self.string_law.tension(self.length[:, -1])
 
@@ -66,7 +66,7 @@ class Trajectory:
     def slack(self) -> np.ndarray:
         """Whether each string is slack (tension exactly 0), (N, T+1, S) bool. From the
         lengths when the tensions are not computed: k max(L - L0, 0) = 0 iff L <= L0."""
-        if "tension" in self.__dict__ or self.string_law is None:
+        if "tension" in self.__dict__:
             return self.tension <= 0.0
         return self.string_law.slack(self.length)
 
