@@ -47,6 +47,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+ACTIVATIONS = ("relu", "silu")  # SACConfig.critic_activation
+
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -111,6 +113,9 @@ class SACConfig:
     critic_cost_weight, critic_cost_eps, n_costs, cost_eps: see ``critic_heads``.
     critic_layernorm: layer normalisation (with gain and bias) before each hidden ReLU of
         the critics.
+    critic_activation: the critics' hidden nonlinearity, "relu" (the paper's) or "silu"
+        (x sigmoid(x), smooth: the actor ascends the critic's action gradient, which a ReLU
+        net makes piecewise constant).
     seed: seed of the agent's torch.Generator.
     device: torch device string.
     """
@@ -139,6 +144,7 @@ class SACConfig:
     n_costs: int = 5
     cost_eps: float = 0.01
     critic_layernorm: bool = False
+    critic_activation: str = "relu"
     seed: int = 0
     device: str = "cpu"
 
@@ -177,6 +183,8 @@ class SACConfig:
             fail("log_std_min", "must be below log_std_max")
         if self.actor_q not in ("min", "mean"):
             fail("actor_q", "must be 'min' or 'mean'")
+        if self.critic_activation not in ACTIVATIONS:
+            fail("critic_activation", f"must be one of {sorted(ACTIVATIONS)}")
         if self.critic_heads not in ("total", "costs"):
             fail("critic_heads", "must be 'total' or 'costs'")
         if isinstance(self.n_costs, bool) or int(self.n_costs) != self.n_costs \
@@ -206,8 +214,9 @@ class MLP(nn.Module):
     """
 
     def __init__(self, sizes: Sequence[int], generator: torch.Generator,
-                 layernorm: bool = False):
+                 layernorm: bool = False, activation: str = "relu"):
         super().__init__()
+        self.activation = activation
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
             bound = 1.0 / math.sqrt(n_in)
@@ -234,7 +243,13 @@ class MLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         *hidden, (w_out, b_out) = self._layers
-        if self._norms:
+        if self.activation == "silu":
+            for i, (w, b) in enumerate(hidden):
+                x = torch.addmm(b, x, w)
+                if self._norms:
+                    x = F.layer_norm(x, (w.shape[1],), *self._norms[i])
+                x = F.silu(x)
+        elif self._norms:
             for (w, b), (g, c) in zip(hidden, self._norms, strict=True):
                 x = F.layer_norm(torch.addmm(b, x, w), (w.shape[1],), g, c).relu_()
         else:
@@ -407,10 +422,11 @@ class Critic(nn.Module):
         generator: torch.Generator | None = None,
         n_out: int = 1,
         layernorm: bool = False,
+        activation: str = "relu",
     ):
         super().__init__()
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
-        self.net = MLP([obs_dim + act_dim, *hidden, n_out], generator, layernorm)
+        self.net = MLP([obs_dim + act_dim, *hidden, n_out], generator, layernorm, activation)
 
     def forward(self, obs_act: torch.Tensor) -> torch.Tensor:
         """Q of the already concatenated [s, a] (the caller concatenates once for both)."""
@@ -544,9 +560,9 @@ class SAC:
                            cfg.log_std_max, init_gen).to(self.device)
         n_out = cfg.n_costs if cfg.critic_heads == "costs" else 1
         self.critic1 = Critic(obs_dim, act_dim, cfg.critic1_hidden, init_gen, n_out,
-                              cfg.critic_layernorm).to(self.device)
+                              cfg.critic_layernorm, cfg.critic_activation).to(self.device)
         self.critic2 = Critic(obs_dim, act_dim, cfg.critic2_hidden, init_gen, n_out,
-                              cfg.critic_layernorm).to(self.device)
+                              cfg.critic_layernorm, cfg.critic_activation).to(self.device)
         self.critic_params = [*self.critic1.parameters(), *self.critic2.parameters()]
         self.actor_params = list(self.actor.parameters())
 

@@ -321,7 +321,7 @@ def test_act_shapes_and_range():
     ("actor_lr", -1e-3), ("critic_lr", 0.0), ("alpha_lr", float("nan")),
     ("batch_size", 0), ("batch_size", 2.5), ("init_alpha", -0.1),
     ("target_entropy", float("inf")), ("actor_hidden", ()), ("critic1_hidden", (64, 0)),
-    ("critic2_hidden", 16), ("log_std_min", 3.0),
+    ("critic2_hidden", 16), ("log_std_min", 3.0), ("critic_activation", "tanh"),
 ])
 def test_bad_config_raises_naming_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -708,6 +708,40 @@ def test_critic_layernorm_matches_torch_layer_norm():
     w, b = net._layers[-1]
     torch.testing.assert_close(net(x), h @ w + b)
     assert len(agent.actor.net.norm_gains) == 0  # the actor has none
+
+
+@pytest.mark.parametrize("layernorm", [False, True])
+def test_critic_silu_matches_the_formula_and_has_a_smooth_action_gradient(layernorm):
+    agent = SAC(3, 2, SACConfig(seed=4, critic_layernorm=layernorm, critic_activation="silu",
+                                critic1_hidden=(16, 8)))
+    net = agent.critic1.net
+    x = torch.randn(5, 5)
+    h = x
+    for i, (w, b) in enumerate(net._layers[:-1]):
+        h = h @ w + b
+        if layernorm:
+            h = torch.nn.functional.layer_norm(h, (w.shape[1],), net.norm_gains[i],
+                                               net.norm_biases[i])
+        h = h * torch.sigmoid(h)
+    w, b = net._layers[-1]
+    torch.testing.assert_close(net(x), h @ w + b)
+    # without layer norm the action gradient of a ReLU critic is piecewise constant, of a
+    # SiLU one it is not: tiny steps along one action change it everywhere
+    for act, changes in (("relu", False), ("silu", True)):
+        a = SAC(3, 2, SACConfig(seed=4, critic_activation=act))
+        sa = torch.randn(64, 5, generator=torch.Generator().manual_seed(1))
+        grads = []
+        for eps in (0.0, 1e-4):
+            z = sa.clone()
+            z[:, 3] += eps
+            z.requires_grad_(True)
+            (g,) = torch.autograd.grad(a.critic1(z).sum(), z)
+            grads.append(g[:, 3:])
+        moved = (grads[0] - grads[1]).abs().amax(dim=1) > 1e-7
+        assert bool(moved.all()) if changes else float(moved.float().mean()) < 0.2
+    restored = SAC.from_state_dict(agent.state_dict())
+    assert restored.config.critic_activation == "silu"
+    torch.testing.assert_close(restored.critic1.net(x), net(x))
 
 
 @pytest.mark.parametrize("field,value", [("critic_heads", "each"), ("n_costs", 0),
