@@ -648,6 +648,20 @@ class SAC:
         return tuple(self.critic_values(c(sa))[0][:, 0].cpu().numpy()
                      for c in (self.critic1, self.critic2))
 
+    def q_gradient(self, obs, act) -> np.ndarray:
+        """d min(Q1, Q2) / d a at arrays obs (n, obs_dim), act (n, act_dim): the direction the
+        actor is pushed along, shape (n, act_dim) (a diagnostic; ``bench.learning`` compares
+        it with the reward's own gradient)."""
+        o = torch.as_tensor(np.asarray(obs), dtype=torch.float32, device=self.device)
+        a = torch.as_tensor(np.asarray(act), dtype=torch.float32, device=self.device)
+        a = a.reshape(-1, self.act_dim).clone().requires_grad_(True)
+        sa = torch.cat([o.reshape(-1, self.obs_dim), a], dim=-1)
+        with _frozen(self.critic_params):
+            q = torch.min(self.critic_values(self.critic1(sa))[0],
+                          self.critic_values(self.critic2(sa))[0])
+            (grad,) = torch.autograd.grad(q.sum(), a)
+        return grad.cpu().numpy()
+
     def update(self, batch: Batch | CostBatch | Sequence[torch.Tensor], return_info: bool = True
                ) -> dict[str, float] | None:
         """One gradient step of critics, actor and temperature; floats only if return_info.

@@ -27,7 +27,9 @@ saccades whose command has reached D by the end of the horizon
 (``SaccadeTask.command_settled``, which the searches also require: without it searches from
 random starts find rewards up to 0.4 higher with commands that have not, whose eye drifts
 7-16 deg off the goal after the horizon). It is kept as physical parameters (B, D, k), so the
-critic check scores the optimum's own saccades whatever the run's action map. The last row of
+critic check scores the optimum's own saccades whatever the run's action map; it also gives
+``grad_cos``, how well the critics' action gradient at the policy's action (what the actor
+ascends) points along the reward's own (central differences). The last row of
 each run also holds how sharp the reward is about each action: the mean reward when the
 pulse parameters (every B and k, D untouched) get Gaussian noise of ``SHARPNESS_SIGMAS`` in
 the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_opt_*``).
@@ -62,6 +64,7 @@ from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, equilibrium_qua
 
 PAPER_EPISODES = 300_000
 SHARPNESS_SIGMAS = (0.03, 0.1, 0.3)  # pre-tanh std of the pulse-parameter noise
+GRAD_STEP = 0.01  # action step of the reward's central differences (critic check)
 TARGETS = {"gap": 0.03, "accuracy_deg": 0.64, "c_deg": (6.0, 15.0)}
 OUT = Path(__file__).resolve().parent / "out"
 
@@ -120,7 +123,10 @@ def pulse_noise_reward(task: SaccadeTask, stick: optimal.SaccadeSet, action: np.
 def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_opt) -> dict:
     """The critics' view (min of the twins) against the truth, -log(cost + 0.01), at the
     policy's actions and at the optimum's, averaged over the yardstick: whether the critic
-    rates the optimum above the policy, as it should."""
+    rates the optimum above the policy, as it should; and ``grad_cos``, the median over the
+    yardstick of the cosine between the critics' action gradient at the policy's action (what
+    the actor ascends, :meth:`agents.sac.SAC.q_gradient`) and the reward's own
+    (:func:`reward_gradient`): 1 if the critic points the actor the right way."""
     obs = stick.observation(task)
     a_pol = agent.act(obs, deterministic=True)
     r_pol = stick.step(task, a_pol).reward
@@ -130,8 +136,29 @@ def critic_check(agent, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt, a_o
 
     q = {name: float(np.mean(np.minimum(*agent.q_values(obs, a))))
          for name, a in (("pol", a_pol), ("opt", a_opt))}
+    g_true = reward_gradient(task, stick, a_pol)
+    g_q = agent.q_gradient(obs, a_pol)
+    cos = np.sum(g_q * g_true, axis=1) / np.maximum(
+        np.linalg.norm(g_q, axis=1) * np.linalg.norm(g_true, axis=1), 1e-12)
     return {"q_pol": q["pol"], "true_pol": true(r_pol), "q_opt": q["opt"],
-            "true_opt": true(r_opt)}
+            "true_opt": true(r_opt), "grad_cos": float(np.median(cos))}
+
+
+def reward_gradient(task: SaccadeTask, stick: optimal.SaccadeSet, action: np.ndarray,
+                    h: float = GRAD_STEP) -> np.ndarray:
+    """Central differences (step ``h`` in each action dimension) of the critic target
+    -log(cost + 0.01) on ``task`` at ``action`` (N, M): the gradient the critic's should
+    follow, (N, M)."""
+    n, m = action.shape
+    idx = np.repeat(np.arange(n), 2 * m)
+    many = optimal.SaccadeSet([stick.names[i] for i in idx], stick.quat0[idx],
+                              stick.omega0[idx], stick.u0_deg[idx], stick.goal_deg[idx])
+    steps = np.zeros((2 * m, m))
+    steps[0::2], steps[1::2] = h * np.eye(m), -h * np.eye(m)
+    a = np.clip(action[:, None, :] + steps[None], -1.0, 1.0)
+    y = -np.log(np.maximum(-many.step(task, a.reshape(-1, m)).reward, 0.0) + 0.01)
+    y, width = y.reshape(n, m, 2), (a[:, 0::2] - a[:, 1::2])[:, np.arange(m), np.arange(m)]
+    return (y[..., 0] - y[..., 1]) / np.maximum(width, 1e-12)
 
 
 def search(stick: optimal.SaccadeSet, budget: int, i: int,
@@ -322,7 +349,8 @@ def main() -> None:
                   f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
                   f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
                   f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
-                  f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum", flush=True)
+                  f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum, gradient "
+                  f"cosine {last['grad_cos']:.2f}", flush=True)
             print("  reward under pulse noise (pre-tanh std: policy / optimum): " + ", ".join(
                 f"{sig}: {last[f'sharp_pol_{sig}']:.4f} / {last[f'sharp_opt_{sig}']:.4f}"
                 for sig in SHARPNESS_SIGMAS), flush=True)
