@@ -111,8 +111,8 @@ class SACConfig:
         costs on the scale of the large ones: the action-dependent part of one cost is then
         not drowned by the state-dependent variance of another.
     critic_cost_weight, critic_cost_eps, n_costs, cost_eps: see ``critic_heads``.
-    critic_layernorm: layer normalisation (with gain and bias) before each hidden ReLU of
-        the critics.
+    critic_layernorm: layer normalisation (with gain and bias) before each hidden
+        nonlinearity of the critics.
     critic_activation: the critics' hidden nonlinearity, "relu" (the paper's) or "silu"
         (x sigmoid(x), smooth: the actor ascends the critic's action gradient, which a ReLU
         net makes piecewise constant).

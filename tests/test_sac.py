@@ -526,7 +526,8 @@ def test_default_learner_reaches_coordinated_optimum():
         coordinated_reward(test_obs, act)
     err = np.abs(act[:, :3] - coordinated_optimum(test_obs))
     # a random policy's regret is about 3 and the cliff alone costs 1: within 0.035 of the
-    # optimum on average (seeds 3-5 measured 0.015-0.027), each dimension within 0.08
+    # optimum on average (seeds 3-5 measured 0.017-0.020; with ReLU critics 0.009-0.010),
+    # each dimension within 0.08
     assert regret.mean() < 0.035, regret.mean()
     assert err.mean() < 0.08, err.mean()
 
