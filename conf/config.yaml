@@ -13,9 +13,9 @@ seed: 0                 # seeds the env chains, the agent and the test sets' pol
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
 
 train:
-  episodes: 60000       # training budget, saccades (one saccade = one episode; whole batches)
+  episodes: 30000       # training budget, saccades (one saccade = one episode; whole batches)
   batch_envs: 128       # saccades simulated per batch (vector env size)
-  updates_per_saccade: 1.0    # gradient updates per collected saccade
+  updates_per_saccade: 2.0    # gradient updates per collected saccade
   lr_final_fraction: 0.1      # learning rates decay linearly to this fraction at the end
   overlap: true         # simulate the next batch while the last one's updates run (one-batch lag)
   random_episodes: 2048 # first saccades use uniform random actions (exploration)
@@ -26,7 +26,7 @@ train:
   restart_range_deg: 15.0  # ... motor angles uniform in primary +- this: starts off the policy's
                            # own end points (README, "The learner"); 0: chains only return to primary
   learning_starts: 1024 # no updates before the buffer holds this many saccades
-  buffer_size: 30000    # replay capacity, saccades: the critics fit the last 30,000 (README, "The learner")
+  buffer_size: 10000    # replay capacity, saccades: the critics fit the last 10,000 (README, "The learner")
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)
   reward_eps: 0.01      # offset of the log transform (cost units of eq. 7)
   eval_every: 4000      # saccades between evaluations (metrics.csv rows, checkpoint)

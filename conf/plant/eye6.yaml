@@ -1,7 +1,7 @@
 # @package _global_
 # The six-cable eye of the paper's future work (models/eye6/, EYE6.md): one motor per cable,
 # IR MR SR LR IO SO; no antagonist pairs built in. `make train ARGS="plant=eye6"`.
-# Only env keys (and train.restart_fraction, below) differ from eye3 (the reward presets,
+# Only env keys (and the train keys below) differ from eye3 (the reward presets,
 # conf/reward, stay the paper's weights):
 env:
   plant: eye6                 # models/eye6/eye6.xml: straight cable paths (the wrapped variant:
@@ -32,3 +32,8 @@ train:
   # angles slacken or over-stretch them (eye3's restarts, README "The learner", were not
   # measured on eye6, whose results in the README come from chains without them)
   restart_fraction: 0.0
+  # eye3's budget before it became 30,000 saccades at 2 updates each on a 10,000-saccade buffer
+  # (tuned and measured on eye3 only): eye6's figures in the README come from this one
+  episodes: 60000
+  updates_per_saccade: 1.0
+  buffer_size: 30000
