@@ -32,8 +32,9 @@ train:
   # angles slacken or over-stretch them (eye3's restarts, README "The learner", were not
   # measured on eye6, whose results in the README come from chains without them)
   restart_fraction: 0.0
-  # eye3's budget before it became 30,000 saccades at 2 updates each on a 10,000-saccade buffer
-  # (tuned and measured on eye3 only): eye6's figures in the README come from this one
+  # eye3's budget before it became 30,000 saccades at 2 updates each on a 10,000-saccade buffer:
+  # on eye6 this one reaches the higher reward (quick evaluation -1.285 against -1.364, seed 0;
+  # README, "The six-cable eye")
   episodes: 60000
   updates_per_saccade: 1.0
   buffer_size: 30000
