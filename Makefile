@@ -7,7 +7,7 @@ RUN     ?=
 ARGS    ?=
 SWEEP   ?= reward=full,no_force,no_overshoot,no_energy seed=0,1,2
 
-.PHONY: setup train test lint bench sweep tune report replay optimal clean
+.PHONY: setup train test lint bench sweep tune fit report replay optimal clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -39,6 +39,9 @@ sweep: $(STAMP)
 
 tune: $(STAMP)
 	$(BIN)/python -m agents.tune --multirun $(ARGS)
+
+fit: $(STAMP)
+	$(BIN)/python -m agents.fit --multirun $(ARGS)
 
 report: $(STAMP)
 	@test -n "$(RUN)" || (echo "usage: make report RUN=path/to/run_dir" && exit 2)

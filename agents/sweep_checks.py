@@ -66,8 +66,10 @@ def _name_max(path: Path, default: int = 255) -> int:
     return default
 
 
-def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -> str | None:
-    """Compose job number ``num`` like the launcher will and validate it; the problem, or None."""
+def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0,
+              validate=None) -> str | None:
+    """Compose job number ``num`` like the launcher will and validate it (``validate(cfg)``,
+    default :func:`agents.train.build_configs`); the problem, or None."""
     from agents.train import ConfigError, build_configs
 
     try:
@@ -78,7 +80,7 @@ def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -
         cfg.hydra.job.num = num
         cfg.hydra.job.id = f"{cfg.hydra.job.name}_{num}"
     try:
-        build_configs(cfg)
+        (validate or build_configs)(cfg)
     except ConfigError as exc:
         return f"ConfigError: {exc}"
     job_dir = _job_dir(cfg)

@@ -161,8 +161,12 @@ def _fmt(x, digits: int = 3) -> str:
     return numfmt.sig(x, digits, na="-", exponent=True)
 
 
+#: what a `make tune` trial's score is (the table's header; `make fit` scores the optimum)
+OBJECTIVE = "the human-likeness score S of the trained policy's `table1.json`"
+
+
 def write_table(sweep_dir: str | Path, study_name: str | None = None,
-                storage: str | None = None) -> Path:
+                storage: str | None = None, objective: str | None = None) -> Path:
     """``tune.md`` and ``tune.csv``: every trial, the best weights, the paper's weights' score.
 
     Reads the study from ``storage`` (default: ``<sweep_dir>/optuna.db``) and each trial's
@@ -208,9 +212,8 @@ def write_table(sweep_dir: str | Path, study_name: str | None = None,
     base = next((r for r in rows if r["baseline"]), None)
     lines = [f"# Tuning: study `{study_name}`", "",
              f"{len(rows)} trials ({len(done)} complete, "
-             f"{sum(r['state'] == 'FAIL' for r in rows)} failed) in `{storage}`. Score: the "
-             "human-likeness score S of `table1.json` (0 = every property inside its band; "
-             "README), minimised.", ""]
+             f"{sum(r['state'] == 'FAIL' for r in rows)} failed) in `{storage}`. Score: "
+             f"{objective or OBJECTIVE} (0 = every property inside its band), minimised.", ""]
     if best is not None:
         lines += ["## Best weights", "",
                   f"Trial {best['trial']}: **S = {_fmt(best['score'], 4)}**"

@@ -23,12 +23,17 @@ class TuneSweeper(OptunaSweeper):
     """``OptunaSweeper`` with checks, resume, a baseline trial and the table (module doc).
 
     ``baseline``: ``{key: value}`` enqueued as the first trial of a new study (null: none);
-    the other arguments are the plugin's (``hydra/sweeper/optuna``).
+    ``validate``: the dotted name of the function that checks a trial's composed config
+    (raises ``ConfigError``; ``make fit`` has its own section); ``objective``: what a trial's
+    score is, for the table; the other arguments are the plugin's (``hydra/sweeper/optuna``).
     """
 
-    def __init__(self, baseline: Any = None, **kwargs: Any) -> None:
+    def __init__(self, baseline: Any = None, validate: str = "agents.train.build_configs",
+                 objective: str | None = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.baseline = dict(baseline) if baseline else {}
+        self.validate = validate
+        self.objective = objective
 
     def setup(self, *, hydra_context, task_function, config: DictConfig) -> None:
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
@@ -88,21 +93,25 @@ class TuneSweeper(OptunaSweeper):
             return super().sweep(arguments)
         finally:
             try:
-                path = write_table(sweep_dir, impl.study_name, impl.storage)
+                path = write_table(sweep_dir, impl.study_name, impl.storage,
+                                   objective=self.objective)
                 print(f"tuning table: {path}")
             except Exception as exc:  # never hide the search's own outcome
                 print(f"tuning table not written: {type(exc).__name__}: {exc}", file=sys.stderr)
 
     def _check_configs(self, fixed: list[str], checks: list[tuple[str, list[str]]]) -> None:
         """Compose and validate the config at each searched extreme (one key at a time)."""
+        from hydra.utils import get_method
+
         from agents.sweep_checks import check_job
 
         loader = self._hydra_context.config_loader
-        problem = check_job(loader, self._config, fixed)
+        validate = get_method(self.validate)
+        problem = check_job(loader, self._config, fixed, validate=validate)
         if problem:
             raise SearchSpaceError(f"the fixed overrides {fixed}: {problem}")
         for _, settings in checks:
             for setting in settings:
-                problem = check_job(loader, self._config, [*fixed, setting])
+                problem = check_job(loader, self._config, [*fixed, setting], validate=validate)
                 if problem:
                     raise SearchSpaceError(f"search space: {setting}: {problem}")

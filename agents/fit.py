@@ -1,0 +1,448 @@
+"""Reward weights fitted through their optimum: ``python -m agents.fit --multirun`` (``make fit``).
+
+Each trial is one weighting of eq. 7 (and pulse shape, eq. 3): the CMA-ES optimum of every
+saccade of :func:`eyesim.fit.figure_set` under it, scored by the human-likeness score of those
+optimal saccades (:func:`eyesim.fit.optimum_score`). No policy is trained or read: the score is
+the reward's, not a learner's. The search is ``make tune``'s (the Optuna sweeper of
+``hydra_plugins/eyesim_tune``: checked bounds, the paper's weights as trial 0, resume after a
+kill from the study's SQLite storage, a failed trial recorded and the search going on, the
+table ``tune.md``), with this objective (conf/fit.yaml). Trials run through Hydra's launchers
+(joblib here, ``hydra/launcher=slurm`` on a cluster).
+
+Warm starts: a trial's searches start from the best, under its own reward, of the optimal
+actions of the last ``fit.warm_trials`` finished trials (:func:`eyesim.fit.warm_start`), with
+step size ``fit.warm_sigma0``; the search budget (``fit.budget``) is a fraction of a cold
+start's. ``python -m agents.fit confirm=<sweep dir>`` re-optimises the winner and the paper's
+weights at the full budget, checks both on held-out human data (:data:`eyesim.fit.HOPF_2018`),
+and writes ``fit.md`` / ``fit.json`` / ``fit.png`` there and the winner as a reward preset
+(``conf/reward/human.yaml``, with its provenance).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from agents import cli
+from agents.train import CONF_DIR, ConfigError, build_configs
+from eyesim import fit
+from eyesim.analysis import SCORE_TERMS
+from eyesim.atomic import write_atomic
+from eyesim.env import SaccadeConfig, SaccadeTask
+from eyesim.jsonio import jsonable, write_json
+from eyesim.optimal import CMAConfig
+
+log = logging.getLogger(__name__)
+
+TRIAL_FILE = "trial.json"  # what agents.tune.write_table reads per trial
+OPTIMA_FILE = "optimum.npz"  # the trial's optimal actions (warm starts of later trials)
+PRESET = CONF_DIR / "reward" / "human.yaml"
+
+
+@dataclass
+class FitConfig:
+    """The ``fit`` section of conf/fit.yaml: the inner optimum of one trial."""
+
+    horizon_s: float = 1.6  # simulated time per saccade, s (2x the task's: a saccade still
+    #                         moving at 0.8 s pays for it, as in `make optimal`)
+    budget: int = 400  # CMA-ES evaluations per saccade, all restarts together
+    popsize: int = 12  # population of the first run
+    sigma0: float = 0.4  # step size of a cold start, action units
+    restarts: int = 1  # IPOP restarts while budget is left
+    warm_sigma0: float = 0.15  # step size of a warm-started search, action units
+    warm_trials: int = 3  # optima of the last this many finished trials start each search
+    seed: int = 0  # CMA-ES seed (saccade i: [seed, i])
+
+    def __post_init__(self) -> None:
+        for name in ("budget", "popsize", "restarts", "warm_trials", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"fit.{name} must be an integer >= 0, got {v!r}")
+        if not (math.isfinite(self.horizon_s) and self.horizon_s > 0):
+            raise ValueError(f"fit.horizon_s must be > 0 s, got {self.horizon_s!r}")
+        self.search()  # CMAConfig's and FitSearch's own checks (budget >= popsize, sigma0 ...)
+
+    def search(self, budget: int | None = None) -> fit.FitSearch:
+        try:
+            return fit.FitSearch(
+                cma=CMAConfig(budget=self.budget if budget is None else budget,
+                              popsize=self.popsize, sigma0=self.sigma0, restarts=self.restarts,
+                              seed=self.seed),
+                warm_sigma0=self.warm_sigma0)
+        except ValueError as exc:
+            raise ValueError(f"fit: {exc}") from None
+
+
+def check_config(cfg: DictConfig) -> tuple[SaccadeConfig, FitConfig]:
+    """Validate a fit trial's config: the ``fit`` section here, everything else as
+    ``make train`` does (:func:`agents.train.build_configs`); ConfigError naming the key."""
+    section = OmegaConf.to_container(cfg.get("fit") or {}, resolve=True)
+    known = {f.name for f in fields(FitConfig)}
+    unknown = sorted(set(section) - known)
+    if unknown:
+        raise ConfigError(f"unknown fit key(s) {unknown}; known: {sorted(known)}")
+    try:
+        fc = FitConfig(**section)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
+    rest = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "fit"])
+    env_cfg, _, _ = build_configs(rest)
+    return replace(env_cfg, horizon_s=fc.horizon_s), fc
+
+
+def validate(cfg: DictConfig) -> None:
+    """The sweeper's check of a composed trial config (``hydra.sweeper.validate``)."""
+    check_config(cfg)
+
+
+# ----------------------------------------------------------------------------- the trial
+def load_optima(trial_dir: Path, names: list[str]) -> np.ndarray | None:
+    """The optimal actions (N, A) a trial wrote for the saccades ``names`` (None: absent,
+    damaged, or of another figure set)."""
+    try:
+        with np.load(Path(trial_dir) / OPTIMA_FILE) as z:
+            return z["actions"].copy() if list(z["names"]) == list(names) else None
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def previous_optima(sweep_dir: Path, names: list[str], n: int, exclude: Path | None = None):
+    """Optimal actions (C, N, A) of the last ``n`` finished trials in ``sweep_dir`` that
+    optimised the same saccades (``names``), newest first; None when there are none."""
+    if n <= 0:
+        return None
+    found = []
+    for path in sweep_dir.glob(f"*/{OPTIMA_FILE}"):
+        if exclude is not None and path.parent == exclude:
+            continue
+        actions = load_optima(path.parent, names)
+        if actions is not None:
+            found.append((path.stat().st_mtime, actions))
+    found.sort(key=lambda x: -x[0])
+    return np.stack([a for _, a in found[:n]]) if found else None
+
+
+def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
+              budget: int | None = None, warm: bool = True) -> dict:
+    """One weighting: its optimum on the figure set and that optimum's score (the trial's
+    ``trial.json`` and ``optimum.npz`` in ``run_dir``). No policy is involved."""
+    env_cfg, fc = check_config(cfg)
+    t0 = time.perf_counter()
+    task = SaccadeTask(env_cfg)
+    try:
+        saccades = fit.figure_set(task)
+        cand = previous_optima(sweep_dir, saccades.names, fc.warm_trials, exclude=run_dir) \
+            if (warm and sweep_dir is not None) else None
+        x0 = fit.warm_start(task, saccades, cand)
+        optima = fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed)
+        result = fit.optimum_score(task, saccades, optima)
+    finally:
+        task.rollout.close()
+    hl = result["human_likeness"]
+    run_dir.mkdir(parents=True, exist_ok=True)
+    buf = run_dir / (OPTIMA_FILE + ".tmp.npz")
+    np.savez(buf, names=np.array(saccades.names), actions=np.stack([o.action for o in optima]),
+             reward=np.array([o.reward for o in optima]))
+    buf.replace(run_dir / OPTIMA_FILE)
+    doc = {
+        "objective": "human-likeness score S of the reward's CMA-ES optimum (no policy)",
+        "overrides": _overrides(), "score": hl["score"], "terms": hl["terms"],
+        "values": hl["values"], "reward_mean": result["reward_mean"],
+        "n_unsettled": result["n_unsettled"], "n_evaluations": result["n_evaluations"],
+        "warm_started": x0 is not None, "n_saccades": len(saccades),
+        "budget": fc.budget if budget is None else budget,
+        "straightness_max": result["straightness_max"],
+        "cross_coupling": {k: result["cross_coupling"].get(k)
+                           for k in ("relative", "cos_model", "rms_to_cos", "rms_to_one")},
+        "weights": asdict(env_cfg.weights), "pulse": env_cfg.pulse,
+        "wall_s": time.perf_counter() - t0,
+    }
+    write_json(run_dir / TRIAL_FILE, doc, indent=1)
+    return {**result, "trial": doc}
+
+
+def _overrides() -> list[str]:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return list(HydraConfig.get().overrides.task)
+    except ValueError:  # not inside a Hydra job
+        return []
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="fit")
+def main(cfg: DictConfig) -> float:
+    """One trial of the fit: the score of its weighting's optimum (to be minimised)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    out = run_trial(cfg, run_dir, sweep_dir=run_dir.parent)
+    score = float(out["trial"]["score"])
+    print(f"trial {run_dir.name}: score of the optimum {score:.4f} "
+          f"({out['trial']['wall_s']:.0f} s)")
+    return score
+
+
+# ------------------------------------------------------------------------ confirm the winner
+def _trials(sweep_dir: Path) -> list[tuple[int, dict]]:
+    out = []
+    for path in sweep_dir.glob(f"*/{TRIAL_FILE}"):
+        if path.parent.name.isdigit():
+            out.append((int(path.parent.name), json.loads(path.read_text())))
+    return sorted(out)
+
+
+def _trial_cfg(sweep_dir: Path, num: int) -> DictConfig:
+    cfg = OmegaConf.load(sweep_dir / str(num) / ".hydra" / "config.yaml")
+    with_hydra = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    return with_hydra
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=CONF_DIR.parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
+            progress: bool = True) -> dict:
+    """Re-optimise the best trial and the paper's (trial 0) at ``budget``, warm-started from
+    their own search optima (so the full budget can only raise each saccade's reward); the
+    held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset."""
+    sweep_dir = Path(sweep_dir)
+    trials = [(n, t) for n, t in _trials(sweep_dir) if t.get("score") is not None]
+    if not trials:
+        raise ValueError(f"no finished fit trial in {sweep_dir}")
+    best_num, best = min(trials, key=lambda x: x[1]["score"])
+    base = next(((n, t) for n, t in trials if n == 0), None)
+    rows = {}
+    for label, (num, trial) in [("fitted", (best_num, best))] + (
+            [("paper", base)] if base is not None and base[0] != best_num else []):
+        cfg = _trial_cfg(sweep_dir, num)
+        env_cfg, fc = check_config(cfg)
+        full = _confirm_one(cfg, sweep_dir / str(num), sweep_dir / "confirm" / label, budget)
+        rows[label] = {"trial": num, "search": trial, "full": full["trial"],
+                       "held_out": full["held_out"], "figures": full["figures"],
+                       "cross_coupling": full["cross_coupling"],
+                       "peak_velocity_deg_s": full["peak_velocity_deg_s"],
+                       "amplitude_deg": full["amplitude_deg"], "weights": asdict(env_cfg.weights),
+                       "pulse": env_cfg.pulse}
+    doc = {"sweep_dir": str(sweep_dir), "budget": budget, "commit": _commit(),
+           "n_trials": len(trials), "rows": rows,
+           "trials": [{"trial": n, "score": t["score"], "terms": t["terms"],
+                       "weights": t.get("weights"), "pulse": t.get("pulse")} for n, t in trials]}
+    write_json(sweep_dir / "fit.json", doc, indent=1)
+    write_atomic(sweep_dir / "fit.md", report(doc))
+    figure(doc, sweep_dir / "fit.png")
+    if preset:
+        write_preset(Path(preset), rows["fitted"], doc)
+    return doc
+
+
+def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int) -> dict:
+    env_cfg, fc = check_config(cfg)
+    task = SaccadeTask(env_cfg)
+    try:
+        saccades = fit.figure_set(task)
+        own = load_optima(trial_dir, saccades.names)
+        x0 = fit.warm_start(task, saccades, None if own is None else own[None])
+        optima = fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed + 1)
+        result = fit.optimum_score(task, saccades, optima)
+        held = fit.held_out_set(task)
+        hopt = fit.optimum(task, held, fc.search(budget), seed=fc.seed + 2)
+        result["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
+                                                 for o in hopt])
+    finally:
+        task.rollout.close()
+    hl = result["human_likeness"]
+    result["trial"] = {"score": hl["score"], "terms": hl["terms"], "values": hl["values"],
+                       "reward_mean": result["reward_mean"], "n_unsettled": result["n_unsettled"],
+                       "budget": budget, "straightness_max": result["straightness_max"]}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / TRIAL_FILE, jsonable(result), indent=1)
+    return result
+
+
+def report(doc: dict) -> str:
+    """fit.md: the trials, the winner against the paper's weights term by term, held out."""
+    rows = doc["rows"]
+    lines = [f"# Reward fitted through its optimum (`{doc['sweep_dir']}`)", "",
+             f"{doc['n_trials']} finished trials; winner and the paper's weights re-optimised "
+             f"at {doc['budget']} evaluations per saccade (commit {doc['commit']}). Score: the "
+             "human-likeness score S of the reward's CMA-ES optimum on the figure set "
+             "(`eyesim.fit.figure_set`); 0 = every property in its human band.", "",
+             "## Score, term by term", "",
+             "| term | " + " | ".join(f"{k} (search / full budget)" for k in rows) + " | band |",
+             "|---|" + "---|" * len(rows) + "---|"]
+    first = next(iter(rows.values()))
+    for term in first["full"]["terms"]:
+        cells = []
+        for r in rows.values():
+            v_s, v_f = r["search"]["values"].get(term), r["full"]["values"].get(term)
+            t_f = r["full"]["terms"][term]
+            cells.append(f"{_n(v_s)} / {_n(v_f)} ({t_f:.2f})")
+        lo, hi = SCORE_TERMS[term][1]
+        lines.append(f"| {term} | " + " | ".join(cells) + f" | {lo:g}-{hi:g} |")
+    lines.append("| **S** | " + " | ".join(
+        f"{r['search']['score']:.2f} / **{r['full']['score']:.2f}**" for r in rows.values())
+        + " | 0 |")
+    lines += ["", "## Weights", "", "| | " + " | ".join(rows) + " |",
+              "|---|" + "---|" * len(rows)]
+    for key in ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta", "duration"):
+        lines.append(f"| {key} | " + " | ".join(_n(r["weights"][key]) for r in rows.values())
+                     + " |")
+    lines.append("| pulse | " + " | ".join(str(r["pulse"]) for r in rows.values()) + " |")
+    lines += ["", "## Held out: peak velocity from primary (Hopf et al. 2018, PLoS ONE)", "",
+              "Not in the score: the fit never saw it. Mean of the saccade to each side; "
+              "human mean +- SD; z = (sim - mean) / SD.", "",
+              "| direction | target (deg) | human (deg/s) | " + " | ".join(rows) + " |",
+              "|---|---|---|" + "---|" * len(rows)]
+    ho = {k: r["held_out"] for k, r in rows.items()}
+    for i, h in enumerate(next(iter(ho.values()))):
+        lines.append(f"| {h['direction']} | {h['amplitude_deg']:g} | "
+                     f"{h['human_mean_deg_s']:.0f} +- {h['human_sd_deg_s']:.0f} | "
+                     + " | ".join(f"{ho[k][i]['sim_deg_s']:.0f} (z {ho[k][i]['z']:+.1f})"
+                                  for k in rows) + " |")
+    lines.append("| within 2 SD | | | " + " | ".join(
+        f"{sum(h['within_2sd'] for h in ho[k])} of {len(ho[k])}" for k in rows) + " |")
+    lines += ["", "## Every trial (search budget)", "", "| trial | S | pulse | lambda_e | "
+              "lambda_d | lambda_f | lambda_o | beta |", "|---|---|---|---|---|---|---|---|"]
+    for t in doc["trials"]:
+        w = t.get("weights") or {}
+        lines.append(f"| {t['trial']} | {t['score']:.2f} | {t.get('pulse')} | "
+                     + " | ".join(_n(w.get(k)) for k in ("lambda_e", "lambda_d", "lambda_f",
+                                                          "lambda_o", "beta")) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _n(x) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, str):
+        return x
+    return f"{x:.3g}"
+
+
+def figure(doc: dict, path: Path) -> Path:
+    """fit.png: main sequence of each optimum over the human band; Fig. 11 cross-coupling
+    beside cos; held-out peak velocities against the normative table."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from eyesim.analysis import HUMAN_BAND, main_sequence
+
+    rows = doc["rows"]
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    a = np.linspace(0.5, 60, 200)
+    (vlo, vhi), (clo, chi) = HUMAN_BAND["vmax_deg_s"], HUMAN_BAND["c_deg"]
+    ax[0].fill_between(a, main_sequence(a, vlo, chi), main_sequence(a, vhi, clo), color="0.85",
+                       label="human band (Vmax 450-750, C 6-15)")
+    for (label, r), c in zip(rows.items(), ("C0", "C3"), strict=False):
+        ax[0].plot(r["amplitude_deg"], r["peak_velocity_deg_s"], "o", color=c,
+                   label=f"{label} optimum (S {r['full']['score']:.1f})")
+        cc = r["cross_coupling"]
+        ax[1].plot(cc["vertical_deg"], cc["relative"], "o-", color=c, label=f"{label} optimum")
+        ho = r["held_out"]
+        x = np.arange(len(ho))
+        ax[2].plot(x, [h["sim_deg_s"] for h in ho], "o", color=c, label=f"{label} optimum")
+    cc = next(iter(rows.values()))["cross_coupling"]
+    ax[1].plot(cc["vertical_deg"], cc["cos_model"], "k--", label="cos(direction)")
+    ax[1].axhline(1.0, color="0.5", ls=":", label="independent (1)")
+    ho = next(iter(rows.values()))["held_out"]
+    x = np.arange(len(ho))
+    ax[2].errorbar(x, [h["human_mean_deg_s"] for h in ho],
+                   yerr=[2 * h["human_sd_deg_s"] for h in ho], fmt="ks", capsize=4,
+                   label="Hopf et al. 2018, mean +- 2 SD")
+    ax[2].set_xticks(x, [f"{h['direction'][0].upper()} {h['amplitude_deg']:g}" for h in ho])
+    ax[0].set(xlabel="amplitude (deg)", ylabel="peak velocity (deg/s)",
+              title="main sequence of the optimum")
+    ax[1].set(xlabel="vertical component (deg), 20 deg horizontal",
+              ylabel="relative horizontal peak velocity", title="Fig. 11 cross-coupling")
+    ax[2].set(xlabel="direction, target (deg)", ylabel="peak velocity (deg/s)",
+              title="held out: normative table")
+    for x_ in ax:
+        x_.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_preset(path: Path, row: dict, doc: dict) -> Path:
+    """The fitted weights as a Hydra reward preset (``reward=human``), with provenance; the
+    pulse shape goes with them (a global package: it sets ``env.pulse`` too)."""
+    w = row["weights"]
+    full = row["full"]
+    outside = [k for k, v in full["terms"].items() if v > 0]
+    lines = [
+        "# @package _global_",
+        "# The reward fitted through its optimum (`make fit`, agents/fit.py; docs/fit.md):",
+        f"# trial {row['trial']} of {doc['n_trials']} in {doc['sweep_dir']}, commit "
+        f"{doc['commit']}; confirmed at {doc['budget']} CMA-ES evaluations per saccade:",
+        f"# S of the optimum {full['score']:.2f} (search budget {row['search']['score']:.2f});"
+        f" terms outside their bands: {', '.join(outside) or 'none'}.",
+        "# Reproduce: make fit && python -m agents.fit confirm=" + doc["sweep_dir"],
+        "reward:",
+    ]
+    units = {"lambda_a": "accuracy, per rad^2", "lambda_e": "energy, per deg^2/s",
+             "lambda_d": "duration, dimensionless", "lambda_f": "force, per N^2",
+             "lambda_o": "overshoot, dimensionless", "beta": "duration discount, 1/s",
+             "duration": "t_d of eqs. 9-10",
+             "duration_threshold_deg_s": "movement-duration threshold, deg/s"}
+    for key, unit in units.items():
+        v = w[key]
+        lines.append(f"  {key}: {v if isinstance(v, str) else float(f'{v:.4g}')}   # {unit}")
+    if w.get("extra"):
+        lines.append("  extra:")
+        lines += [f"    {k}: {float(f'{v:.4g}')}" for k, v in w["extra"].items()]
+    lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
+    write_atomic(path, "\n".join(lines) + "\n")
+    return path
+
+
+USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
+         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [preset=PATH|none]")
+
+
+def confirm_main(argv: list[str]) -> int:
+    try:
+        args = cli.parse(argv, {"confirm": str, "budget": int, "preset": str},
+                         required=("confirm",))
+    except cli.UsageError as exc:
+        print(f"error: {exc}\n{USAGE}", file=sys.stderr)
+        return 2
+    sweep = Path(args["confirm"])
+    if not sweep.is_dir():
+        print(f"error: confirm={sweep}: no such sweep directory", file=sys.stderr)
+        return 2
+    preset = args.get("preset", str(PRESET))
+    try:
+        doc = confirm(sweep, int(args.get("budget", 1500)),
+                      None if preset == "none" else Path(preset))
+    except (ValueError, FileNotFoundError, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    r = doc["rows"]["fitted"]
+    print(f"fitted (trial {r['trial']}): S of the optimum {r['full']['score']:.2f}; "
+          f"report {sweep / 'fit.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    if any(a.startswith("confirm=") for a in sys.argv[1:]):
+        raise SystemExit(confirm_main(sys.argv[1:]))
+    main()
