@@ -14,9 +14,22 @@ from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
 from agents.sweep_checks import NTHREAD_KEY
-from agents.tune import SearchSpaceError, _parse, check_search_space, write_table
+from agents.tune import TRIAL_FILE, SearchSpaceError, _parse, check_search_space, write_table
 
 log = logging.getLogger(__name__)
+
+
+def finished_score(trial_dir: Path) -> float | None:
+    """The score a trial's job wrote (``trial.json``) before the search was interrupted, or
+    None when it did not finish."""
+    import json
+    import math
+
+    try:
+        score = json.loads((trial_dir / TRIAL_FILE).read_text())["score"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(score) if isinstance(score, (int, float)) and math.isfinite(score) else None
 
 
 class TuneSweeper(OptunaSweeper):
@@ -69,6 +82,14 @@ class TuneSweeper(OptunaSweeper):
         study.set_user_attr("setup", setup)
         for t in trials:  # left running by an interrupted search
             if t.state == optuna.trial.TrialState.RUNNING:
+                score = finished_score(sweep_dir / str(t.number))
+                if score is not None:  # the job ended, the sweeper was killed before its tell
+                    study._storage.set_trial_values(t._trial_id, [score])
+                    study._storage.set_trial_state(t._trial_id,
+                                                   optuna.trial.TrialState.COMPLETE)
+                    log.warning(f"trial {t.number} had finished before the interruption: "
+                                f"its score {score:.4g} recorded")
+                    continue
                 study._storage.set_trial_user_attr(t._trial_id, "failure", "interrupted")
                 study._storage.set_trial_state(t._trial_id, optuna.trial.TrialState.FAIL)
                 log.warning(f"trial {t.number} was interrupted: recorded as failed")

@@ -1,0 +1,221 @@
+"""The reward fitted through its optimum (eyesim/fit.py, agents/fit.py: `make fit`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from eyesim import analysis, fit, rotations
+from eyesim.env import SaccadeConfig, SaccadeTask
+from eyesim.optimal import CMAConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = dict(primary_goals=((0.0, 5.0),), eccentric=(((0.0, -25.0), (0.0, 25.0)),),
+            fig11_vertical=(-10.0, 0.0, 10.0))
+
+
+@pytest.fixture(scope="module")
+def task():
+    t = SaccadeTask(replace(SaccadeConfig(), horizon_s=0.8, k_scale="log", nthread=1))
+    yield t
+    t.rollout.close()
+
+
+@pytest.fixture(scope="module")
+def tiny(task):
+    return fit.figure_set(task, **TINY)
+
+
+def test_listing_starts_hold_the_eye_on_listings_plane(task):
+    gaze = np.array([[0.0, 25.0], [-20.0, 15.0]])
+    u, q = fit.listing_starts(task, gaze)
+    r = np.degrees(rotations.quat_to_rotvec(q))
+    # the solver's own tolerance (0.02 deg); the eye is settled, so the equilibrium itself
+    np.testing.assert_allclose(r[:, 1:], gaze, atol=0.02)
+    np.testing.assert_allclose(r[:, 0], 0.0, atol=0.02)
+    assert np.all(np.abs(u) <= 30.0)  # inside the rods' range (env.D_range_deg)
+
+
+def test_figure_set_names_and_starts(tiny):
+    assert [n.split()[0] for n in tiny.names] == ["fig11"] * 3 + ["primary", "eccentric"]
+    np.testing.assert_array_equal(fit.fig11_rows(tiny), [0, 1, 2])
+    start = np.degrees(rotations.quat_to_rotvec(tiny.quat0[-1]))
+    assert abs(start[2] + 25.0) < 0.05 and np.all(tiny.omega0 == 0)
+
+
+def test_inner_optimum_beats_random_and_scores_every_term(task, tiny):
+    search = fit.FitSearch(cma=CMAConfig(budget=96, popsize=12, restarts=0))
+    optima = fit.optimum(task, tiny, search, seed=0)
+    rng = np.random.default_rng(1)
+    random = tiny.step(task, rng.uniform(-1, 1, (len(tiny), task.act_dim)))
+    assert np.all(np.array([o.reward for o in optima]) > random.reward)
+    out = fit.optimum_score(task, tiny, optima)
+    hl = out["human_likeness"]
+    assert set(hl["terms"]) == set(analysis.SCORE_TERMS)
+    assert np.isfinite(hl["score"]) and hl["score"] == pytest.approx(sum(hl["terms"].values()))
+    assert out["n_evaluations"] == sum(o.n_evaluations for o in optima)
+
+
+def test_warm_start_takes_the_best_candidate_under_this_reward(task, tiny):
+    search = fit.FitSearch(cma=CMAConfig(budget=48, popsize=12, restarts=0))
+    good = np.stack([o.action for o in fit.optimum(task, tiny, search, seed=0)])
+    bad = np.full_like(good, -1.0)  # every rod to its limit: far from every goal
+    x0 = fit.warm_start(task, tiny, np.stack([bad, good]))
+    np.testing.assert_array_equal(x0, good)
+    assert fit.warm_start(task, tiny, None) is None
+    with pytest.raises(ValueError, match="saccades"):
+        fit.warm_start(task, tiny, good[None, :2])
+
+
+def test_warm_started_optimum_is_never_below_its_start(task, tiny):
+    search = fit.FitSearch(cma=CMAConfig(budget=48, popsize=12, restarts=0), warm_sigma0=0.1)
+    start = np.stack([o.action for o in fit.optimum(task, tiny, search, seed=3)])
+    r_start = tiny.step(task, start).reward
+    warm = fit.optimum(task, tiny, search, x0=start, seed=4)
+    # x0 is injected into the first generation: the same saccade in another batch, so a
+    # rollout's float noise (MuJoCo is deterministic per saccade; 1e-9 covers summation order)
+    assert np.all(np.array([o.reward for o in warm]) >= r_start - 1e-9)
+
+
+def test_held_out_table_is_not_a_score_term():
+    # the normative table is split by direction; the score's bands pool all directions
+    assert not any("hopf" in k.lower() for k in analysis.SCORE_TERMS)
+    means = [m for m, _ in fit.HOPF_2018.values()]
+    sds = [s for _, s in fit.HOPF_2018.values()]
+    v = np.repeat(means, 2)
+    rows = fit.held_out(None, v)
+    assert all(r["z"] == 0 and r["within_2sd"] for r in rows)
+    v_far = np.repeat(np.array(means) + 3 * np.array(sds), 2)
+    assert not any(r["within_2sd"] for r in fit.held_out(None, v_far))
+
+
+def test_held_out_set_covers_both_sides(task):
+    s = fit.held_out_set(task)
+    assert len(s) == 2 * len(fit.HOPF_2018)
+    np.testing.assert_array_equal(s.goal_deg[:2], [[0.0, 5.0], [0.0, -5.0]])
+
+
+def test_amplitude_bins_relative_gap():
+    amp = np.array([3.0, 4.0, 7.0, 15.0, 30.0, 60.0])
+    gap = np.array([0.01, 0.03, 0.0, 0.01, 0.02, 0.0])
+    r_opt = np.array([-0.1, -0.3, -0.2, -0.5, -1.0, -2.0])
+    bins = fit.amplitude_bins(amp, gap, r_opt)
+    assert bins[0]["n"] == 2 and bins[0]["relative_gap"] == pytest.approx(0.02 / 0.2)
+    assert bins[-1]["n"] == 1  # 60 deg: the last bin is closed
+    assert not fit.relative_gap_ok(bins) and fit.relative_gap_ok(bins, limit=0.1)
+
+
+# ------------------------------------------------------------------ the command and its search
+def _fit_cmd(sweep: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "agents.fit", "--multirun", f"hydra.sweep.dir={sweep}",
+            "hydra.sweeper.n_jobs=1", "fit.budget=12", "fit.restarts=0", "fit.horizon_s=0.8",
+            *extra]
+
+
+def test_trial_score_is_the_optimum_score_not_a_policy(tmp_path):
+    """run_trial reads no checkpoint; re-simulating its stored optimal actions gives its score."""
+    from agents.fit import OPTIMA_FILE, check_config, run_trial
+
+    base = _compose(["fit.budget=24", "fit.restarts=0", "fit.horizon_s=0.8"])
+    out = run_trial(base, tmp_path / "0")
+    doc = json.loads((tmp_path / "0" / "trial.json").read_text())
+    assert "no policy" in doc["objective"] and not list(tmp_path.glob("**/checkpoint.pt"))
+    env_cfg, _ = check_config(base)
+    task = SaccadeTask(env_cfg)
+    try:
+        s = fit.figure_set(task)
+        with np.load(tmp_path / "0" / OPTIMA_FILE) as z:
+            res = s.step(task, z["actions"])
+        again = fit.saccades_score(task, s, res.trajectory, res.metrics, res.costs["energy"])
+    finally:
+        task.rollout.close()
+    # the same saccades simulated in another batch: equal up to summation order in the fits
+    assert again["human_likeness"]["score"] == pytest.approx(doc["score"], rel=1e-6)
+    assert out["trial"]["score"] == doc["score"]
+
+
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    from agents.train import CONF_DIR
+
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
+        return compose("fit", overrides=overrides)
+
+
+def test_bad_bounds_and_keys_stop_before_any_trial(tmp_path):
+    for i, (bad, words) in enumerate((("reward.lambda_e=tag(log,interval(-1,1))", "negative"),
+                                      ("+fit.nope=1", "unknown fit key"))):
+        sweep = tmp_path / str(i)
+        p = subprocess.run(_fit_cmd(sweep, bad), cwd=ROOT, capture_output=True, text=True,
+                           timeout=120)
+        assert p.returncode == 2, p.stderr[-2000:]
+        assert words in p.stderr
+        assert not list(sweep.glob("*/trial.json"))
+
+
+@pytest.mark.slow
+def test_killed_fit_resumes_without_losing_finished_trials(tmp_path):
+    sweep = tmp_path / "fit"
+    cmd = _fit_cmd(sweep, "hydra.sweeper.n_trials=3")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    first = sweep / "0" / "trial.json"
+    deadline = time.monotonic() + 240
+    while not first.is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+    assert first.is_file(), "the first trial did not finish"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = first.read_text()
+    p = subprocess.run(_fit_cmd(sweep, "hydra.sweeper.n_trials=3"), cwd=ROOT,
+                       capture_output=True, text=True, timeout=400)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert first.read_text() == kept  # a finished trial is never redone
+    table = (sweep / "tune.md").read_text()
+    # trial 0 had written its score when the search was killed: recorded, not "interrupted"
+    assert "CMA-ES optimum" in table and "| 0 (paper) | COMPLETE |" in table
+    done = [json.loads(f.read_text()) for f in sweep.glob("*/trial.json")]
+    assert len(done) >= 2 and any(d["warm_started"] for d in done)
+
+
+def test_preset_round_trips(tmp_path):
+    from dataclasses import asdict
+
+    from agents.fit import write_preset
+    from eyesim.reward import RewardWeights
+
+    w = RewardWeights(lambda_e=3.3e-7, lambda_d=2.5, lambda_f=0.05, lambda_o=1.5, beta=1.2)
+    row = {"trial": 7, "weights": asdict(w), "pulse": "gamma4",
+           "full": {"score": 3.2, "terms": {"c_deg": 0.5, "vmax_deg_s": 0.0}},
+           "search": {"score": 3.5}}
+    doc = {"n_trials": 9, "sweep_dir": "multirun/fit/x", "commit": "abc1234", "budget": 1500}
+    path = write_preset(tmp_path / "human.yaml", row, doc)
+    text = path.read_text()
+    assert text.startswith("# @package _global_") and "c_deg" in text and "abc1234" in text
+    loaded = OmegaConf.to_container(OmegaConf.load(path))
+    assert RewardWeights(**loaded["reward"]) == w
+    assert loaded["env"]["pulse"] == "gamma4"
+
+
+def test_fit_section_is_checked():
+    from agents.fit import check_config
+    from agents.train import ConfigError
+
+    env_cfg, fc = check_config(_compose(["fit.horizon_s=1.2"]))
+    assert env_cfg.horizon_s == 1.2 and fc.budget == 400
+    for bad, words in (("fit.budget=5", "budget"), ("fit.warm_sigma0=0", "warm_sigma0"),
+                       ("fit.horizon_s=-1", "horizon_s"), ("reward.lambda_d=-1", "lambda_d")):
+        with pytest.raises(ConfigError, match=words):
+            check_config(_compose([bad]))
