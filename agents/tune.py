@@ -210,7 +210,7 @@ def write_table(sweep_dir: str | Path, study_name: str | None = None,
              f"{len(rows)} trials ({len(done)} complete, "
              f"{sum(r['state'] == 'FAIL' for r in rows)} failed) in `{storage}`. Score: the "
              "human-likeness score S of `table1.json` (0 = every property inside its band; "
-             "README), minimised.", ""]
+             "docs/score.md), minimised.", ""]
     if best is not None:
         lines += ["## Best weights", "",
                   f"Trial {best['trial']}: **S = {_fmt(best['score'], 4)}**"

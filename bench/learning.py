@@ -37,7 +37,7 @@ the pre-tanh action, for the policy (``sharp_pol_*``) and the optimum (``sharp_o
 ``--horizon`` (s, default 1.6, twice training's 0.8 s, as ``make optimal``) is where the
 optimum is searched and the gap scored (the policy's actions are the same): settled commands
 alone still let the optimum pass the goal at 0.8 s with the eye moving on at up to 33 deg/s,
-4-10 deg off the goal by 1.6 s (README, "The learner"); at 1.6 s such saccades pay for it,
+4-10 deg off the goal by 1.6 s (docs/learner.md); at 1.6 s such saccades pay for it,
 while the policies' score the same to 0.002. Its caches are
 ``..._settled_h<horizon>_search<i>.npz`` (``--horizon 0.8``: ``..._settled_search<i>.npz``).
 

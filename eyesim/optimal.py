@@ -581,7 +581,7 @@ class OptimalConfig:
     #: with horizon_s = 0, the optimum is searched and policy and optimum are scored at this
     #: many times the run's horizon: a saccade whose eye is at rest at the run's horizon scores
     #: the same, one that passes the goal at the horizon's end with the eye still moving does
-    #: not (README, "The learner"); 1: the run's own task
+    #: not (docs/learner.md); 1: the run's own task
     horizon_factor: float = 2.0
     properties: bool = True  # also test main sequence, cross-coupling, Listing's law
     fig11_horizontal_deg: float = 20.0  # cross-coupling set: this horizontal component ...
@@ -632,7 +632,7 @@ def properties(task: SaccadeTask, comp: Comparison, policy, untrained,
         met = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
         props = saccade_properties(traj, met["amplitude_deg"], met["peak_velocity_deg_s"])
         props["cross_coupling"] = coupling(parts[1][0], goals, cfg.fig11_horizontal_deg)
-        # the human-likeness score S (README) of these saccades, as evaluate computes it
+        # the human-likeness score S (docs/score.md) of these saccades, as evaluate computes it
         energy = np.concatenate([c._costs()["optimum" if who == "optimum" else "policy"]
                                  ["energy"] for c in (comp, fig11)])
         figures, _ = trajectory_figures(traj, met, energy, traj.diverged,

@@ -270,7 +270,7 @@ def render(out: dict, title: str, notes: Sequence[str] = ()) -> str:
         f"**S = {numfmt.fixed(hl['score'], 3)}** (standard set; 0 = every property inside its "
         f"band; {hl['n_outside']} outside, {hl['n_na']} not measured). Each term is the "
         "distance outside the band divided by the band width (by the limit for a one-sided "
-        f"band); a property that could not be measured counts {SCORE_NA_TERM:g} (README).",
+        f"band); a property that could not be measured counts {SCORE_NA_TERM:g} (docs/score.md).",
         "",
         "| property | value | band | term |",
         "|---|---|---|---|",
