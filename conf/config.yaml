@@ -24,9 +24,9 @@ train:
   explore_std_final: 0.3  # ... and at the end (linear)
   restart_fraction: 0.25  # after each saccade a chain restarts, with this probability, settled at ...
   restart_range_deg: 15.0  # ... motor angles uniform in primary +- this: starts off the policy's
-                           # own end points (README, "The learner"); 0: chains only return to primary
+                           # own end points (docs/learner.md); 0: chains only return to primary
   learning_starts: 1024 # no updates before the buffer holds this many saccades
-  buffer_size: 10000    # replay capacity, saccades: the critics fit the last 10,000 (README, "The learner")
+  buffer_size: 10000    # replay capacity, saccades: the critics fit the last 10,000 (docs/learner.md)
   reward_transform: log # critic target: "log" = -log(cost + reward_eps), or "none" (raw eq. 7)
   reward_eps: 0.01      # offset of the log transform (cost units of eq. 7)
   eval_every: 4000      # saccades between evaluations (metrics.csv rows, checkpoint)

@@ -8,7 +8,7 @@ defaults:
   - override hydra/sweeper: tune      # conf/hydra/sweeper/tune.yaml (Optuna)
   - _self_
 
-train:                  # the budget measured for ~30 min (README), pinned here whatever the
+train:                  # the budget measured for ~30 min (docs/tune.md), pinned here whatever the
                         # learner defaults of `make train` (conf/config.yaml) become
   episodes: 30000       # training saccades per trial
   updates_per_saccade: 0.5    # gradient updates per collected saccade

@@ -21,5 +21,5 @@ critic_heads: total      # "total": each critic predicts the log-cost target; "c
                          # weighted costs of eq. 7 (softplus heads), Q = -log(sum + train.reward_eps)
 critic_cost_weight: 1.0  # critic_heads=costs: weight of the per-cost loss on log(c + critic_cost_eps)
 critic_cost_eps: 0.002   # critic_heads=costs: offset of that per-cost log (cost units of eq. 7)
-critic_layernorm: true   # layer normalisation before each hidden nonlinearity of the critics (README, "The learner")
-critic_activation: silu  # the critics' hidden nonlinearity: silu (smooth action gradient) or relu (the paper's; README, "The learner")
+critic_layernorm: true   # layer normalisation before each hidden nonlinearity of the critics (docs/learner.md)
+critic_activation: silu  # the critics' hidden nonlinearity: silu (smooth action gradient) or relu (the paper's; docs/learner.md)

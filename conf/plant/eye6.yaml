@@ -22,19 +22,19 @@ env:
   # tension_change_cost), 0 at primary like eq. 11. The reward's optimum (CMA-ES, chained
   # standard-set saccades) pays 0.89 N^2 of it on eye6 against eye3's 0.215 N^2 of eq. 11, about
   # 4x: 1/4 brings it back to eye3's size, so lambda_f keeps the paper's balance against
-  # accuracy (README, "The six-cable eye")
+  # accuracy (docs/eye6.md)
   force_scale: 0.25
   # a rollout thread per core: eye6's six motors simulate slower, and without restarts the
   # simulation gains more than it takes from the updates (make train: 287 s; on one thread 307 s)
   nthread: null
 train:
   # no random restarts: eye6's cables are not in antagonist pairs, so independent random motor
-  # angles slacken or over-stretch them (eye3's restarts, README "The learner", were not
-  # measured on eye6, whose results in the README come from chains without them)
+  # angles slacken or over-stretch them (eye3's restarts, docs/learner.md, were not
+  # measured on eye6, whose results in docs/eye6.md come from chains without them)
   restart_fraction: 0.0
   # eye3's budget before it became 30,000 saccades at 2 updates each on a 10,000-saccade buffer:
   # on eye6 this one reaches the higher reward (quick evaluation -1.285 against -1.364, seed 0;
-  # README, "The six-cable eye")
+  # docs/eye6.md)
   episodes: 60000
   updates_per_saccade: 1.0
   buffer_size: 30000

@@ -8,7 +8,7 @@ defaults:
   - _self_
 
 _target_: hydra_plugins.eyesim_tune.tune_sweeper.TuneSweeper
-direction: minimize       # the human-likeness score S (README)
+direction: minimize       # the human-likeness score S (docs/score.md)
 study_name: eyesim-tune   # the study in `storage`; the same name again resumes it
 storage: sqlite:///${hydra.sweep.dir}/optuna.db   # the search's own storage (resume)
 n_trials: 16              # trials of the whole study, the paper's weights included
