@@ -213,7 +213,8 @@ def write_table(sweep_dir: str | Path, study_name: str | None = None,
     lines = [f"# Tuning: study `{study_name}`", "",
              f"{len(rows)} trials ({len(done)} complete, "
              f"{sum(r['state'] == 'FAIL' for r in rows)} failed) in `{storage}`. Score: "
-             f"{objective or OBJECTIVE} (0 = every property inside its band), minimised.", ""]
+             f"{objective or OBJECTIVE} (0 = every property inside its band; docs/score.md), "
+             "minimised.", ""]
     if best is not None:
         lines += ["## Best weights", "",
                   f"Trial {best['trial']}: **S = {_fmt(best['score'], 4)}**"
