@@ -99,8 +99,10 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
                                     res.metrics["peak_velocity_deg_s"])
     fig7, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
     gap = r_opt - r_pol
+    bins = {f"relgap_{b['bin_deg'][0]:g}_{b['bin_deg'][1]:g}": b["relative_gap"]
+            for b in optimal.amplitude_bins(stick.amplitude_deg, gap, r_opt)}
     return {"gap": float(np.mean(gap)), "gap_primary": float(np.mean(gap[primary])),
-            "gap_eccentric": float(np.mean(gap[~primary])),
+            "gap_eccentric": float(np.mean(gap[~primary])), **bins,
             "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
             "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"])),
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}
@@ -351,6 +353,10 @@ def main() -> None:
                   f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
                   f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum, gradient "
                   f"cosine {last['grad_cos']:.2f}", flush=True)
+            print("  gap relative to the optimum's reward by amplitude: " + ", ".join(
+                f"{k.removeprefix('relgap_').replace('_', '-')} deg {100 * v:.1f} %"
+                for k, v in last.items() if k.startswith("relgap_") and np.isfinite(v)),
+                flush=True)
             print("  reward under pulse noise (pre-tanh std: policy / optimum): " + ", ".join(
                 f"{sig}: {last[f'sharp_pol_{sig}']:.4f} / {last[f'sharp_opt_{sig}']:.4f}"
                 for sig in SHARPNESS_SIGMAS), flush=True)

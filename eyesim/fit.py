@@ -32,7 +32,14 @@ from eyesim import analysis, rotations
 from eyesim.env import SaccadeTask, equilibrium_quat
 from eyesim.evaluate import trajectory_figures
 from eyesim.jsonio import jsonable
-from eyesim.optimal import CMAConfig, Optimum, SaccadeSet, coupling, optimise_many, primary_set
+from eyesim.optimal import (
+    CMAConfig,
+    Optimum,
+    SaccadeSet,
+    coupling,
+    optimise_many,
+    primary_set,
+)
 from eyesim.trajectory import Trajectory
 
 # ---------------------------------------------------------------------------------------
@@ -268,26 +275,6 @@ def held_out(saccades: SaccadeSet, peak_velocity_deg_s) -> list[dict]:
         out.append({"direction": direction, "amplitude_deg": a, "human_mean_deg_s": mean,
                     "human_sd_deg_s": sd, "sim_deg_s": sim, "z": (sim - mean) / sd,
                     "within_2sd": bool(abs(sim - mean) <= 2 * sd)})
-    return out
-
-
-def amplitude_bins(amplitude_deg, gap, optimum_reward,
-                   edges=(2.0, 5.0, 10.0, 20.0, 40.0, 60.0)) -> list[dict]:
-    """Gap to the optimum relative to the optimum's reward per amplitude bin: ``mean(gap) /
-    mean(|R_optimum|)`` of the saccades with ``lo <= A < hi`` (the last bin closed): small
-    saccades have small rewards, so their absolute gap hides in any mean over all amplitudes."""
-    a = np.asarray(amplitude_deg, float)
-    g = np.asarray(gap, float)
-    r = np.abs(np.asarray(optimum_reward, float))
-    out = []
-    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        sel = (a >= lo) & ((a < hi) if i < len(edges) - 2 else (a <= hi))
-        n = int(np.count_nonzero(sel))
-        rel = float(np.mean(g[sel]) / np.mean(r[sel])) if n and np.mean(r[sel]) > 0 \
-            else float("nan")
-        out.append({"bin_deg": [lo, hi], "n": n,
-                    "gap": float(np.mean(g[sel])) if n else float("nan"),
-                    "relative_gap": rel})
     return out
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import cma
 import numpy as np
 
-from eyesim import analysis, numfmt, report, testsets
+from eyesim import analysis, numfmt, report, rotations, testsets
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeResult, SaccadeTask
 from eyesim.evaluate import trajectory_figures
@@ -305,6 +305,12 @@ class SaccadeSet:
     def observation(self, task: SaccadeTask) -> np.ndarray:
         return task.observation(self.quat0, self.u0_deg, self.goal_deg)
 
+    @property
+    def amplitude_deg(self) -> np.ndarray:
+        """(N,) distance of each goal from its start gaze (r_y, r_z), deg axis * angle."""
+        start = np.degrees(rotations.quat_to_rotvec(self.quat0))[:, 1:3]
+        return np.linalg.norm(self.goal_deg - start, axis=1)
+
     def step(self, task: SaccadeTask, action) -> SaccadeResult:
         return task.step(action, self.quat0, self.omega0, self.u0_deg, self.goal_deg)
 
@@ -434,6 +440,8 @@ class Comparison:
             "not_converged": [self.saccades.names[i] for i in np.flatnonzero(self.not_converged)],
             "n_evaluations": int(sum(o.n_evaluations for o in self.optima)),
             "n_unsettled": int(sum(not o.settled for o in self.optima)),
+            "gap_by_amplitude": amplitude_bins(self.saccades.amplitude_deg, self.gap,
+                                               self.optimum_reward),
         }
         for who, costs in self._costs().items():
             out[f"costs_{who}"] = {k: float(np.mean(v)) for k, v in costs.items()}
@@ -475,6 +483,30 @@ class Comparison:
                 },
             })
         return out
+
+
+#: amplitude bins (deg) of the relative gap (:func:`amplitude_bins`)
+AMPLITUDE_BINS_DEG = (2.0, 5.0, 10.0, 20.0, 40.0, 60.0)
+
+
+def amplitude_bins(amplitude_deg, gap, optimum_reward,
+                   edges=AMPLITUDE_BINS_DEG) -> list[dict]:
+    """Gap to the optimum relative to the optimum's reward per amplitude bin: ``mean(gap) /
+    mean(|R_optimum|)`` of the saccades with ``lo <= A < hi`` (the last bin closed): small
+    saccades have small rewards, so their absolute gap hides in any mean over all amplitudes."""
+    a = np.asarray(amplitude_deg, float)
+    g = np.asarray(gap, float)
+    r = np.abs(np.asarray(optimum_reward, float))
+    out = []
+    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        sel = (a >= lo) & ((a < hi) if i < len(edges) - 2 else (a <= hi))
+        n = int(np.count_nonzero(sel))
+        rel = float(np.mean(g[sel]) / np.mean(r[sel])) if n and np.mean(r[sel]) > 0 \
+            else float("nan")
+        out.append({"bin_deg": [lo, hi], "n": n,
+                    "gap": float(np.mean(g[sel])) if n else float("nan"),
+                    "relative_gap": rel})
+    return out
 
 
 def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
@@ -705,6 +737,7 @@ def report_section(doc: dict) -> str:
         f"policy beats the optimiser: {s['n_not_converged']}. Costs are unweighted "
         f"(reward.py units: accuracy rad^2, energy deg^2/s, duration 1, force N^2, overshoot 1).",
         "",
+        *_amplitude_lines(s.get("gap_by_amplitude")),
         "| saccade | goal (r_y, r_z) deg | R policy | R optimum | gap | fraction | "
         + " | ".join(f"{k} pol / opt" for k in COST_NAMES) + " | flag |",
         "|---|---|---|---|---|---|" + "---|" * len(COST_NAMES) + "---|",
@@ -721,6 +754,24 @@ def report_section(doc: dict) -> str:
         lines += ["", *_properties_lines(doc["properties"], st)]
     lines.append(REPORT_END)
     return "\n".join(lines) + "\n"
+
+
+def _amplitude_lines(bins: list[dict] | None) -> list[str]:
+    """The gap relative to the optimum's reward per amplitude bin (small saccades have small
+    rewards: their gap hides in the mean over the set); target at most 5 % in every bin."""
+    if not bins:
+        return []
+    return [
+        "Gap relative to the optimum's reward, by amplitude (mean gap / mean |R optimum|; "
+        "target <= 5 % in every bin):",
+        "",
+        "| amplitude (deg) | saccades | mean gap | relative gap |",
+        "|---|---|---|---|",
+        *[f"| {b['bin_deg'][0]:g}-{b['bin_deg'][1]:g} | {b['n']} | {_f(b['gap'])} | "
+          f"{_f(None if b['relative_gap'] is None else 100 * b['relative_gap'], '.1f')} % |"
+          for b in bins],
+        "",
+    ]
 
 
 def _properties_lines(p: dict, st: dict) -> list[str]:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from eyesim import analysis, fit, rotations
+from eyesim import analysis, fit, optimal, rotations
 from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.optimal import CMAConfig
 
@@ -110,7 +110,7 @@ def test_amplitude_bins_relative_gap():
     amp = np.array([3.0, 4.0, 7.0, 15.0, 30.0, 60.0])
     gap = np.array([0.01, 0.03, 0.0, 0.01, 0.02, 0.0])
     r_opt = np.array([-0.1, -0.3, -0.2, -0.5, -1.0, -2.0])
-    bins = fit.amplitude_bins(amp, gap, r_opt)
+    bins = optimal.amplitude_bins(amp, gap, r_opt)
     assert bins[0]["n"] == 2 and bins[0]["relative_gap"] == pytest.approx(0.02 / 0.2)
     assert bins[-1]["n"] == 1  # 60 deg: the last bin is closed
     assert not fit.relative_gap_ok(bins) and fit.relative_gap_ok(bins, limit=0.1)
