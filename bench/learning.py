@@ -163,13 +163,30 @@ def reward_gradient(task: SaccadeTask, stick: optimal.SaccadeSet, action: np.nda
     return (y[..., 0] - y[..., 1]) / np.maximum(width, 1e-12)
 
 
+def base_config(reward: str | None) -> SaccadeConfig:
+    """The task the optimum is searched on: the paper's (``SaccadeConfig()``), or with the
+    reward preset ``reward`` (``conf/reward/<reward>.yaml``: its weights, and the pulse shape
+    a fitted preset sets), composed as ``make train ARGS="reward=<reward>"`` composes it."""
+    if reward is None:
+        return SaccadeConfig()
+    from hydra import compose, initialize_config_dir
+
+    from agents.train import CONF_DIR, build_configs
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[f"reward={reward}"])
+    return build_configs(cfg)[0]
+
+
 def search(stick: optimal.SaccadeSet, budget: int, i: int,
-           horizon_s: float = SaccadeConfig.horizon_s) -> tuple[np.ndarray, dict]:
+           horizon_s: float = SaccadeConfig.horizon_s,
+           base: SaccadeConfig | None = None) -> tuple[np.ndarray, dict]:
     """CMA-ES search ``i`` of every yardstick saccade: rewards (N,) and parameters B, D, k
     (N, M). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
-    uniform random actions (seed i) with log-uniform k (another path to the optimum)."""
-    task = SaccadeTask(SaccadeConfig(k_scale="linear" if i == 0 else "log",
-                                     horizon_s=horizon_s))
+    uniform random actions (seed i) with log-uniform k (another path to the optimum).
+    ``base``: the task's other settings (reward weights, pulse; default the paper's)."""
+    task = SaccadeTask(replace(base or SaccadeConfig(), k_scale="linear" if i == 0 else "log",
+                               horizon_s=horizon_s))
     starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
     x0 = None if i == 0 else np.random.default_rng([i, 99]).uniform(
         -1.0, 1.0, (len(stick), task.act_dim))
@@ -181,20 +198,20 @@ def search(stick: optimal.SaccadeSet, budget: int, i: int,
 
 
 def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget: int,
-                 searches: int):
+                 searches: int, reward: str | None = None):
     """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
     number of saccades no search settled)."""
     rewards, params = [], []
     h = task.config.horizon_s
-    tag = "" if h == SaccadeConfig.horizon_s else f"_h{h:g}"
+    tag = ("" if h == SaccadeConfig.horizon_s else f"_h{h:g}") + (f"_{reward}" if reward else "")
     for i in range(searches):
         cache = out / f"optimum_{len(stick)}_{budget}_settled{tag}_search{i}.npz"
         if cache.is_file():
             with np.load(cache) as z:
                 r, p = z["reward"], {key: z[key] for key in ("B", "D", "k")}
         else:
-            r, p = search(stick, budget, i, h)
+            r, p = search(stick, budget, i, h, task.config)
             np.savez(cache, reward=r, **p)
         rewards.append(r)
         params.append(p)
@@ -307,6 +324,9 @@ def main() -> None:
                     help="horizon (s) at which the optimum is searched and the gap scored "
                          "(default twice training's, as make optimal: no optimum whose eye is "
                          "still moving; 0.8 for training's own)")
+    ap.add_argument("--reward", default=None,
+                    help="reward preset (conf/reward/NAME.yaml) of the optimum and of every "
+                         "training run (default: the paper's weights)")
     ap.add_argument("--keep", action="store_true",
                     help="keep the rows of an existing learning.csv and skip their runs")
     ap.add_argument("--label", default=None,
@@ -318,11 +338,13 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.label}" if args.label else "learning"
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
-    task = SaccadeTask(SaccadeConfig(horizon_s=args.horizon))
+    task = SaccadeTask(replace(base_config(args.reward), horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
     r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(task, stick, out, args.budget,
-                                                              args.searches)
+                                                              args.searches, args.reward)
+    if args.reward:
+        args.overrides = [f"reward={args.reward}", *args.overrides]
     each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"
                      for r, k in zip(r_each, ok, strict=True))
     print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f}, the "
