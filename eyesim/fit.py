@@ -76,18 +76,28 @@ ECCENTRIC_DEG: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = (
 def listing_starts(task: SaccadeTask, gaze_deg, iterations: int = 6,
                    settle_s: float = 4.0, tol_deg: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
     """Motor angles (S, M) deg and settled orientations (S, 4) that hold the eye at rest at
-    ``gaze_deg`` (S, 2) (r_y, r_z) with no torsion (r_x = 0: on Listing's plane).
+    ``gaze_deg`` (S, 2) (r_y, r_z) with no torsion (r_x = 0: on Listing's plane)."""
+    g = np.atleast_2d(np.asarray(gaze_deg, dtype=float))
+    return equilibrium_motors(task, np.column_stack([np.zeros(len(g)), g]), iterations,
+                              settle_s, tol_deg)
+
+
+def equilibrium_motors(task: SaccadeTask, rotvec_deg, iterations: int = 6,
+                       settle_s: float = 4.0, tol_deg: float = 0.02
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Motor angles (S, M) deg and settled orientations (S, 4) of the eye at rest at
+    ``rotvec_deg`` (S, 3) (r_x, r_y, r_z), axis * angle.
 
     Newton's method on the static equilibrium of :func:`eyesim.env.equilibrium_quat`, the
     Jacobian by forward differences (one batched settle of S (M + 1) eyes per iteration). Only
     for a three-motor plant (three unknowns for three rotation components); ValueError when it
     does not reach ``tol_deg``.
     """
-    g = np.atleast_2d(np.asarray(gaze_deg, dtype=float))
-    s, m = len(g), task.n_motors
+    target = np.atleast_2d(np.asarray(rotvec_deg, dtype=float))
+    s, m = len(target), task.n_motors
     if m != 3:
-        raise ValueError(f"listing_starts needs a 3-motor plant, this one has {m}")
-    target = np.column_stack([np.zeros(s), g])  # rotvec deg (r_x, r_y, r_z)
+        raise ValueError(f"equilibrium_motors needs a 3-motor plant, this one has {m}")
+    g = target[:, 1:]
     u = np.tile(task.primary_deg, (s, 1)).astype(float)
     h = 0.5  # deg: a finite-difference step well above the settling residue (< 0.01 deg)
 
@@ -107,9 +117,35 @@ def listing_starts(task: SaccadeTask, gaze_deg, iterations: int = 6,
     q, r = settle(u)
     worst = float(np.max(np.abs(target - r)))
     if worst > tol_deg:
-        raise ValueError(f"no Listing's-plane equilibrium within {tol_deg} deg for gaze "
-                         f"{g.tolist()} (worst {worst:.3f} deg after {iterations} steps)")
+        raise ValueError(f"no equilibrium within {tol_deg} deg of rotation vector "
+                         f"{target.tolist()} deg (worst {worst:.3f} deg after {iterations} "
+                         f"steps; gaze {g.tolist()})")
     return u, q
+
+
+#: the human plant's dominant (slow) time constant, s: 0.15-0.25 s in every direction in
+#: Robinson's two-pole model of the orbit (Robinson 1964, J Physiol 174: 245-264)
+HUMAN_PLANT_TAU_S = (0.15, 0.25)
+
+
+def step_time_constants(task: SaccadeTask, step_deg: float = 5.0,
+                        duration_s: float = 1.5) -> dict[str, float]:
+    """The plant's step response per axis: the motors step at t = 0, from primary, to the
+    angles that hold the eye ``step_deg`` away about one axis (:func:`equilibrium_motors`);
+    the time (s) at which the rotation about that axis reaches 1 - 1/e of its final value
+    (a first-order plant's time constant). Keys ``torsion``, ``vertical``, ``horizontal``."""
+    axes = ("torsion", "vertical", "horizontal")
+    u, _ = equilibrium_motors(task, step_deg * np.eye(3))
+    steps = int(round(duration_s / task.rollout.dt))
+    cmd = np.repeat(np.radians(u)[:, None], steps + 1, axis=1)
+    traj = task.rollout.simulate(cmd, np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)))
+    r = np.degrees(traj.rotvec)
+    out = {}
+    for i, name in enumerate(axes):
+        x = r[i, :, i]
+        k = int(np.argmax(x >= (1 - 1 / math.e) * x[-1]))
+        out[name] = float(traj.t[k])
+    return out
 
 
 def figure_set(task: SaccadeTask, primary_goals=PRIMARY_GOALS_DEG,

@@ -219,3 +219,14 @@ def test_fit_section_is_checked():
                        ("fit.horizon_s=-1", "horizon_s"), ("reward.lambda_d=-1", "lambda_d")):
         with pytest.raises(ConfigError, match=words):
             check_config(_compose([bad]))
+
+
+def test_step_time_constants_match_the_linearised_plant(task):
+    # models/eye3/README.md: time constants b/K of the plant linearised at rest, 81 ms
+    # (torsion), 198 ms (vertical), 57 ms (horizontal); a 5 deg step is near enough to
+    # linear for 10 %
+    tau = fit.step_time_constants(task)
+    for axis, b_over_k in (("torsion", 0.081), ("vertical", 0.198), ("horizontal", 0.057)):
+        assert tau[axis] == pytest.approx(b_over_k, rel=0.1)
+    lo, hi = fit.HUMAN_PLANT_TAU_S
+    assert tau["horizontal"] < lo  # faster than the human orbit: docs/fit.md
