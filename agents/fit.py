@@ -253,7 +253,7 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
 
 def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int) -> dict:
     env_cfg, fc = check_config(cfg)
-    task = SaccadeTask(env_cfg)
+    task = SaccadeTask(replace(env_cfg, nthread=None))  # one confirmation: every core
     try:
         saccades = fit.figure_set(task)
         own = load_optima(trial_dir, saccades.names)
