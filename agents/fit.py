@@ -414,8 +414,46 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
     return path
 
 
+# ------------------------------------------------------------------------ a policy against it
+def policy_against(run_dir: str | Path, optimum_dir: str | Path,
+                   horizon_s: float = FitConfig.horizon_s) -> dict:
+    """A trained run's policy on the figure set against a confirmed optimum of the same reward
+    (``<sweep>/confirm/fitted``: its ``optimum.npz``): the score S of both term by term, the
+    gap per saccade re-scored on the run's own task at ``horizon_s``, and the gap relative to
+    the optimum's reward per amplitude bin. Written to ``<run_dir>/fit_policy.json``."""
+    from agents.runs import load_run
+    from eyesim.optimal import amplitude_bins
+
+    run = load_run(run_dir)
+    task = SaccadeTask(replace(run.env_config, horizon_s=horizon_s, nthread=None))
+    try:
+        saccades = fit.figure_set(task)
+        actions = load_optima(Path(optimum_dir), saccades.names)
+        if actions is None:
+            raise ValueError(f"{optimum_dir} holds no optimum of this figure set")
+        res_opt = saccades.step(task, actions)
+        res_pol = saccades.step(task, np.asarray(run.policy()(saccades.observation(task))))
+        scores = {who: fit.saccades_score(task, saccades, r.trajectory, r.metrics,
+                                          r.costs["energy"])
+                  for who, r in (("optimum", res_opt), ("policy", res_pol))}
+    finally:
+        task.rollout.close()
+    gap = res_opt.reward - res_pol.reward
+    doc = {"run_dir": str(run_dir), "optimum_dir": str(optimum_dir), "horizon_s": horizon_s,
+           "weights": asdict(run.env_config.weights), "pulse": run.env_config.pulse,
+           "episodes": run.episodes, "names": saccades.names,
+           "reward_policy": res_pol.reward, "reward_optimum": res_opt.reward, "gap": gap,
+           "gap_mean": float(np.mean(gap)), "n_policy_better": int(np.sum(gap < 0)),
+           "gap_by_amplitude": amplitude_bins(saccades.amplitude_deg, gap, res_opt.reward),
+           "score": {who: sc["human_likeness"] for who, sc in scores.items()},
+           "straightness_max": {who: sc["straightness_max"] for who, sc in scores.items()}}
+    write_json(Path(run_dir) / "fit_policy.json", doc, indent=1)
+    return jsonable(doc)
+
+
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
-         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [preset=PATH|none]")
+         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [preset=PATH|none]\n"
+         "       python -m agents.fit policy=RUN_DIR against=SWEEP_DIR/confirm/fitted")
 
 
 def confirm_main(argv: list[str]) -> int:
@@ -442,7 +480,28 @@ def confirm_main(argv: list[str]) -> int:
     return 0
 
 
+def policy_main(argv: list[str]) -> int:
+    try:
+        args = cli.parse(argv, {"policy": str, "against": str}, required=("policy", "against"))
+        doc = policy_against(args["policy"], args["against"])
+    except cli.UsageError as exc:
+        print(f"error: {exc}\n{USAGE}", file=sys.stderr)
+        return 2
+    except (ValueError, FileNotFoundError, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    s = doc["score"]
+    print(f"S policy {s['policy']['score']:.2f}, optimum {s['optimum']['score']:.2f}; gap "
+          f"{doc['gap_mean']:.4f}; relative gap by amplitude: " + ", ".join(
+              f"{b['bin_deg'][0]:g}-{b['bin_deg'][1]:g} deg {100 * b['relative_gap']:.1f} %"
+              for b in doc["gap_by_amplitude"] if b["relative_gap"] is not None))
+    return 0
+
+
 if __name__ == "__main__":
-    if any(a.startswith("confirm=") for a in sys.argv[1:]):
-        raise SystemExit(confirm_main(sys.argv[1:]))
+    argv = sys.argv[1:]
+    if any(a.startswith("confirm=") for a in argv):
+        raise SystemExit(confirm_main(argv))
+    if any(a.startswith("policy=") for a in argv):
+        raise SystemExit(policy_main(argv))
     main()
