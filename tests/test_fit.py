@@ -230,3 +230,39 @@ def test_step_time_constants_match_the_linearised_plant(task):
         assert tau[axis] == pytest.approx(b_over_k, rel=0.1)
     lo, hi = fit.HUMAN_PLANT_TAU_S
     assert tau["horizontal"] < lo  # faster than the human orbit: docs/fit.md
+
+
+def test_policy_against_an_optimum(tmp_path):
+    """A trained policy scored on the figure set against an 'optimum' that is the policy's own
+    saccades (gap 0, the same S), then against a worse one (the policy is better: counted)."""
+    from hydra import compose, initialize_config_dir
+
+    from agents.fit import OPTIMA_FILE, policy_against
+    from agents.runs import load_run
+    from agents.train import CONF_DIR, train
+
+    run = tmp_path / "run"
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[
+            "train.episodes=512", "train.batch_envs=128", "train.eval_every=512",
+            "train.learning_starts=256", "train.random_episodes=256", "eval.enabled=false",
+            "record.enabled=false", "train.progress=false"])
+    train(cfg, run)
+    r = load_run(run)
+    task = SaccadeTask(replace(r.env_config, horizon_s=0.8))
+    try:
+        s = fit.figure_set(task)
+        own = np.asarray(r.policy()(s.observation(task)))
+    finally:
+        task.rollout.close()
+    for name, actions in (("same", own), ("worse", np.full_like(own, -1.0))):
+        (tmp_path / name).mkdir()
+        np.savez(tmp_path / name / OPTIMA_FILE, names=np.array(s.names), actions=actions)
+    same = policy_against(run, tmp_path / "same", horizon_s=0.8)
+    assert same["gap_mean"] == pytest.approx(0.0, abs=1e-12)  # one computation, twice
+    assert same["score"]["policy"]["score"] == pytest.approx(same["score"]["optimum"]["score"])
+    assert all(b["n"] == 0 or b["relative_gap"] == pytest.approx(0.0, abs=1e-12)
+               for b in same["gap_by_amplitude"])
+    worse = policy_against(run, tmp_path / "worse", horizon_s=0.8)
+    assert worse["n_policy_better"] == sum(g < 0 for g in worse["gap"]) > 0
+    assert (run / "fit_policy.json").is_file()
