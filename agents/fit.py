@@ -62,8 +62,11 @@ class FitConfig:
     warm_sigma0: float = 0.15  # step size of a warm-started search, action units
     warm_trials: int = 3  # optima of the last this many finished trials start each search
     seed: int = 0  # CMA-ES seed (saccade i: [seed, i])
+    warm_dir: str = ""  # another fit's sweep directory whose trials' optima are candidates too
 
     def __post_init__(self) -> None:
+        if self.warm_dir and not Path(self.warm_dir).is_dir():
+            raise ValueError(f"fit.warm_dir={self.warm_dir}: no such directory")
         for name in ("budget", "popsize", "restarts", "warm_trials", "seed"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
@@ -141,8 +144,12 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
     task = SaccadeTask(env_cfg)
     try:
         saccades = fit.figure_set(task)
-        cand = previous_optima(sweep_dir, saccades.names, fc.warm_trials, exclude=run_dir) \
-            if (warm and sweep_dir is not None) else None
+        cand = None
+        if warm:
+            found = [previous_optima(Path(d), saccades.names, fc.warm_trials, exclude=run_dir)
+                     for d in (sweep_dir, fc.warm_dir or None) if d is not None]
+            found = [c for c in found if c is not None]
+            cand = np.concatenate(found) if found else None
         x0 = fit.warm_start(task, saccades, cand)
         optima = fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed)
         result = fit.optimum_score(task, saccades, optima)

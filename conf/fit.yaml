@@ -20,6 +20,7 @@ fit:                    # the inner optimum of one trial (agents.fit.FitConfig)
   warm_sigma0: 0.15     # step size of a search warm-started from earlier trials' optima
   warm_trials: 3        # optima of the last this many finished trials start each search
   seed: 0               # CMA-ES seed
+  warm_dir: ""          # another fit's sweep directory: its last warm_trials optima start searches too
 record:
   enabled: false
 
