@@ -233,7 +233,8 @@ def reached(row: dict, main_sequence: bool = True) -> bool:
 
 
 def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_params,
-            label: str | None = None, horizon_s: float | None = None) -> list[dict]:
+            label: str | None = None, horizon_s: float | None = None,
+            runs_dir: Path | None = None) -> list[dict]:
     from hydra import compose, initialize_config_dir
 
     from agents.train import CONF_DIR, train
@@ -267,8 +268,9 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_para
                      "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
     with tempfile.TemporaryDirectory() as tmp:
-        train(cfg, tmp, on_eval=on_eval)
-        summary = json.loads((Path(tmp) / "train_summary.json").read_text())
+        run_dir = Path(tmp) if runs_dir is None else runs_dir / f"{label or preset}_seed{seed}"
+        train(cfg, run_dir, on_eval=on_eval)
+        summary = json.loads((run_dir / "train_summary.json").read_text())
     if scoring.get("own"):  # the run's own task is train's to close
         scoring["task"].rollout.close()
     rows[-1]["profile_s"] = round(sum(summary["profile_s"].values()), 1)
@@ -332,6 +334,8 @@ def main() -> None:
     ap.add_argument("--label", default=None,
                     help="name of this variant in the rows and output files (with overrides)")
     ap.add_argument("--out", type=Path, default=OUT, help="output folder")
+    ap.add_argument("--runs-dir", type=Path, default=None,
+                    help="keep each training run here (<preset>_seed<seed>/; default: none kept)")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     args = ap.parse_args()
     out = args.out
@@ -365,7 +369,7 @@ def main() -> None:
             if (name, seed) in done:
                 continue
             rows += run_one(preset, seed, args.overrides, stick, r_opt, opt_params,
-                            name if args.label else None, args.horizon)
+                            name if args.label else None, args.horizon, args.runs_dir)
             last = rows[-1]
             print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
                   f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
