@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from eyesim import goals, metrics, pulse, reward, rotations
+from eyesim import goals, metrics, noise, pulse, reward, rotations
 from eyesim.plant import model_file
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import Trajectory
@@ -274,6 +274,8 @@ class SaccadeTask:
         self.rollout.map_rows(command, n)
         traj = self.rollout.simulate(u, quat0, omega0)
         rotvec = np.empty(traj.quat.shape[:-1] + (3,))
+        noisy = (noise.noisy_endpoints(self, traj, params, quat0, omega0, u0_deg)
+                 if noise.NAME in self.reward.weights else None)  # (N, K, 2) deg
 
         w = self.config.weights
 
@@ -292,7 +294,8 @@ class SaccadeTask:
                 B=B[rows], D_deg=D[rows], k=k[rows], t_d=t_d, t_energy=t_energy,
                 metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
                 overshoot=met["overshoot_pct"] / 100.0, primary_tension=self.primary_tension,
-                energy_scale=self.config.energy_scale, force_scale=self.config.force_scale))
+                energy_scale=self.config.energy_scale, force_scale=self.config.force_scale,
+                noisy_endpoints=None if noisy is None else noisy[rows]))
             rotvec[rows] = part.rotvec
             return met, costs
 

@@ -13,6 +13,9 @@ force      sum_m (T_m,a - T_m,b)^2 at the final orientation, 11   N^2
 overshoot  |r|^max / |r|^f - 1 (eye displacement), eq. 12         1
 ========== ===================================================== ============
 
+Beside them (``RewardWeights.extra``): ``endpoint_variance``, the variance (deg^2) of the final
+gaze when the commands carry motor noise (:mod:`eyesim.noise`, keys ``noise_*``).
+
 ``r`` here is the rotation vector (axis * angle) of the eye, ``r^f`` its final sample.
 The reward is ``R = -sum_i lambda_i C_i`` (eq. 7 with R_i = -C_i).
 """
@@ -24,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from eyesim import metrics, pulse
+from eyesim import metrics, noise, pulse
 from eyesim.trajectory import Trajectory
 
 #: The paper's five costs (eq. 7), in the order of :meth:`RewardWeights.as_array`.
@@ -53,6 +56,13 @@ class RewardWeights:
     duration_threshold_deg_s: float = 30.0  # speed threshold of the movement duration, deg/s
     #: further registered costs (:data:`COSTS`) and their weights, e.g. {"cocontraction": 0.1}
     extra: Mapping[str, float] = field(default_factory=dict)
+    #: the motor noise of the ``endpoint_variance`` cost (:class:`eyesim.noise.MotorNoise`;
+    #: read only when that cost is among the terms)
+    noise_signal_fraction: float = noise.MotorNoise.signal_fraction  # SD per unit |pulse|, 1
+    noise_constant_deg: float = noise.MotorNoise.constant_deg  # constant SD on the pulse, deg
+    noise_bin_s: float = noise.MotorNoise.bin_s  # correlation time of the noise draws, s
+    noise_copies: int = noise.MotorNoise.copies  # K, noisy copies per saccade
+    noise_seed: int = noise.MotorNoise.seed  # seed of the draws, common to every saccade
 
     def __post_init__(self) -> None:
         if not isinstance(self.duration, str) or self.duration not in DURATIONS:
@@ -74,6 +84,7 @@ class RewardWeights:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
                     or not np.isfinite(value) or value < 0:
                 raise ValueError(f"reward weight {name} must be finite and >= 0, got {value}")
+        noise.MotorNoise.from_weights(self)  # ValueError naming the noise_* key
         if not self.duration_threshold_deg_s > 0:
             raise ValueError("reward weight duration_threshold_deg_s must be > 0, got "
                              f"{self.duration_threshold_deg_s}")
@@ -160,6 +171,9 @@ class SaccadeContext:
     primary_tension: np.ndarray | None = None  # (S,) N, the strings at the primary equilibrium
     energy_scale: float = 1.0  # factor on eq. 9 (a plant's motor degree in eye3's units)
     force_scale: float = 1.0  # factor on eq. 11 (a plant's holding tensions in eye3's units)
+    #: final gaze (yaw, pitch) deg of K noisy copies (N, K, 2), for ``endpoint_variance``
+    #: (:func:`eyesim.noise.noisy_endpoints`; None: not simulated)
+    noisy_endpoints: np.ndarray | None = None
 
 
 #: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
@@ -215,6 +229,15 @@ def _overshoot(ctx: SaccadeContext) -> np.ndarray:
 @register_cost("cocontraction")
 def _cocontraction(ctx: SaccadeContext) -> np.ndarray:
     return cocontraction_cost(ctx.trajectory.tension_final)
+
+
+@register_cost(noise.NAME)
+def _endpoint_variance(ctx: SaccadeContext) -> np.ndarray:
+    """Variance of the final gaze under motor noise, deg^2 (:mod:`eyesim.noise`)."""
+    if ctx.noisy_endpoints is None:
+        raise ValueError(f"the {noise.NAME} cost needs the noisy copies of each saccade, which "
+                         "SaccadeTask simulates when the reward has that term")
+    return noise.endpoint_variance(ctx.noisy_endpoints)
 
 
 def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:

@@ -1,0 +1,104 @@
+"""The cost of motor noise (eyesim/noise.py, the ``endpoint_variance`` term of the reward)."""
+
+import numpy as np
+import pytest
+
+from eyesim import noise, reward
+from eyesim.env import SaccadeConfig, SaccadeTask
+
+# Hand-made pulse-steps of eye3 (motors H, R, L) from primary: about 20 deg and 10 deg
+# leftward, 10 deg down (goals (r_y, r_z) deg), none of them an optimum.
+PARAMS = {
+    "B": np.array([[100.0, 68.0, 44.0], [70.0, 60.0, 60.0], [60.0, 50.0, 50.0]]),
+    "D": np.array([[14.2, -0.3, 0.6], [7.0, 0.0, 0.0], [0.0, 6.0, 5.0]]),
+    "k": np.array([[17.0, 22.0, 17.0], [15.0, 12.0, 12.0], [10.0, 10.0, 12.0]]),
+}
+GOALS = np.array([[0.0, 20.0], [0.0, 10.0], [10.0, 0.0]])
+
+
+def _task(**noise_keys) -> SaccadeTask:
+    w = reward.RewardWeights(extra={noise.NAME: 1.0}, **noise_keys)
+    return SaccadeTask(SaccadeConfig(weights=w, nthread=1))
+
+
+def _cost(task: SaccadeTask, rows=slice(None)) -> np.ndarray:
+    p = {k: v[rows] for k, v in PARAMS.items()}
+    n = len(p["B"])
+    res = task.run(p, np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)),
+                   np.tile(task.primary_deg, (n, 1)), GOALS[rows])
+    assert not res.diverged.any()
+    return res.costs[noise.NAME]
+
+
+def test_zero_noise_gives_zero_cost():
+    cost = _cost(_task(noise_signal_fraction=0.0, noise_constant_deg=0.0, noise_copies=4))
+    assert np.all(cost == 0.0)  # K identical simulations: the same endpoint bit for bit
+
+
+def test_cost_grows_with_each_noise_level():
+    base = {"noise_copies": 8}
+    sdn = [_cost(_task(noise_signal_fraction=s, noise_constant_deg=0.0, **base))
+           for s in (0.05, 0.1)]
+    const = [_cost(_task(noise_signal_fraction=0.0, noise_constant_deg=c, **base))
+             for c in (0.3, 0.6)]
+    for small, large in (sdn, const):
+        assert np.all(small > 0) and np.all(large > small)
+        # the same draws scaled by 2: small noise moves the endpoint nearly linearly, so the
+        # variance about 4x (the plant's nonlinearity over a fraction of a degree: +-10 %)
+        np.testing.assert_allclose(large / small, 4.0, rtol=0.1)
+
+
+def test_same_seed_same_cost_other_seed_other_cost():
+    a = _cost(_task(noise_copies=6, noise_seed=3))
+    b = _cost(_task(noise_copies=6, noise_seed=3))
+    c = _cost(_task(noise_copies=6, noise_seed=4))
+    np.testing.assert_array_equal(a, b)
+    assert np.all(a != c)
+
+
+def test_batched_equals_one_at_a_time():
+    task = _task(noise_copies=6)
+    batch = _cost(task)
+    alone = np.concatenate([_cost(task, slice(i, i + 1)) for i in range(len(GOALS))])
+    # each saccade is its own MuJoCo rollout and its noise does not depend on the batch, so the
+    # values agree to rounding; a tolerance, not equality, in case a numpy kernel orders a
+    # reduction differently for another array size
+    np.testing.assert_allclose(batch, alone, rtol=1e-9, atol=0.0)
+
+
+def test_estimate_converges_to_large_k_within_its_stated_error():
+    """The K-copy estimate's relative SD is at most sqrt(2 / (K - 1)) (Gaussian endpoints:
+    the sample variance's SD is sqrt(2/(K-1)) of the variance per component): each seed's
+    estimate lies within 3 of those of the K = 256 reference, and the mean error shrinks."""
+    rows = slice(0, 2)
+    ref = _cost(_task(noise_copies=256, noise_seed=99), rows)
+    err = {}
+    for k in (8, 64):
+        est = np.array([_cost(_task(noise_copies=k, noise_seed=s), rows) for s in range(3)])
+        bound = 3 * np.sqrt(2 / (k - 1)) + 3 * np.sqrt(2 / 255)  # both estimates' errors
+        rel = np.abs(est / ref - 1)
+        assert np.all(rel < bound), (k, rel, bound)
+        err[k] = rel.mean()
+    assert err[64] < err[8]
+
+
+def test_context_without_copies_is_a_clear_error():
+    ctx = reward.SaccadeContext(trajectory=None, goal=None, u0_deg=None, B=None, D_deg=None,
+                                k=None, t_d=None, t_energy=None)
+    with pytest.raises(ValueError, match="endpoint_variance.*noisy copies"):
+        reward.COSTS[noise.NAME](ctx)
+
+
+@pytest.mark.parametrize("key,bad", [("noise_copies", 1), ("noise_copies", 2.5),
+                                     ("noise_signal_fraction", -0.1),
+                                     ("noise_constant_deg", float("nan")),
+                                     ("noise_bin_s", 0.0), ("noise_seed", -1)])
+def test_bad_noise_key_names_it(key, bad):
+    with pytest.raises(ValueError, match=key):
+        reward.RewardWeights(**{key: bad})
+
+
+def test_paper_reward_has_no_noise_term():
+    assert noise.NAME not in reward.Reward.from_weights(reward.RewardWeights()).weights
+    w = reward.RewardWeights(extra={noise.NAME: 0.5})
+    assert reward.Reward.from_weights(w).weights[noise.NAME] == 0.5
