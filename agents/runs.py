@@ -33,7 +33,8 @@ REWARD_CONF_DIR = CONF_DIR / "reward"
 def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> str | None:
     """Name of the paper's Table I preset (``conf/reward/<name>.yaml``) with these weights
     (and the same duration metric)."""
-    fields = [f for f in RewardWeights.__dataclass_fields__ if f not in ("duration", "extra")]
+    words = ("duration", "extra", "noise_method")  # compared as they are, the rest as numbers
+    fields = [f for f in RewardWeights.__dataclass_fields__ if f not in words]
     target = np.array([getattr(weights, f) for f in fields])
     for path in sorted(Path(conf_dir).glob("*.yaml")):
         if path.stem not in PAPER_TABLE1:
@@ -42,7 +43,8 @@ def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> s
             preset = RewardWeights(**OmegaConf.to_container(OmegaConf.load(path)))
         except (TypeError, ValueError):
             continue
-        if preset.duration == weights.duration and preset.extra == weights.extra and np.allclose(
+        same = all(getattr(preset, f) == getattr(weights, f) for f in words)
+        if same and np.allclose(
                 [getattr(preset, f) for f in fields], target, rtol=1e-9, atol=0.0):
             return path.stem
     return None

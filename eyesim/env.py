@@ -274,8 +274,8 @@ class SaccadeTask:
         self.rollout.map_rows(command, n)
         traj = self.rollout.simulate(u, quat0, omega0)
         rotvec = np.empty(traj.quat.shape[:-1] + (3,))
-        noisy = (noise.noisy_endpoints(self, traj, params, quat0, omega0, u0_deg)
-                 if noise.NAME in self.reward.weights else None)  # (N, K, 2) deg
+        noisy = (noise.saccade_variance(self, traj, params, quat0, omega0, u0_deg)
+                 if noise.NAME in self.reward.weights else None)  # (N,) deg^2
 
         w = self.config.weights
 
@@ -295,7 +295,7 @@ class SaccadeTask:
                 metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
                 overshoot=met["overshoot_pct"] / 100.0, primary_tension=self.primary_tension,
                 energy_scale=self.config.energy_scale, force_scale=self.config.force_scale,
-                noisy_endpoints=None if noisy is None else noisy[rows]))
+                endpoint_variance=None if noisy is None else noisy[rows]))
             rotvec[rows] = part.rotvec
             return met, costs
 

@@ -31,6 +31,13 @@ eq. 8, deg^2: the trace of its covariance) about the mean of the ``K`` noisy cop
 ``E[|x - goal|^2] = |mean - goal|^2 + variance``, so ``lambda_a (pi/180)^2`` on this cost
 makes the pair eq. 8's expectation under the noise.
 
+**Two estimators** (``noise_method``). "mc": the sample variance of ``K`` noisy copies, K
+simulations a saccade, relative SD about ``sqrt(2/(K-1))``. "linear" (the default): the
+integrated offset of each motor is Gaussian with a variance known in closed form
+(:func:`final_offset_variance`), and the plant turns it into gaze through its gain, measured
+by one simulation per motor (:func:`linear_variance`): M simulations a saccade, no sampling
+error, within a few percent of K = 256 copies where measured (docs/noise.md).
+
 **Common random numbers.** The draws depend only on ``noise_seed``, the copy and the time bin,
 never on the batch: every saccade and every candidate of a CMA-ES generation sees the same
 ``K`` noise realisations, so candidates are compared on the same noise, one saccade costs the
@@ -49,6 +56,8 @@ from eyesim import metrics, rotations
 NAME = "endpoint_variance"
 #: noisy copies simulated per rollout call, at most (memory: the rollout stores every state)
 MAX_ROWS = 512
+#: the estimators of the variance (``noise_method``)
+METHODS = ("linear", "mc")
 
 
 @dataclass(frozen=True)
@@ -58,8 +67,11 @@ class MotorNoise:
     signal_fraction: float = 0.075  # SD of the signal-dependent noise per unit |pulse|, 1
     constant_deg: float = 0.6  # SD of the constant noise on the pulse, deg
     bin_s: float = 0.005  # each draw is held this long (the noise's correlation time), s
-    copies: int = 16  # K, noisy copies of each saccade
+    copies: int = 16  # K, noisy copies of each saccade (method "mc")
     seed: int = 0  # seed of the draws (common to every saccade)
+    #: "linear": :func:`linear_variance` (M simulations a saccade, deterministic); "mc": the
+    #: sample variance of K noisy copies (:func:`noisy_endpoints`, K simulations a saccade)
+    method: str = "linear"
 
     def __post_init__(self) -> None:
         for name in ("signal_fraction", "constant_deg", "bin_s"):
@@ -75,12 +87,16 @@ class MotorNoise:
                     or not float(v).is_integer() or v < low:
                 raise ValueError(f"reward noise_{name} must be an integer >= {low}, got {v!r}")
             object.__setattr__(self, name, int(v))
+        if self.method not in METHODS:
+            raise ValueError(f"reward noise_method must be one of {list(METHODS)}, got "
+                             f"{self.method!r}")
 
     @classmethod
     def from_weights(cls, w) -> MotorNoise:
         """The noise of a :class:`eyesim.reward.RewardWeights` (its ``noise_*`` keys)."""
         return cls(signal_fraction=w.noise_signal_fraction, constant_deg=w.noise_constant_deg,
-                   bin_s=w.noise_bin_s, copies=w.noise_copies, seed=w.noise_seed)
+                   bin_s=w.noise_bin_s, copies=w.noise_copies, seed=w.noise_seed,
+                   method=w.noise_method)
 
     def draws(self, t: np.ndarray, n_motors: int) -> tuple[np.ndarray, np.ndarray]:
         """Standard normal ``xi_s, xi_c``, each (K, len(t), M), held over bins of ``bin_s``."""
@@ -158,3 +174,67 @@ def endpoint_variance(endpoints_deg: np.ndarray) -> np.ndarray:
     (``endpoints_deg`` (N, K, 2))."""
     x = np.asarray(endpoints_deg, dtype=float)
     return np.sum(np.var(x, axis=1, ddof=1), axis=-1)
+
+
+def final_offset_variance(t, p_deg, k, t_gate, noise: MotorNoise):
+    """Variance (N, M) deg^2 of each motor's final offset ``k int_0^T eta`` (module doc) in
+    closed form, and the mean time (N,) s at which it accumulates (weighted by its share).
+
+    The draws are independent per bin, so the variance is ``k^2 dt^2 sum_b [s^2 (sum_{j in b}
+    g_j |p_j|)^2 + c^2 (sum_{j in b} g_j)^2]`` over the left Riemann sum's samples j < T.
+    """
+    t = np.asarray(t, dtype=float)
+    dt = t[1] - t[0]
+    bins = np.floor(t[:-1] / noise.bin_s + 1e-9).astype(int)
+    g = (t[None, :-1] < np.asarray(t_gate, dtype=float)[:, None]).astype(float)  # (N, T)
+    sp = np.zeros((len(g), bins[-1] + 1, p_deg.shape[-1]))
+    np.add.at(sp, (slice(None), bins), (g[..., None] * np.abs(p_deg[:, :-1])))
+    sg = np.zeros((len(g), bins[-1] + 1))
+    np.add.at(sg, (slice(None), bins), g)
+    per_bin = noise.signal_fraction ** 2 * sp ** 2 + noise.constant_deg ** 2 * sg[..., None] ** 2
+    per_bin *= (np.asarray(k, dtype=float) * dt)[:, None, :] ** 2  # (N, bins, M)
+    var = per_bin.sum(axis=1)
+    share = per_bin.sum(axis=2)  # (N, bins)
+    t_bin = (np.arange(share.shape[1]) + 0.5) * noise.bin_s
+    total = share.sum(axis=1)
+    t_mean = np.where(total > 0, share @ t_bin / np.where(total > 0, total, 1.0),
+                      np.asarray(t_gate, dtype=float))
+    return var, np.minimum(t_mean, t_gate)
+
+
+def linear_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise | None = None,
+                    delta_deg: float = 0.5) -> np.ndarray:
+    """A linearised estimate of :func:`endpoint_variance` (N,) deg^2 from M simulations a
+    saccade instead of K: the final gaze's sensitivity G_m (2,) to a step of ``delta_deg`` on
+    motor m (from the mean time the offset accumulates), times the closed-form variance of
+    that motor's final offset (:func:`final_offset_variance`), ``sum_m |G_m|^2 var_m``. It
+    neglects the noise's direct, transient part and the plant's nonlinearity over the noise's
+    range."""
+    w = task.config.weights
+    noise = noise or MotorNoise.from_weights(w)
+    B, D, k = params["B"], params["D"], params["k"]
+    u0_deg = np.asarray(u0_deg, dtype=float)
+    t_gate = burst_end(traj, w.duration, w.duration_threshold_deg_s)
+    n, m = B.shape
+    p = task.pulses(u0_deg, B, D, k)
+    var_m, t_on = final_offset_variance(task.t, p, k, t_gate, noise)
+    step = np.radians(delta_deg) * (task.t[None, :] >= t_on[:, None])  # (N, T+1)
+    u = np.repeat(traj.u[:, None], m, axis=1)  # (N, M copies, T+1, M motors)
+    u[:, np.arange(m), :, np.arange(m)] += step[None]
+    sim = task.rollout.simulate(u.reshape(n * m, *u.shape[2:]),
+                                np.repeat(np.asarray(quat0, float), m, axis=0),
+                                np.repeat(np.asarray(omega0, float), m, axis=0))
+    end = np.degrees(rotations.quat_to_rotvec(sim.quat[:, -1])[:, 1:3]).reshape(n, m, 2)
+    base = np.degrees(rotations.quat_to_rotvec(traj.quat[:, -1])[:, 1:3])
+    gain = (end - base[:, None]) / delta_deg  # (N, M, 2) deg of gaze per deg of motor
+    return np.sum(np.sum(gain ** 2, axis=-1) * var_m, axis=-1)
+
+
+def saccade_variance(task, traj, params, quat0, omega0, u0_deg,
+                     noise: MotorNoise | None = None) -> np.ndarray:
+    """The ``endpoint_variance`` cost (N,) deg^2 of the batch ``traj`` that ``task`` simulated
+    (arguments as :func:`noisy_endpoints`), by the noise's ``method``."""
+    noise = noise or MotorNoise.from_weights(task.config.weights)
+    if noise.method == "linear":
+        return linear_variance(task, traj, params, quat0, omega0, u0_deg, noise)
+    return endpoint_variance(noisy_endpoints(task, traj, params, quat0, omega0, u0_deg, noise))

@@ -63,6 +63,7 @@ class RewardWeights:
     noise_bin_s: float = noise.MotorNoise.bin_s  # correlation time of the noise draws, s
     noise_copies: int = noise.MotorNoise.copies  # K, noisy copies per saccade
     noise_seed: int = noise.MotorNoise.seed  # seed of the draws, common to every saccade
+    noise_method: str = noise.MotorNoise.method  # "linear" (M simulations) or "mc" (K copies)
 
     def __post_init__(self) -> None:
         if not isinstance(self.duration, str) or self.duration not in DURATIONS:
@@ -79,7 +80,7 @@ class RewardWeights:
                 raise ValueError(f"reward extra weight {name} must be finite and >= 0, "
                                  f"got {value}")
         for name, value in asdict(self).items():
-            if name in ("duration", "extra"):
+            if name in ("duration", "extra", "noise_method"):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
                     or not np.isfinite(value) or value < 0:
@@ -171,9 +172,9 @@ class SaccadeContext:
     primary_tension: np.ndarray | None = None  # (S,) N, the strings at the primary equilibrium
     energy_scale: float = 1.0  # factor on eq. 9 (a plant's motor degree in eye3's units)
     force_scale: float = 1.0  # factor on eq. 11 (a plant's holding tensions in eye3's units)
-    #: final gaze (yaw, pitch) deg of K noisy copies (N, K, 2), for ``endpoint_variance``
-    #: (:func:`eyesim.noise.noisy_endpoints`; None: not simulated)
-    noisy_endpoints: np.ndarray | None = None
+    #: the variance (N,) deg^2 of the final gaze under motor noise, ``endpoint_variance``
+    #: (:func:`eyesim.noise.saccade_variance`; None: not simulated)
+    endpoint_variance: np.ndarray | None = None
 
 
 #: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
@@ -234,10 +235,10 @@ def _cocontraction(ctx: SaccadeContext) -> np.ndarray:
 @register_cost(noise.NAME)
 def _endpoint_variance(ctx: SaccadeContext) -> np.ndarray:
     """Variance of the final gaze under motor noise, deg^2 (:mod:`eyesim.noise`)."""
-    if ctx.noisy_endpoints is None:
+    if ctx.endpoint_variance is None:
         raise ValueError(f"the {noise.NAME} cost needs the noisy copies of each saccade, which "
                          "SaccadeTask simulates when the reward has that term")
-    return noise.endpoint_variance(ctx.noisy_endpoints)
+    return np.asarray(ctx.endpoint_variance)
 
 
 def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:

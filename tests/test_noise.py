@@ -17,6 +17,7 @@ GOALS = np.array([[0.0, 20.0], [0.0, 10.0], [10.0, 0.0]])
 
 
 def _task(**noise_keys) -> SaccadeTask:
+    noise_keys.setdefault("noise_method", "mc")
     w = reward.RewardWeights(extra={noise.NAME: 1.0}, **noise_keys)
     return SaccadeTask(SaccadeConfig(weights=w, nthread=1))
 
@@ -56,8 +57,9 @@ def test_same_seed_same_cost_other_seed_other_cost():
     assert np.all(a != c)
 
 
-def test_batched_equals_one_at_a_time():
-    task = _task(noise_copies=6)
+@pytest.mark.parametrize("method", ["linear", "mc"])
+def test_batched_equals_one_at_a_time(method):
+    task = _task(noise_copies=6, noise_method=method)
     batch = _cost(task)
     alone = np.concatenate([_cost(task, slice(i, i + 1)) for i in range(len(GOALS))])
     # each saccade is its own MuJoCo rollout and its noise does not depend on the batch, so the
@@ -82,6 +84,27 @@ def test_estimate_converges_to_large_k_within_its_stated_error():
     assert err[64] < err[8]
 
 
+@pytest.mark.parametrize("method", ["linear", "mc"])
+def test_zero_noise_gives_zero_cost_either_way(method):
+    task = _task(noise_signal_fraction=0.0, noise_constant_deg=0.0, noise_copies=2,
+                 noise_method=method)
+    assert np.all(_cost(task) == 0.0)
+
+
+def test_linear_estimate_matches_monte_carlo():
+    """The linearised variance (3 simulations a saccade) against K = 256 noisy copies: within
+    the Monte-Carlo reference's own 3-sigma error, sqrt(2/255) per unit, plus 5 % for what the
+    linearisation neglects (docs/noise.md measures both on optima and random actions)."""
+    lin = _cost(_task(noise_method="linear"))
+    ref = _cost(_task(noise_method="mc", noise_copies=256, noise_seed=7))
+    np.testing.assert_allclose(lin, ref, rtol=3 * np.sqrt(2 / 255) + 0.05)
+    # each noise alone, too: the closed-form offset variance has both terms right
+    for keys in ({"noise_constant_deg": 0.0}, {"noise_signal_fraction": 0.0}):
+        lin = _cost(_task(noise_method="linear", **keys))
+        ref = _cost(_task(noise_method="mc", noise_copies=256, noise_seed=7, **keys))
+        np.testing.assert_allclose(lin, ref, rtol=3 * np.sqrt(2 / 255) + 0.05)
+
+
 def test_context_without_copies_is_a_clear_error():
     ctx = reward.SaccadeContext(trajectory=None, goal=None, u0_deg=None, B=None, D_deg=None,
                                 k=None, t_d=None, t_energy=None)
@@ -92,7 +115,8 @@ def test_context_without_copies_is_a_clear_error():
 @pytest.mark.parametrize("key,bad", [("noise_copies", 1), ("noise_copies", 2.5),
                                      ("noise_signal_fraction", -0.1),
                                      ("noise_constant_deg", float("nan")),
-                                     ("noise_bin_s", 0.0), ("noise_seed", -1)])
+                                     ("noise_bin_s", 0.0), ("noise_seed", -1),
+                                     ("noise_method", "exact")])
 def test_bad_noise_key_names_it(key, bad):
     with pytest.raises(ValueError, match=key):
         reward.RewardWeights(**{key: bad})

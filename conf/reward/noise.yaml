@@ -1,6 +1,6 @@
 # The paper's weights (eq. 7) plus the cost of motor noise (eyesim/noise.py; docs/noise.md):
-# each saccade is also simulated as noise_copies noisy copies and the variance of their final
-# gaze is charged. `reward=noise`; its weight: `reward.extra.endpoint_variance=W`.
+# the variance of each saccade's final gaze when its commands carry signal-dependent and
+# constant noise. `reward=noise`; its weight: `reward.extra.endpoint_variance=W`.
 lambda_a: 100.0   # accuracy, per rad^2 (squared yaw/pitch error)
 lambda_e: 1.0e-6  # energy, per deg^2/s (integrated squared motor velocity)
 lambda_d: 1.0     # duration, dimensionless (1 - 1/(1 + beta t_d))
@@ -18,7 +18,9 @@ extra:
 noise_signal_fraction: 0.075  # signal-dependent SD per unit |pulse|, dimensionless
 noise_constant_deg: 0.6       # constant SD on the pulse, deg (motor angle)
 noise_bin_s: 0.005            # each draw is held this long (correlation time), s
-noise_copies: 16              # K, noisy copies per saccade (cost ~K x the simulation)
-noise_seed: 0                 # seed of the draws, common to all saccades (common random numbers)
+noise_method: linear          # "linear": closed-form variance x the plant's gain (3 extra
+                              # simulations a saccade, deterministic); "mc": K noisy copies
+noise_copies: 16              # K, noisy copies per saccade for noise_method=mc (K simulations)
+noise_seed: 0                 # seed of the mc draws, common to all saccades (common random numbers)
 # The two levels are hand-calibrated (docs/noise.md): on the paper optimum's 20 deg horizontal
 # saccade each alone gives a final-gaze SD of about 0.5 deg (together 0.7 deg, 3.5 % of it).
