@@ -187,10 +187,9 @@ def final_offset_variance(t, p_deg, k, t_gate, noise: MotorNoise):
     dt = t[1] - t[0]
     bins = np.floor(t[:-1] / noise.bin_s + 1e-9).astype(int)
     g = (t[None, :-1] < np.asarray(t_gate, dtype=float)[:, None]).astype(float)  # (N, T)
-    sp = np.zeros((len(g), bins[-1] + 1, p_deg.shape[-1]))
-    np.add.at(sp, (slice(None), bins), (g[..., None] * np.abs(p_deg[:, :-1])))
-    sg = np.zeros((len(g), bins[-1] + 1))
-    np.add.at(sg, (slice(None), bins), g)
+    starts = np.flatnonzero(np.diff(bins, prepend=-1))  # first sample of each bin
+    sp = np.add.reduceat(g[..., None] * np.abs(p_deg[:, :-1]), starts, axis=1)  # (N, bins, M)
+    sg = np.add.reduceat(g, starts, axis=1)
     per_bin = noise.signal_fraction ** 2 * sp ** 2 + noise.constant_deg ** 2 * sg[..., None] ** 2
     per_bin *= (np.asarray(k, dtype=float) * dt)[:, None, :] ** 2  # (N, bins, M)
     var = per_bin.sum(axis=1)

@@ -1,0 +1,189 @@
+"""The cost of motor noise (eyesim/noise.py): what it costs to compute and what it does.
+
+``estimate``: the ``endpoint_variance`` estimators on random pulse-steps from primary
+(uniform actions, the kind CMA-ES and early training try): time per saccade of the plain
+task, of ``noise_method=linear`` and of ``mc`` with K copies (interleaved in one process),
+and each estimate's relative error against K = ``--ref-copies`` noisy copies.
+
+``optimum``: the CMA-ES optimum (eyesim/optimal.py) of the Fig. 11 saccades (20 deg
+horizontal, vertical -20..20 deg) and 5/10/20/40 deg horizontal and vertical saccades from
+primary, under the paper's weights and with ``endpoint_variance`` at the given weights: the
+Fig. 11 cross-coupling, the main sequence (Vmax, C), small saccades' peak speeds, the
+obliques' straightness, Listing's plane, accuracy and the endpoint SD. One markdown row per
+weight (docs/noise.md).
+
+    python -m bench.noise_optimum estimate [--saccades 24] [--ref-copies 1024]
+    python -m bench.noise_optimum optimum [--weights 0 0.0305 0.3 3] [--budget 800]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from eyesim import analysis, noise, optimal, reward, testsets
+from eyesim.env import SaccadeConfig, SaccadeTask
+from eyesim.trajectory import Trajectory
+
+
+def _task(horizon_s: float, nthread: int | None, weight: float | None = None,
+          **noise_keys) -> SaccadeTask:
+    extra = {} if weight is None else {noise.NAME: weight}
+    w = reward.RewardWeights(extra=extra, **noise_keys)
+    return SaccadeTask(SaccadeConfig(weights=w, horizon_s=horizon_s, nthread=nthread))
+
+
+def estimate(args) -> None:
+    rng = np.random.default_rng(args.seed)
+    n = args.saccades
+    actions = rng.uniform(-1, 1, (n, 9))
+    goals = rng.uniform(-20, 20, (n, 2))  # the goal does not enter the variance
+    q0, om = np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3))
+
+    def run(task):
+        u0 = np.tile(task.primary_deg, (n, 1))
+        t0 = time.perf_counter()
+        res = task.step(actions, q0, om, u0, goals)
+        return res, time.perf_counter() - t0
+
+    kinds = [("plain", None, {}), ("linear", 1.0, {"noise_method": "linear"})]
+    kinds += [(f"mc K={k}", 1.0, {"noise_method": "mc", "noise_copies": k})
+              for k in args.copies]
+    tasks = {name: _task(args.horizon, args.nthread, w, **kw) for name, w, kw in kinds}
+    times: dict[str, list[float]] = {name: [] for name in tasks}
+    for _ in tqdm(range(args.repeats), desc="timing", disable=not args.progress):
+        for name, task in tasks.items():  # interleaved: the machine's load hits all alike
+            times[name].append(run(task)[1])
+    ref_task = _task(args.horizon, args.nthread, 1.0, noise_method="mc",
+                     noise_copies=args.ref_copies, noise_seed=10_000)
+    res, _ = run(ref_task)
+    ref = res.costs[noise.NAME]
+    ok = ~res.diverged & (ref > 0)
+    print(f"{n} random pulse-steps from primary (seed {args.seed}), horizon {args.horizon} s, "
+          f"{int(ok.sum())} usable (moved, not diverged); reference: K = {args.ref_copies} "
+          f"copies (its own relative SD <= {np.sqrt(2 / (args.ref_copies - 1)):.3f}); median "
+          f"endpoint SD of the reference {np.median(np.sqrt(ref[ok])):.2f} deg")
+    plain = np.median(times["plain"]) / n
+    print("| estimate | ms per saccade | x plain | relative error: median | 90th pct | max |")
+    print("|---|---|---|---|---|---|")
+    for name, w, kw in kinds:
+        per = np.median(times[name]) / n
+        if w is None:
+            print(f"| plain task (no noise term) | {1000 * per:.1f} | 1.0 | | | |")
+            continue
+        seeds = [0] if kw["noise_method"] == "linear" else range(args.seeds)
+        errs = []
+        for s in seeds:
+            est, _ = run(_task(args.horizon, args.nthread, 1.0, **kw, noise_seed=s))
+            errs.append(np.abs(est.costs[noise.NAME][ok] / ref[ok] - 1))
+        e = np.concatenate(errs)
+        label = name if w is None or kw["noise_method"] == "linear" else \
+            f"{name} ({args.seeds} seeds)"
+        print(f"| {label} | {1000 * per:.1f} | {per / plain:.1f} | {np.median(e):.3f} | "
+              f"{np.quantile(e, 0.9):.3f} | {e.max():.3f} |")
+
+
+def _saccade_set() -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Goals (r_y, r_z) deg: Fig. 11 (vertical -20..20, 20 left), then h and v 5/10/20/40."""
+    fig11 = testsets.fig11_goals(20.0, np.array([-20.0, -10.0, 0.0, 10.0, 20.0]))
+    amps = np.array([5.0, 10.0, 20.0, 40.0])
+    h = np.stack([np.zeros(4), amps], axis=1)
+    v = np.stack([amps, np.zeros(4)], axis=1)
+    goals = np.concatenate([fig11, h[[0, 1, 3]], v])  # h20 is Fig. 11's vertical 0
+    idx = {"fig11": np.arange(5), "h": np.array([5, 6, 2, 7]), "v": np.arange(8, 12),
+           "oblique": np.array([0, 1, 3, 4])}
+    return goals, idx
+
+
+def optimum(args) -> None:
+    goals, idx = _saccade_set()
+    print(f"CMA-ES budget {args.budget} (popsize {args.popsize}, {args.restarts} IPOP "
+          f"restarts, from the centre of the box), horizon {args.horizon} s, "
+          f"{len(goals)} saccades from primary; noise: eyesim.noise.MotorNoise defaults "
+          f"({noise.MotorNoise()})")
+    print("| endpoint_variance weight | relative horizontal peak speed (cos asks 0.71, 0.89, "
+          "1, 0.89, 0.71) | RMS to cos / to 1 | peak speed v5, v10, h5 (deg/s) | main "
+          "sequence Vmax (deg/s), C (deg) | duration h5, h10, h20, h40 (ms) | obliques' "
+          "curvature | Listing SD (deg) | endpoint SD h20, v20 (deg) | max accuracy error "
+          "(deg) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    cfg = optimal.CMAConfig(budget=args.budget, popsize=args.popsize, restarts=args.restarts,
+                            seed=args.seed)
+    for wgt in args.weights:
+        task = _task(args.horizon, args.nthread, wgt if wgt > 0 else None)
+        starts = [(np.array([1.0, 0, 0, 0]), np.zeros(3), task.primary_deg, g) for g in goals]
+        t0 = time.perf_counter()
+        opts = optimal.optimise_many(task, starts, cfg, seeds=[[args.seed, i]
+                                                              for i in range(len(goals))])
+        wall = time.perf_counter() - t0
+        traj = Trajectory.concatenate([o.result.trajectory for o in opts])
+        met = {k: np.array([o.metrics[k] for o in opts]) for k in opts[0].metrics}
+        # the endpoint SD of every optimum under the default noise (also where wgt = 0)
+        judge = _task(args.horizon, args.nthread, 1.0)
+        act = np.array([o.action for o in opts])
+        n = len(goals)
+        judged = judge.step(act, np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)),
+                            np.tile(judge.primary_deg, (n, 1)), goals)
+        sd = np.sqrt(judged.costs[noise.NAME])
+        cc = optimal.coupling(traj[idx["fig11"]], goals[idx["fig11"]], 20.0)
+        props = optimal.saccade_properties(traj, met["amplitude_deg"],
+                                           met["peak_velocity_deg_s"])
+        ms = props["main_sequence"]
+        pk = met["peak_velocity_deg_s"]
+        dur = 1000 * met["settling_time_s"]
+        curv = analysis.straightness(traj[idx["oblique"]])
+        err = met["accuracy_error_deg"] if "accuracy_error_deg" in met else np.full(n, np.nan)
+        rel = ", ".join(f"{x:.2f}" for x in cc["relative"])
+        label = "0 (paper)" if wgt == 0 else f"{wgt:g}"
+        print(f"| {label} | {rel} | {cc['rms_to_cos']:.3f} / {cc['rms_to_one']:.3f} | "
+              f"{pk[idx['v'][0]]:.0f}, {pk[idx['v'][1]]:.0f}, {pk[idx['h'][0]]:.0f} | "
+              f"{ms['vmax']:.0f}, {ms['c']:.1f} | "
+              f"{', '.join(f'{x:.0f}' for x in dur[idx['h']])} | {np.mean(curv):.3f} | "
+              f"{props['listing']['rx_sd_deg']:.2f} | {sd[idx['h'][2]]:.2f}, "
+              f"{sd[idx['v'][2]]:.2f} | {np.nanmax(err):.2f} |", flush=True)
+        print(f"  (weight {wgt:g}: {wall:.0f} s; v durations "
+              f"{', '.join(f'{x:.0f}' for x in dur[idx['v']])} ms; mean reward "
+              f"{np.mean([o.reward for o in opts]):.4f})", file=sys.stderr, flush=True)
+        task.rollout.close()
+        judge.rollout.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    e = sub.add_parser("estimate", help="cost and error of the estimators")
+    e.add_argument("--saccades", type=int, default=24)
+    e.add_argument("--copies", type=int, nargs="+", default=[4, 8, 16, 32, 64])
+    e.add_argument("--seeds", type=int, default=4, help="noise seeds per K")
+    e.add_argument("--ref-copies", type=int, default=1024)
+    e.add_argument("--repeats", type=int, default=3, help="timing repeats (median)")
+    e.add_argument("--horizon", type=float, default=0.8, help="s")
+    o = sub.add_parser("optimum", help="the optimum's properties with and without the cost")
+    o.add_argument("--weights", type=float, nargs="+", default=[0.0, 0.0305, 0.3, 3.0])
+    o.add_argument("--budget", type=int, default=800)
+    o.add_argument("--popsize", type=int, default=12)
+    o.add_argument("--restarts", type=int, default=2)
+    o.add_argument("--horizon", type=float, default=1.6, help="s")
+    for p in (e, o):
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--nthread", type=int, default=None)
+        p.add_argument("--no-progress", dest="progress", action="store_false")
+    args = ap.parse_args(argv)
+    for name in ("saccades", "ref_copies", "budget", "repeats", "seeds"):
+        if getattr(args, name, 1) < 1 or (name == "ref_copies" and args.ref_copies < 2):
+            print(f"error: --{name.replace('_', '-')} must be >= "
+                  f"{2 if name == 'ref_copies' else 1}", file=sys.stderr)
+            return 2
+    if args.cmd == "estimate" and min(args.copies) < 2:
+        print("error: --copies must be >= 2", file=sys.stderr)
+        return 2
+    estimate(args) if args.cmd == "estimate" else optimum(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
