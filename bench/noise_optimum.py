@@ -14,6 +14,7 @@ weight (docs/noise.md).
 
     python -m bench.noise_optimum estimate [--saccades 24] [--ref-copies 1024]
     python -m bench.noise_optimum optimum [--weights 0 0.0305 0.3 3] [--budget 800]
+        [--amplitudes 5 10 20 40] [--save opt.npz] [--x0 opt.npz]
 """
 
 from __future__ import annotations
@@ -87,22 +88,34 @@ def estimate(args) -> None:
               f"{np.quantile(e, 0.9):.3f} | {e.max():.3f} |")
 
 
-def _saccade_set() -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Goals (r_y, r_z) deg: Fig. 11 (vertical -20..20, 20 left), then h and v 5/10/20/40."""
+def _saccade_set(amplitudes=(5.0, 10.0, 20.0, 40.0)) -> tuple[np.ndarray, dict]:
+    """Goals (r_y, r_z) deg: Fig. 11 (vertical -20..20, 20 left), then horizontal and vertical
+    saccades of ``amplitudes`` (20 among them: Fig. 11's vertical 0 is the horizontal one)."""
     fig11 = testsets.fig11_goals(20.0, np.array([-20.0, -10.0, 0.0, 10.0, 20.0]))
-    amps = np.array([5.0, 10.0, 20.0, 40.0])
-    h = np.stack([np.zeros(4), amps], axis=1)
-    v = np.stack([amps, np.zeros(4)], axis=1)
-    goals = np.concatenate([fig11, h[[0, 1, 3]], v])  # h20 is Fig. 11's vertical 0
-    idx = {"fig11": np.arange(5), "h": np.array([5, 6, 2, 7]), "v": np.arange(8, 12),
-           "oblique": np.array([0, 1, 3, 4])}
+    amps = np.asarray(amplitudes, float)
+    other = amps[amps != 20.0]
+    h = np.stack([np.zeros(len(other)), other], axis=1)
+    v = np.stack([amps, np.zeros(len(amps))], axis=1)
+    goals = np.concatenate([fig11, h, v])
+    h_idx = [5 + list(other).index(a) if a != 20.0 else 2 for a in amps]
+    idx = {"fig11": np.arange(5), "h": np.array(h_idx), "amps": amps,
+           "v": np.arange(5 + len(other), len(goals)), "oblique": np.array([0, 1, 3, 4])}
     return goals, idx
 
 
 def optimum(args) -> None:
-    goals, idx = _saccade_set()
-    print(f"CMA-ES budget {args.budget} (popsize {args.popsize}, {args.restarts} IPOP "
-          f"restarts, from the centre of the box), horizon {args.horizon} s, "
+    goals, idx = _saccade_set(args.amplitudes)
+    x0 = None
+    if args.x0:
+        start = np.load(args.x0)
+        if start["goals"].shape != goals.shape or not np.allclose(start["goals"], goals):
+            print(f"error: --x0 {args.x0} holds other goals", file=sys.stderr)
+            raise SystemExit(2)
+        x0 = list(start["actions"][0])
+    saved = {}
+    print(f"CMA-ES budget {args.budget} (popsize {args.popsize}, sigma0 {args.sigma0}, "
+          f"{args.restarts} IPOP "
+          f"restarts, from {args.x0 or 'the centre of the box'}), horizon {args.horizon} s, "
           f"{len(goals)} saccades from primary; noise: eyesim.noise.MotorNoise defaults "
           f"({noise.MotorNoise()})")
     print("| endpoint_variance weight | relative horizontal peak speed (cos asks 0.71, 0.89, "
@@ -112,13 +125,13 @@ def optimum(args) -> None:
           "(deg) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     cfg = optimal.CMAConfig(budget=args.budget, popsize=args.popsize, restarts=args.restarts,
-                            seed=args.seed)
+                            sigma0=args.sigma0, seed=args.seed)
     for wgt in args.weights:
         task = _task(args.horizon, args.nthread, wgt if wgt > 0 else None)
         starts = [(np.array([1.0, 0, 0, 0]), np.zeros(3), task.primary_deg, g) for g in goals]
         t0 = time.perf_counter()
-        opts = optimal.optimise_many(task, starts, cfg, seeds=[[args.seed, i]
-                                                              for i in range(len(goals))])
+        opts = optimal.optimise_many(task, starts, cfg, x0=x0,
+                                     seeds=[[args.seed, i] for i in range(len(goals))])
         wall = time.perf_counter() - t0
         traj = Trajectory.concatenate([o.result.trajectory for o in opts])
         met = {k: np.array([o.metrics[k] for o in opts]) for k in opts[0].metrics}
@@ -133,6 +146,10 @@ def optimum(args) -> None:
         props = optimal.saccade_properties(traj, met["amplitude_deg"],
                                            met["peak_velocity_deg_s"])
         ms = props["main_sequence"]
+        saved[wgt] = act
+        if args.save:
+            np.savez(args.save, goals=goals, weights=np.array(list(saved)),
+                     actions=np.array(list(saved.values())))
         pk = met["peak_velocity_deg_s"]
         dur = 1000 * met["settling_time_s"]
         curv = analysis.straightness(traj[idx["oblique"]])
@@ -140,7 +157,7 @@ def optimum(args) -> None:
         rel = ", ".join(f"{x:.2f}" for x in cc["relative"])
         label = "0 (paper)" if wgt == 0 else f"{wgt:g}"
         print(f"| {label} | {rel} | {cc['rms_to_cos']:.3f} / {cc['rms_to_one']:.3f} | "
-              f"{pk[idx['v'][0]]:.0f}, {pk[idx['v'][1]]:.0f}, {pk[idx['h'][0]]:.0f} | "
+              f"{', '.join(f'{pk[i]:.0f}' for i in idx['v'][:2])}, {pk[idx['h'][0]]:.0f} | "
               f"{ms['vmax']:.0f}, {ms['c']:.1f} | "
               f"{', '.join(f'{x:.0f}' for x in dur[idx['h']])} | {np.mean(curv):.3f} | "
               f"{props['listing']['rx_sd_deg']:.2f} | {sd[idx['h'][2]]:.2f}, "
@@ -167,16 +184,23 @@ def main(argv=None) -> int:
     o.add_argument("--budget", type=int, default=800)
     o.add_argument("--popsize", type=int, default=12)
     o.add_argument("--restarts", type=int, default=2)
+    o.add_argument("--sigma0", type=float, default=optimal.CMAConfig.sigma0,
+                   help="initial step (action units)")
     o.add_argument("--horizon", type=float, default=1.6, help="s")
+    o.add_argument("--amplitudes", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0],
+                   help="horizontal and vertical saccades from primary, deg")
+    o.add_argument("--save", default="", help="write the optimum actions to this .npz")
+    o.add_argument("--x0", default="", help="start CMA-ES at the first row of a --save file")
     for p in (e, o):
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--nthread", type=int, default=None)
         p.add_argument("--no-progress", dest="progress", action="store_false")
     args = ap.parse_args(argv)
-    for name in ("saccades", "ref_copies", "budget", "repeats", "seeds"):
-        if getattr(args, name, 1) < 1 or (name == "ref_copies" and args.ref_copies < 2):
-            print(f"error: --{name.replace('_', '-')} must be >= "
-                  f"{2 if name == 'ref_copies' else 1}", file=sys.stderr)
+    for name, low in (("saccades", 1), ("ref_copies", 2), ("budget", 1), ("repeats", 1),
+                      ("seeds", 1)):
+        if getattr(args, name, low) < low:
+            print(f"error: --{name.replace('_', '-')} must be >= {low}, got "
+                  f"{getattr(args, name)}", file=sys.stderr)
             return 2
     if args.cmd == "estimate" and min(args.copies) < 2:
         print("error: --copies must be >= 2", file=sys.stderr)
