@@ -126,3 +126,11 @@ def test_paper_reward_has_no_noise_term():
     assert noise.NAME not in reward.Reward.from_weights(reward.RewardWeights()).weights
     w = reward.RewardWeights(extra={noise.NAME: 0.5})
     assert reward.Reward.from_weights(w).weights[noise.NAME] == 0.5
+
+
+@pytest.mark.parametrize("argv", [["estimate", "--copies", "1"], ["estimate", "--ref-copies", "1"],
+                                  ["optimum", "--budget", "0"]])
+def test_bench_bad_argument_exits_2(argv, capsys):
+    from bench import noise_optimum
+    assert noise_optimum.main(argv) == 2
+    assert "must be >=" in capsys.readouterr().err
