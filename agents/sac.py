@@ -117,7 +117,11 @@ class SACConfig:
         (x sigmoid(x), smooth: the actor ascends the critic's action gradient, which a ReLU
         net makes piecewise constant).
     seed: seed of the agent's torch.Generator.
-    device: torch device string.
+    device: torch device string ("cpu", "cuda", "cuda:1"): where the networks, the updates
+        and the replay buffer live (the simulation stays on the CPU).
+    actor_delay: the actor and the temperature step on every ``actor_delay``-th update only
+        (TD3's delayed policy update, Fujimoto et al. 2018); the critics step on every one.
+        1: every update (SAC's usual schedule). An actor step costs about 40 % of an update.
     """
 
     gamma: float = 0.0
@@ -147,6 +151,7 @@ class SACConfig:
     critic_activation: str = "relu"
     seed: int = 0
     device: str = "cpu"
+    actor_delay: int = 1
 
     def __post_init__(self):
         def fail(name: str, why: str):
@@ -196,6 +201,16 @@ class SACConfig:
                 fail(name, "must be a positive finite number")
         if not (math.isfinite(self.critic_cost_weight) and self.critic_cost_weight >= 0):
             fail("critic_cost_weight", "must be a finite number >= 0")
+        if isinstance(self.actor_delay, bool) or int(self.actor_delay) != self.actor_delay \
+                or self.actor_delay < 1:
+            fail("actor_delay", "must be a positive integer")
+        self.actor_delay = int(self.actor_delay)
+        try:
+            dev = torch.device(self.device)
+        except (RuntimeError, TypeError):
+            fail("device", "must be a torch device string such as 'cpu' or 'cuda'")
+        if dev.type == "cuda" and not torch.cuda.is_available():
+            fail("device", "names CUDA, but torch finds no CUDA device here")
         if self.use_target_networks is None:
             self.use_target_networks = self.gamma > 0
 
@@ -587,6 +602,9 @@ class SAC:
         self.critic_opt = FlatAdam(self.critic_flat, cfg.critic_lr)
         self.actor_opt = FlatAdam(self.actor_flat, cfg.actor_lr)
         self.n_updates = 0
+        # (actor loss, Q at pi, log pi) of the last actor step, for the info of an update
+        # (its actor step may be delayed, ``actor_delay``); a report only, nothing learns from it
+        self._last_actor: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
 
     @property
     def alpha(self) -> float:
@@ -674,11 +692,12 @@ class SAC:
         Actor: minimise E[alpha log pi(a|s) - min_k Q_k(s, a)], a ~ pi(s) reparameterised.
         Temperature: minimise E[-log alpha (log pi(a|s) + target_entropy)], whose gradient
         in log alpha is -(E[log pi] + target_entropy), from the actor step's own log pi.
+        Actor and temperature step on every ``actor_delay``-th update only (default: each).
         """
         obs, act, rew, next_obs, done = batch[:5]
         costs = batch[5] if len(batch) > 5 else None
         rew, done = rew.reshape(-1, 1), done.reshape(-1, 1)  # (B,) would broadcast to (B, B)
-        alpha, cfg = self.alpha, self.config
+        alpha, log_alpha, cfg = self.alpha, self.log_alpha, self.config
         by_costs = cfg.critic_heads == "costs"
         if by_costs and (costs is None or costs.shape[-1] != cfg.n_costs):
             raise ValueError(f"critic_heads='costs' needs a batch with {cfg.n_costs} costs per "
@@ -710,7 +729,32 @@ class SAC:
         critic_loss.backward()
         self.critic_opt.step()
 
-        # --- actor and temperature (against the freshly updated critics)
+        if (self.n_updates + 1) % cfg.actor_delay == 0:
+            mean_logp = self._actor_step(obs, alpha)
+        else:  # delayed: the info reports the last actor step
+            mean_logp = math.nan
+        if self.targets is not None:
+            with torch.no_grad():
+                self.target_flat.lerp_(self.critic_flat, cfg.tau)  # Polyak average
+        self.n_updates += 1
+
+        if not return_info:
+            return None
+        nan = torch.full((), math.nan, device=self.device)
+        actor_loss, q_pi, logp = self._last_actor or (nan, nan, nan)
+        values = torch.stack([critic_loss.detach(), actor_loss, q1.detach().mean(),
+                              q2.detach().mean(), q_pi.mean(), logp.mean()]).tolist()  # one sync
+        info = dict(zip(("critic_loss", "actor_loss", "q1_mean", "q2_mean", "q_pi_mean"),
+                        values, strict=False))
+        if math.isnan(mean_logp):
+            mean_logp = values[-1]
+        alpha_loss = -log_alpha * (mean_logp + self.target_entropy) if cfg.autotune else 0.0
+        return info | {"alpha": alpha, "alpha_loss": alpha_loss, "entropy": -mean_logp}
+
+    def _actor_step(self, obs: torch.Tensor, alpha: float) -> float:
+        """The actor's and the temperature's step of :meth:`update`, against the freshly
+        updated critics; returns E[log pi] as a float when autotuned (else NaN)."""
+        cfg = self.config
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
         with _frozen(self.critic_params):  # the graph then carries no critic weight grads
@@ -723,24 +767,13 @@ class SAC:
         self.actor_flat.grad.zero_()
         actor_loss.backward()
         self.actor_opt.step()
+        self._last_actor = (actor_loss.detach(), q_pi.detach(), logp.detach())  # no sync
 
-        mean_logp = logp.detach().mean().item() if cfg.autotune or return_info else math.nan
-        log_alpha = self.log_alpha
+        mean_logp = logp.detach().mean().item() if cfg.autotune else math.nan
         if cfg.autotune:
-            self.log_alpha = self.alpha_opt.step(log_alpha, -(mean_logp + self.target_entropy))
-        if self.targets is not None:
-            with torch.no_grad():
-                self.target_flat.lerp_(self.critic_flat, cfg.tau)  # Polyak average
-        self.n_updates += 1
-
-        if not return_info:
-            return None
-        values = torch.stack([critic_loss.detach(), actor_loss.detach(), q1.detach().mean(),
-                              q2.detach().mean(), q_pi.detach().mean()]).tolist()  # one sync
-        info = dict(zip(("critic_loss", "actor_loss", "q1_mean", "q2_mean", "q_pi_mean"),
-                        values, strict=True))
-        alpha_loss = -log_alpha * (mean_logp + self.target_entropy) if cfg.autotune else 0.0
-        return info | {"alpha": alpha, "alpha_loss": alpha_loss, "entropy": -mean_logp}
+            self.log_alpha = self.alpha_opt.step(self.log_alpha,
+                                                 -(mean_logp + self.target_entropy))
+        return mean_logp
 
     # ------------------------------------------------------------------ checkpoint
 

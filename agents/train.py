@@ -368,7 +368,8 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     act_dim = env.single_action_space.shape[0]
     agent = SAC(obs_dim, act_dim, sac_cfg)
     n_costs = sac_cfg.n_costs if sac_cfg.critic_heads == "costs" else 0
-    buffer = ReplayBuffer(int(tr["buffer_size"]), obs_dim, act_dim, n_costs=n_costs)
+    buffer = ReplayBuffer(int(tr["buffer_size"]), obs_dim, act_dim, n_costs=n_costs,
+                          device=sac_cfg.device)  # beside the networks (agent.device)
     explore = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     obs, _ = env.reset(seed=seed)
     state = {"episodes": 0, "updates": 0, "wall_s": 0.0, "rows": [], "snapshots": [],

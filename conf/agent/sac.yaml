@@ -23,3 +23,5 @@ critic_cost_weight: 1.0  # critic_heads=costs: weight of the per-cost loss on lo
 critic_cost_eps: 0.002   # critic_heads=costs: offset of that per-cost log (cost units of eq. 7)
 critic_layernorm: true   # layer normalisation before each hidden nonlinearity of the critics (README, "The learner")
 critic_activation: silu  # the critics' hidden nonlinearity: silu (smooth action gradient) or relu (the paper's; README, "The learner")
+device: cpu              # where the networks and their updates run: cpu, or cuda (the simulation stays on the CPU)
+actor_delay: 1           # actor and temperature step every k-th update (TD3's policy delay); 1: every update
