@@ -37,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from hydra.errors import HydraException
 from tqdm import tqdm
 
 from agents.sac import SAC, ReplayBuffer
-from agents.train import CONF_DIR, build_configs, critic_target, train
+from agents.train import CONF_DIR, ConfigError, build_configs, critic_target, train
 from eyesim.env import Restarts, SaccadeVectorEnv
 
 TARGET = 1.5  # training wall time / floor (issue 26)
@@ -159,7 +160,12 @@ def main(argv=None) -> None:
     if args.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {args.rounds}")
     torch.set_num_threads(1)
-    _, _, tr = build_configs(compose(args.overrides))
+    try:  # every config first: a bad override is one line, exit status 2
+        _, _, tr = build_configs(compose(args.overrides))
+        for v in args.variant:
+            build_configs(compose([*args.overrides, *v.split()]))
+    except (HydraException, ConfigError) as exc:
+        ap.error(str(exc).splitlines()[0])
     n_env = int(tr["batch_envs"])
     n_sacc = -(-int(round(args.fraction * int(tr["episodes"]))) // n_env) * n_env
     variants = {"default": []} | {v: v.split() for v in args.variant}
