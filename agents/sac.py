@@ -30,7 +30,8 @@ in-place Adam over both critics and one over the actor; the temperature a Python
 with its own scalar Adam fed by the actor step's log pi (no extra actor pass, no tensor);
 MLPs without nested modules or transposes, with in-place ReLU; critic weights frozen while
 the actor's loss is taken through them; no target critics at gamma = 0; floats only when
-asked. (torch.compile, vmap and bf16 gave nothing at this size.)
+asked. (torch.compile, vmap, bf16 and a hand-written backward gave nothing at this size:
+the update is bound by its kernels, docs/speed.md; ``actor_delay`` is the schedule's lever.)
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ class SACConfig:
         and the replay buffer live (the simulation stays on the CPU).
     actor_delay: the actor and the temperature step on every ``actor_delay``-th update only
         (TD3's delayed policy update, Fujimoto et al. 2018); the critics step on every one.
-        1: every update (SAC's usual schedule). An actor step costs about 40 % of an update.
+        1: every update (SAC's usual schedule). An actor step costs about half an update.
     """
 
     gamma: float = 0.0
@@ -742,12 +743,12 @@ class SAC:
             return None
         nan = torch.full((), math.nan, device=self.device)
         actor_loss, q_pi, logp = self._last_actor or (nan, nan, nan)
-        values = torch.stack([critic_loss.detach(), actor_loss, q1.detach().mean(),
-                              q2.detach().mean(), q_pi.mean(), logp.mean()]).tolist()  # one sync
+        *values, last_logp = torch.stack([critic_loss.detach(), actor_loss, q1.detach().mean(),
+                                          q2.detach().mean(), q_pi.mean(), logp.mean()]).tolist()
         info = dict(zip(("critic_loss", "actor_loss", "q1_mean", "q2_mean", "q_pi_mean"),
-                        values, strict=False))
+                        values, strict=True))  # one sync
         if math.isnan(mean_logp):
-            mean_logp = values[-1]
+            mean_logp = last_logp
         alpha_loss = -log_alpha * (mean_logp + self.target_entropy) if cfg.autotune else 0.0
         return info | {"alpha": alpha, "alpha_loss": alpha_loss, "entropy": -mean_logp}
 
