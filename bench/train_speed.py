@@ -168,7 +168,7 @@ def main(argv=None) -> None:
         ap.error(str(exc).splitlines()[0])
     n_env = int(tr["batch_envs"])
     n_sacc = -(-int(round(args.fraction * int(tr["episodes"]))) // n_env) * n_env
-    variants = {"default": []} | {v: v.split() for v in args.variant}
+    variants = {"as configured": []} | {v: v.split() for v in args.variant}
     sims, ups, n_up = simulate_and_update(args.overrides, variants, n_sacc, args.rounds)
     floor = sims["floor"]
     print(f"{n_sacc} saccades (fraction {args.fraction} of {int(tr['episodes'])}, batches of "
