@@ -188,6 +188,8 @@ def test_transient_torsion_pure_torsional_rotation():
     v = np.zeros((3, t.size, 3))
     v[..., 0] = theta
     tt = analysis.transient_torsion(make_traj(t, v))
+    # through quaternions and back (a few ulp of the 10-30 deg angles, relative to bumps of
+    # 0.7 deg at least): round-off of order 1e-15; 1e-9 leaves six orders for any libm
     np.testing.assert_allclose(tt["deg"], np.degrees(bump), rtol=1e-9)
     # about x alone, the ER vector is tan(theta/2) along x
     er = np.degrees(np.tan((theta0 + bump) / 2) - np.tan(theta0 / 2))
@@ -248,6 +250,8 @@ def test_fit_duration_recovers_line():
     assert fit["d0_ci"][0] < 22.0 < fit["d0_ci"][1]
     assert fit["d_ci"][0] < 2.5 < fit["d_ci"][1]
     ref = np.polyfit(a, d * 1e3, 1)
+    # two least-squares solvers on a well-conditioned line fit (condition number ~100): they
+    # agree to ~1e-14 on any LAPACK; 1e-9 leaves five orders
     assert fit["d_ms_per_deg"] == pytest.approx(ref[0], rel=1e-9)
     assert fit["d0_ms"] == pytest.approx(ref[1], rel=1e-9)
     assert isinstance(analysis.fit_duration([1.0, 2.0], [0.02, 0.03])["reason"], str)

@@ -69,8 +69,11 @@ def test_env_uses_the_chosen_duration_and_pulse():
         env.close()
     r0, i0 = out["paper"]
     r1, i1 = out["movement"]
-    # same simulation, the duration cost now from the movement duration
+    # same simulation, the duration cost now from the movement duration (exact: the weights
+    # differ, the simulation and its metrics are the same computation in one process)
     np.testing.assert_array_equal(i0["movement_duration_s"], i1["movement_duration_s"])
+    # the env applies the same function to the same numbers, perhaps in row chunks: equal up to
+    # a last-ulp difference of a vectorised libm loop; 1e-12 is thousands of ulp
     np.testing.assert_allclose(i1["cost_duration"],
                                reward.duration_cost(i1["movement_duration_s"]), rtol=1e-12)
     np.testing.assert_allclose(i0["cost_duration"],

@@ -104,6 +104,7 @@ def test_check_env_passes():
 def test_seed_reproducibility_over_chained_steps():
     envs = [make_env(), make_env()]
     obs = [e.reset(seed=7)[0] for e in envs]
+    # exact: two identical envs repeat the same computation in one process
     np.testing.assert_array_equal(obs[0], obs[1])
     rng = np.random.default_rng(3)
     for _ in range(4):
@@ -219,6 +220,7 @@ def test_info_holds_costs_metrics_and_final_state():
     # the reward is eq. 7 with the paper's weights over the reported costs
     expected = -(100 * info["cost_accuracy"] + 1e-6 * info["cost_energy"]
                  + info["cost_duration"] + 2 * info["cost_force"] + info["cost_overshoot"])
+    # a sum of positive terms in another order: a few ulp; 1e-12 is thousands of them
     assert r == pytest.approx(expected, rel=1e-12)
     # accuracy cost (rad^2) from the final orientation and the goal, torsion ignored
     goal = info["goal_deg"]
@@ -347,9 +349,14 @@ def test_unknown_action_scale_is_refused():
         SaccadeConfig(k_scale="sqrt")
 
 
-def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
+def test_row_chunked_numpy_work_equals_one_chunk():
     """nthread=2 splits commands, tensions, metrics and costs into row chunks on threads
-    (BatchRollout.map_rows); every saccade's numbers equal the one-chunk run's exactly."""
+    (BatchRollout.map_rows); every saccade's numbers equal the one-chunk run's.
+
+    Not compared bit for bit: a chunk is a smaller batch, and a BLAS may pick another kernel
+    (another summation order) for another row count. A row that picked up a neighbour's data
+    would be off by far more than the round-off allowed here (1e-12 relative, 1e-12 absolute
+    for numbers near zero: a few hundred ulp of double precision)."""
     out = {}
     for nt in (1, 2):
         task = SaccadeTask(SaccadeConfig(nthread=nt, horizon_s=0.3))
@@ -362,14 +369,13 @@ def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
         out[nt] = res
         task.rollout.close()
     a, b = out[1], out[2]
-    np.testing.assert_array_equal(a.reward, b.reward)
-    for key in a.costs:
-        np.testing.assert_array_equal(a.costs[key], b.costs[key])
-    for key in a.metrics:
-        np.testing.assert_array_equal(a.metrics[key], b.metrics[key])
-    np.testing.assert_array_equal(a.trajectory.rotvec, b.trajectory.rotvec)
-    np.testing.assert_array_equal(a.trajectory.tension, b.trajectory.tension)
-    np.testing.assert_array_equal(a.trajectory.u, b.trajectory.u)
+    pairs = [("reward", a.reward, b.reward)]
+    pairs += [(f"costs[{k}]", a.costs[k], b.costs[k]) for k in a.costs]
+    pairs += [(f"metrics[{k}]", a.metrics[k], b.metrics[k]) for k in a.metrics]
+    pairs += [(k, getattr(a.trajectory, k), getattr(b.trajectory, k))
+              for k in ("rotvec", "tension", "u")]
+    for key, x, y in pairs:
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=key)
 
 
 def test_random_restarts_start_chains_settled_at_random_motor_angles():

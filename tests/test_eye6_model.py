@@ -27,6 +27,10 @@ THETA0 = np.array([2.01893712481317, 1.96299387485996, 1.98106292418320, 2.03700
                    1.97146423659847, 2.02853581254045])
 TENSION0_ROUNDED = np.array([6.397, 6.343, 6.389, 5.821, 6.890, 7.068])
 L0 = np.linalg.norm(H - E, axis=1) + D
+# generate.py writes every number rounded to 12 significant digits (so that its text is the
+# same on every CPU): a figure read back from the XML is within 5e-12 relative of its
+# full-precision value; 1e-11 leaves room for one more rounding in MuJoCo's parser
+XML_RTOL = 1e-11
 
 
 def cable_law(rotvec: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,9 +86,10 @@ def test_plant_description(straight):
     for i, (body, direction, gain) in enumerate(motors):
         e = (H[i] - E[i]) / np.linalg.norm(H[i] - E[i])
         assert body == f"spindle_{CABLES[i]}" and gain == R_SPINDLE
-        np.testing.assert_allclose(direction, e, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(direction, e, rtol=XML_RTOL, atol=0)
         # the spindle rests on the cable's straight continuation beyond the pulley, d from it
-        np.testing.assert_allclose(straight.body(body).pos, H[i] + D[i] * e, rtol=0, atol=1e-15)
+        # H + D e from rounded figures: |H| ~ 0.1 m, so 1e-11 relative of it
+        np.testing.assert_allclose(straight.body(body).pos, H[i] + D[i] * e, rtol=0, atol=2e-12)
         # the cable starts on its motor's body and runs spindle -> pulley -> insertion
         adr = straight.tendon_adr[i]
         sites = [straight.site(straight.wrap_objid[adr + j]) for j in range(straight.tendon_num[i])]
@@ -92,11 +97,11 @@ def test_plant_description(straight):
                                            f"ins_{CABLES[i]}"]
         assert sites[0].bodyid[0] == straight.body(body).id
     primary = straight.numeric("eyesim:primary_motors").data
-    assert np.array_equal(primary, THETA0)
+    np.testing.assert_allclose(primary, THETA0, rtol=XML_RTOL, atol=0)
     # the rest lengths are computed from the coordinates; the rounded table agrees to 5 um
-    np.testing.assert_allclose(straight.tendon_lengthspring[:, 1], L0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(straight.tendon_lengthspring[:, 1], L0, rtol=XML_RTOL, atol=0)
     np.testing.assert_allclose(L0, L0_ROUNDED, rtol=0, atol=5e-6)
-    np.testing.assert_allclose(straight.tendon_stiffness, K / L0, rtol=1e-15)
+    np.testing.assert_allclose(straight.tendon_stiffness, K / L0, rtol=XML_RTOL)
     assert np.array_equal(straight.tendon_lengthspring[:, 0], np.zeros(6))
     # physics options as eye3: 1 ms, implicitfast, gravity and contacts off
     assert straight.opt.timestep == 0.001
@@ -114,7 +119,8 @@ def test_straight_primary_holds_with_reference_tensions(straight):
     # the keyframe "primary" is the same state
     key = mujoco.MjData(straight)
     mujoco.mj_resetDataKeyframe(straight, key, straight.key("primary").id)
-    np.testing.assert_allclose(key.mocap_pos, data.mocap_pos, rtol=0, atol=1e-15)
+    # both from rounded figures (XML_RTOL), coordinates up to 0.15 m: 2e-12 m
+    np.testing.assert_allclose(key.mocap_pos, data.mocap_pos, rtol=0, atol=2e-12)
     assert np.array_equal(key.qpos, [1.0, 0.0, 0.0, 0.0])
     # at rest the passive force is the cables' alone (no damping at qvel = 0)
     assert np.array_equal(data.qfrc_passive, data.qfrc_spring)
@@ -133,10 +139,13 @@ def test_cable_torque_matches_the_law_anywhere(straight):
         rv, theta = rng.uniform(-0.3, 0.3, 3), THETA0 + rng.uniform(-0.3, 0.3, 6)
         _pose(straight, data, theta, rv)
         force, torque = cable_law(rv, theta)
-        np.testing.assert_allclose(_tensions(straight, data), force, rtol=0, atol=1e-12)
+        # the tension is k / l0 times the stretch (about a third of the 0.15 m length): the
+        # XML's 12-digit figures (XML_RTOL) give it up to ~3e-11 relative (5e-11 allowed), and
+        # 1e-11 N m the torque that such tensions (< 10 N) make on a 0.04 m lever arm
+        np.testing.assert_allclose(_tensions(straight, data), force, rtol=5e-11, atol=1e-12)
         # a ball joint's dofs are angular velocities in the eyeball's frame
         rot = Rotation.from_rotvec(rv).as_matrix()
-        np.testing.assert_allclose(data.qfrc_spring, rot.T @ torque, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(data.qfrc_spring, rot.T @ torque, rtol=0, atol=1e-11)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -193,8 +202,9 @@ def test_path_length_grows_by_r_theta(straight, wrapped):
             base = data.ten_length.copy()
             if model is straight:  # the straight path: |H - R E| + d
                 rot = Rotation.from_rotvec(rv).as_matrix()
+                # from the XML's rounded spindle positions (XML_RTOL of ~0.15 m): 2e-12 m
                 np.testing.assert_allclose(base, np.linalg.norm(H - E @ rot.T, axis=1) + D,
-                                           rtol=0, atol=1e-15)
+                                           rtol=0, atol=2e-12)
             for theta in (-1.5, -0.3, 0.7, 2.0, 3.5):  # d + r theta > 0 down to -1.66 rad
                 _pose(model, data, np.full(6, theta), rv)
                 np.testing.assert_allclose(data.ten_length - base, R_SPINDLE * theta,
@@ -268,13 +278,15 @@ def test_wrapped_primary_keyframe_holds_primary(straight, wrapped):
     mujoco.mj_resetDataKeyframe(wrapped, dw, wrapped.key("primary").id)
     keyed = dw.mocap_pos.copy()
     _pose(wrapped, dw, theta_w)
-    np.testing.assert_allclose(keyed, dw.mocap_pos, rtol=0, atol=1e-15)
+    # both from rounded figures (XML_RTOL), coordinates up to 0.15 m: 2e-12 m
+    np.testing.assert_allclose(keyed, dw.mocap_pos, rtol=0, atol=2e-12)
     assert np.abs(dw.qfrc_passive).max() < 1e-9
     assert _tensions(wrapped, dw).min() > 4.0  # every cable stays taut
     # the correction is differential within each antagonist pair: pair sums are kept
     for a, b in (("IR", "SR"), ("LR", "MR"), ("SO", "IO")):
         i, j = CABLES.index(a), CABLES.index(b)
-        assert abs(theta_w[i] + theta_w[j] - THETA0[i] - THETA0[j]) < 1e-13
+        # each angle (~2 rad) is written to 12 significant digits (5e-12 rad): 2e-11 for a sum
+        assert abs(theta_w[i] + theta_w[j] - THETA0[i] - THETA0[j]) < 2e-11
 
 
 def test_generated_files_are_current():
@@ -282,7 +294,33 @@ def test_generated_files_are_current():
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)
     for fname, wrap in gen.FILES.items():
-        assert (DIR / fname).read_text() == gen.model_xml(wrap), f"{fname}: run generate.py"
+        _assert_same_xml((DIR / fname).read_text(), gen.model_xml(wrap), fname)
+
+
+_NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def _assert_same_xml(have: str, want: str, fname: str) -> None:
+    """The same text, except that numbers may differ in their 12th significant digit.
+
+    generate.py writes 12 significant digits so that its text is the same on every CPU; a
+    figure whose full-precision value lies within a few ulp of a rounding boundary can still
+    round the other way on another libm, so the numbers are compared with XML_RTOL."""
+    assert _NUMBER.split(have) == _NUMBER.split(want), f"{fname}: run generate.py (text)"
+    a = np.array(_NUMBER.findall(have), dtype=float)
+    b = np.array(_NUMBER.findall(want), dtype=float)
+    assert a.shape == b.shape, f"{fname}: run generate.py"
+    np.testing.assert_allclose(a, b, rtol=XML_RTOL, atol=0, err_msg=f"{fname}: run generate.py")
+
+
+def test_same_xml_sees_a_changed_figure():
+    xml = (DIR / "eye6.xml").read_text()
+    _assert_same_xml(xml, xml.replace('mass="0.696"', 'mass="0.6960000000001"'), "eye6.xml")
+    for changed in (xml.replace('mass="0.696"', 'mass="0.697"'),
+                    xml.replace('mass="0.696"', 'mass="0.696" '),
+                    xml.replace('damping="0.04"', 'damping="0.04 0"')):
+        with pytest.raises(AssertionError):
+            _assert_same_xml(xml, changed, "eye6.xml")
 
 
 def test_mass_does_not_enter_the_rotation(straight):

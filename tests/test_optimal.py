@@ -107,6 +107,7 @@ def test_reproducible_under_seed_and_never_below_first_generation(task):
     other = optimal.optimise(spies[2], *start, goal, optimal.CMAConfig(budget=240, popsize=12,
                                                                         seed=6))
     a, b = runs
+    # exact: the same optimisation twice in one process (same batches, same seed)
     np.testing.assert_array_equal(a.action, b.action)
     assert a.reward == b.reward
     np.testing.assert_array_equal(a.history["best"], b.history["best"])
@@ -228,6 +229,7 @@ def test_untrained_policy_has_larger_gap_than_trained(run_dir):
     # the first chained start is primary position, the second where the policy's first ended
     first, _ = testsets.chained(policy, task, n_saccades=2, seed=2024)
     np.testing.assert_allclose(saccades.goal_deg[2:], first.goal_deg)
+    # exact: chained_set runs this very testsets.chained call (one chain, same batches)
     np.testing.assert_array_equal(saccades.quat0[3], first.trajectory.quat[0, -1])
     # (same saccades; the float32 actor's last bits depend on the batch size)
     np.testing.assert_allclose(r_pol[2:], first.reward, rtol=1e-5)
@@ -292,7 +294,9 @@ def test_cli_writes_json_and_report_section(run_dir):
     assert doc["settings"]["horizon_s"] == pytest.approx(2 * env_cfg.horizon_s)
     task = SaccadeTask(replace(env_cfg, horizon_s=doc["settings"]["horizon_s"]))
     res, _ = testsets.from_primary(policy, task, testsets.FIG7_GOALS)
-    np.testing.assert_allclose([r["reward_policy"] for r in recs[:3]], res.reward)
+    # the CLI scored these 3 in a batch of 8, this in a batch of 3: the float32 actor's last
+    # bits depend on the batch size (1e-7 relative on the action, seen as 1.2e-6 on a reward)
+    np.testing.assert_allclose([r["reward_policy"] for r in recs[:3]], res.reward, rtol=1e-5)
     task.rollout.close()
     props = doc["properties"]
     assert props["optimum"]["listing"]["n_saccades"] == 8 + 3

@@ -176,7 +176,9 @@ def test_actor_sample_log_prob_and_deterministic():
     z = torch.randn(200000, ACT, generator=torch.Generator().manual_seed(4), dtype=torch.float64)
     expected = torch.tanh(mean[0].double() + log_std[0].exp().double() * z).mean(0)
     assert torch.allclose(mc.double(), expected, atol=0.02)
-    assert torch.equal(actor.deterministic(obs), torch.tanh(mean))
+    # the same forward of the same batch again: equal to float32 round-off (1e-6 on tanh
+    # outputs <= 1), not required bit for bit (a BLAS may pick its kernel by memory alignment)
+    assert torch.allclose(actor.deterministic(obs), torch.tanh(mean), rtol=0, atol=1e-6)
 
 
 def test_flat_adam_matches_torch_adam():
@@ -278,6 +280,9 @@ def test_checkpoint_round_trip_is_exact(gamma):
     buf2.load_state_dict(saved["buffer"])
     assert restored.n_updates == 30
 
+    # exact: the restored agent repeats the same computation (same shapes, same threads, same
+    # process), and torch's CPU kernels are deterministic run to run on one machine; this is the
+    # within-one-machine reproducibility that resuming promises (other CPUs differ)
     for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
         assert a == b
     obs = np.zeros((3, OBS), np.float32)
@@ -289,7 +294,7 @@ def test_checkpoint_round_trip_is_exact(gamma):
 def test_same_seed_same_losses_other_seed_differs():
     buf = random_buffer()
     runs = [train(SAC(OBS, ACT, SACConfig(seed=s)), buf, 15) for s in (4, 4, 5)]
-    assert runs[0] == runs[1]
+    assert runs[0] == runs[1]  # exact: the same computation twice in one process
     assert runs[0][0]["critic_loss"] != runs[2][0]["critic_loss"]
     assert all(a["actor_loss"] != c["actor_loss"] for a, c in zip(runs[0], runs[2], strict=True))
 
@@ -310,7 +315,10 @@ def test_act_shapes_and_range():
     assert single.shape == (ACT,) and many.shape == (50, ACT)
     assert single.dtype == np.float32 and np.all(np.abs(many) <= 1)
     det = agent.act(np.zeros((2, OBS)), deterministic=True)
-    np.testing.assert_array_equal(det[0], det[1])
+    # two identical rows of one batched float32 forward: the GEMM kernel may treat a row by its
+    # position (SIMD lanes, tail handling), so they agree to float32 round-off (~1e-7 on
+    # actions of magnitude <= 1), not bit for bit; 1e-6 is ten times that
+    np.testing.assert_allclose(det[0], det[1], rtol=0, atol=1e-6)
 
 
 # ----------------------------------------------------------------------------- validation
@@ -677,7 +685,8 @@ def test_cost_heads_and_layernorm_checkpoint_round_trip_is_exact(heads, layernor
     restored.load_state_dict(saved["agent"])
     buf2 = ReplayBuffer(buf.capacity, 2, 2, n_costs=buf.n_costs)
     buf2.load_state_dict(saved["buffer"])
-    assert torch.equal(buf2.data, buf.data)
+    assert torch.equal(buf2.data, buf.data)  # a copy: no arithmetic
+    # exact: the same computation repeated in one process (test_checkpoint_round_trip_is_exact)
     for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
         assert a == b
     assert train(SAC.from_state_dict(agent.state_dict()), buf, 1) == train(agent, buf, 1)

@@ -74,6 +74,9 @@ def test_same_seed_same_results(tmp_path):
     cfg = make_cfg(TINY)
     a = train_mod.train(cfg, tmp_path / "a")
     b = train_mod.train(cfg, tmp_path / "b")
+    # exact: the same computation twice in one process (same shapes and threads; MuJoCo's
+    # rollout threads each simulate whole saccades). Only within one machine: another CPU's
+    # kernels give another run (the README's reproducibility note)
     assert a == {**b, "wall_s": a["wall_s"]}
     sa = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["agent"]
     sb = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["agent"]

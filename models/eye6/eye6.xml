@@ -60,9 +60,9 @@
       <site name="gaze" pos="0.0395 0 0" size="0.003" rgba="0.1 0.3 0.9 1" group="1"/>
       <!-- cable insertions E at primary (eye frame = head frame) -->
       <site name="ins_IR" class="insertion" pos="-0.002 -0.0014 -0.04"/>
-      <site name="ins_MR" class="insertion" pos="0.0077 0.0393 0.0"/>
+      <site name="ins_MR" class="insertion" pos="0.0077 0.0393 0"/>
       <site name="ins_SR" class="insertion" pos="-0.002 0.0008 0.04"/>
-      <site name="ins_LR" class="insertion" pos="0.0077 -0.0393 0.0"/>
+      <site name="ins_LR" class="insertion" pos="0.0077 -0.0393 0"/>
       <site name="ins_IO" class="insertion" pos="-0.0112 -0.0014 -0.0383"/>
       <site name="ins_SO" class="insertion" pos="-0.0118 -0.0012 0.0381"/>
     </body>
@@ -76,27 +76,27 @@
     <site name="pulley_SO" class="pulley" pos="0.045 0.0375 0.062"/>
 
     <!-- motor spindles (mocap; rest position H + d e, motor angle 0) -->
-    <body name="spindle_IR" mocap="true" childclass="eye6" pos="-0.1352919617594018 0.055802768502250924 0.003751286122861755">
+    <body name="spindle_IR" mocap="true" childclass="eye6" pos="-0.135291961759 0.0558027685023 0.00375128612286">
       <geom class="spindle"/>
       <site name="spool_IR" class="spindle"/>
     </body>
-    <body name="spindle_MR" mocap="true" childclass="eye6" pos="-0.13982147646127754 0.05613222783370792 0.004789658326664856">
+    <body name="spindle_MR" mocap="true" childclass="eye6" pos="-0.139821476461 0.0561322278337 0.00478965832666">
       <geom class="spindle"/>
       <site name="spool_MR" class="spindle"/>
     </body>
-    <body name="spindle_SR" mocap="true" childclass="eye6" pos="-0.13615370634197116 0.05536404569872222 0.005675249447670984">
+    <body name="spindle_SR" mocap="true" childclass="eye6" pos="-0.136153706342 0.0553640456987 0.00567524944767">
       <geom class="spindle"/>
       <site name="spool_SR" class="spindle"/>
     </body>
-    <body name="spindle_LR" mocap="true" childclass="eye6" pos="-0.1337913044697633 0.05113368161379121 0.004593873521745563">
+    <body name="spindle_LR" mocap="true" childclass="eye6" pos="-0.13379130447 0.0511336816138 0.00459387352175">
       <geom class="spindle"/>
       <site name="spool_LR" class="spindle"/>
     </body>
-    <body name="spindle_IO" mocap="true" childclass="eye6" pos="0.09549637434315507 0.07245211676065359 -0.08329473437602802">
+    <body name="spindle_IO" mocap="true" childclass="eye6" pos="0.0954963743432 0.0724521167607 -0.083294734376">
       <geom class="spindle"/>
       <site name="spool_IO" class="spindle"/>
     </body>
-    <body name="spindle_SO" mocap="true" childclass="eye6" pos="0.09573678788367954 0.07206890301229574 0.0833487540566891">
+    <body name="spindle_SO" mocap="true" childclass="eye6" pos="0.0957367878837 0.0720689030123 0.0833487540567">
       <geom class="spindle"/>
       <site name="spool_SO" class="spindle"/>
     </body>
@@ -104,32 +104,32 @@
 
   <!-- cables: spindle -> pulley H -> insertion E; stiffness k / l0 (N/m), dead band [0, l0] -->
   <tendon>
-    <spatial name="IR" class="cable" stiffness="132.01081781257346" springlength="0 0.15150273539245573">
+    <spatial name="IR" class="cable" stiffness="132.010817813" springlength="0 0.151502735392">
       <site site="spool_IR"/>
       <site site="pulley_IR"/>
       <site site="ins_IR"/>
     </spatial>
-    <spatial name="MR" class="cable" stiffness="134.62947027819345" springlength="0 0.14855588422559138">
+    <spatial name="MR" class="cable" stiffness="134.629470278" springlength="0 0.148555884226">
       <site site="spool_MR"/>
       <site site="pulley_MR"/>
       <site site="ins_MR"/>
     </spatial>
-    <spatial name="SR" class="cable" stiffness="134.3746189541222" springlength="0 0.14883763135974615">
+    <spatial name="SR" class="cable" stiffness="134.374618954" springlength="0 0.14883763136">
       <site site="spool_SR"/>
       <site site="pulley_SR"/>
       <site site="ins_SR"/>
     </spatial>
-    <spatial name="LR" class="cable" stiffness="119.05786223408221" springlength="0 0.16798554605892027">
+    <spatial name="LR" class="cable" stiffness="119.057862234" springlength="0 0.167985546059">
       <site site="spool_LR"/>
       <site site="pulley_LR"/>
       <site site="ins_LR"/>
     </spatial>
-    <spatial name="IO" class="cable" stiffness="145.62206117490996" springlength="0 0.13734182745825543">
+    <spatial name="IO" class="cable" stiffness="145.622061175" springlength="0 0.137341827458">
       <site site="spool_IO"/>
       <site site="pulley_IO"/>
       <site site="ins_IO"/>
     </spatial>
-    <spatial name="SO" class="cable" stiffness="145.17189564664082" springlength="0 0.1377677126203648">
+    <spatial name="SO" class="cable" stiffness="145.171895647" springlength="0 0.13776771262">
       <site site="spool_SO"/>
       <site site="pulley_SO"/>
       <site site="ins_SO"/>
@@ -143,14 +143,14 @@
        eyesim:nominal_antagonists: anatomy's pairs, for the analysis of emergent pairing only
        (nothing in the model or the task couples them). -->
   <custom>
-    <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
-    <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
-    <text name="eyesim:motor:SR" data="spindle_SR linear -0.9013426585492793 0.3666011424680555 -0.2306187638082254 0.024"/>
-    <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
-    <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
-    <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
+    <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985 0.377569212556 0.288782153072 0.024"/>
+    <text name="eyesim:motor:MR" data="spindle_MR linear -0.993036911532 0.113305695843 0.0322414581666 0.024"/>
+    <text name="eyesim:motor:SR" data="spindle_SR linear -0.901342658549 0.366601142468 -0.230618763808 0.024"/>
+    <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744 0.538342040345 0.0273468380436 0.024"/>
+    <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587 0.537724873241 -0.327611298093 0.024"/>
+    <text name="eyesim:motor:SO" data="spindle_SO linear 0.780565967441 0.531829277112 0.328442370103 0.024"/>
     <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>
-    <numeric name="eyesim:primary_motors" data="2.01893712481317 1.96299387485996 1.9810629241832 2.03700617391867 1.97146423659847 2.02853581254045"/>
+    <numeric name="eyesim:primary_motors" data="2.01893712481 1.96299387486 1.98106292418 2.03700617392 1.9714642366 2.02853581254"/>
   </custom>
 
   <sensor>
@@ -168,12 +168,12 @@
   <!-- primary position: eye at identity, spindles at the primary motor angles -->
   <keyframe>
     <key name="primary" qpos="1 0 0 0" qvel="0 0 0"
-         mpos="-0.1779221766140388 0.07409769251224296 0.017744078358532624
-              -0.18660528545760668 0.061470269119931004 0.006308613164208011
-              -0.17900850289005182 0.07279428405008226 -0.005289637334763522
-              -0.17496894159713228 0.07745222705048621 0.005930809792114684
-              0.13225396059377123 0.09789464532202315 -0.09879570936071846
-              0.13373853233979488 0.09796093664700811 0.09933892469931509"
+         mpos="-0.177922176614 0.0740976925122 0.0177440783585
+              -0.186605285458 0.0614702691199 0.00630861316421
+              -0.17900850289 0.0727942840501 -0.00528963733476
+              -0.174968941597 0.0774522270505 0.00593080979211
+              0.132253960594 0.097894645322 -0.0987957093607
+              0.13373853234 0.097960936647 0.0993389246993"
          mquat="1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0"/>
   </keyframe>
 </mujoco>

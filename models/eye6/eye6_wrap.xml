@@ -60,18 +60,18 @@
       <site name="gaze" pos="0.0395 0 0" size="0.003" rgba="0.1 0.3 0.9 1" group="1"/>
       <!-- cable insertions E at primary (eye frame = head frame) -->
       <site name="ins_IR" class="insertion" pos="-0.002 -0.0014 -0.04"/>
-      <site name="ins_MR" class="insertion" pos="0.0077 0.0393 0.0"/>
+      <site name="ins_MR" class="insertion" pos="0.0077 0.0393 0"/>
       <site name="ins_SR" class="insertion" pos="-0.002 0.0008 0.04"/>
-      <site name="ins_LR" class="insertion" pos="0.0077 -0.0393 0.0"/>
+      <site name="ins_LR" class="insertion" pos="0.0077 -0.0393 0"/>
       <site name="ins_IO" class="insertion" pos="-0.0112 -0.0014 -0.0383"/>
       <site name="ins_SO" class="insertion" pos="-0.0118 -0.0012 0.0381"/>
       <!-- side sites: which side of the globe each cable wraps (generate.py, side_sites) -->
-      <site name="side_IR" class="side" pos="-0.010247355427968195 0.0009697982414295158 -0.05834906767124742"/>
-      <site name="side_MR" class="side" pos="0.009180622934364729 0.05853437778880677 7.265957790163899e-05"/>
-      <site name="side_SR" class="side" pos="-0.007864394704018535 0.0031785231317297477 0.0586396690529582"/>
-      <site name="side_LR" class="side" pos="-0.014112043747932053 -0.05753716201905062 0.0009421825990597618"/>
-      <site name="side_IO" class="side" pos="-0.01854275449795028 -0.0033865106089707776 -0.05617170374418131"/>
-      <site name="side_SO" class="side" pos="-0.01919661175556755 -0.0029057197045965545 0.055978651199402124"/>
+      <site name="side_IR" class="side" pos="-0.010247355428 0.00096979824143 -0.0583490676712"/>
+      <site name="side_MR" class="side" pos="0.00918062293436 0.0585343777888 7.26595779016e-05"/>
+      <site name="side_SR" class="side" pos="-0.00786439470402 0.00317852313173 0.058639669053"/>
+      <site name="side_LR" class="side" pos="-0.0141120437479 -0.0575371620191 0.00094218259906"/>
+      <site name="side_IO" class="side" pos="-0.018542754498 -0.00338651060897 -0.0561717037442"/>
+      <site name="side_SO" class="side" pos="-0.0191966117556 -0.0029057197046 0.0559786511994"/>
     </body>
 
     <!-- head points H: fixed pulleys -->
@@ -83,27 +83,27 @@
     <site name="pulley_SO" class="pulley" pos="0.045 0.0375 0.062"/>
 
     <!-- motor spindles (mocap; rest position H + d e, motor angle 0) -->
-    <body name="spindle_IR" mocap="true" childclass="eye6" pos="-0.1352919617594018 0.055802768502250924 0.003751286122861755">
+    <body name="spindle_IR" mocap="true" childclass="eye6" pos="-0.135291961759 0.0558027685023 0.00375128612286">
       <geom class="spindle"/>
       <site name="spool_IR" class="spindle"/>
     </body>
-    <body name="spindle_MR" mocap="true" childclass="eye6" pos="-0.13982147646127754 0.05613222783370792 0.004789658326664856">
+    <body name="spindle_MR" mocap="true" childclass="eye6" pos="-0.139821476461 0.0561322278337 0.00478965832666">
       <geom class="spindle"/>
       <site name="spool_MR" class="spindle"/>
     </body>
-    <body name="spindle_SR" mocap="true" childclass="eye6" pos="-0.13615370634197116 0.05536404569872222 0.005675249447670984">
+    <body name="spindle_SR" mocap="true" childclass="eye6" pos="-0.136153706342 0.0553640456987 0.00567524944767">
       <geom class="spindle"/>
       <site name="spool_SR" class="spindle"/>
     </body>
-    <body name="spindle_LR" mocap="true" childclass="eye6" pos="-0.1337913044697633 0.05113368161379121 0.004593873521745563">
+    <body name="spindle_LR" mocap="true" childclass="eye6" pos="-0.13379130447 0.0511336816138 0.00459387352175">
       <geom class="spindle"/>
       <site name="spool_LR" class="spindle"/>
     </body>
-    <body name="spindle_IO" mocap="true" childclass="eye6" pos="0.09549637434315507 0.07245211676065359 -0.08329473437602802">
+    <body name="spindle_IO" mocap="true" childclass="eye6" pos="0.0954963743432 0.0724521167607 -0.083294734376">
       <geom class="spindle"/>
       <site name="spool_IO" class="spindle"/>
     </body>
-    <body name="spindle_SO" mocap="true" childclass="eye6" pos="0.09573678788367954 0.07206890301229574 0.0833487540566891">
+    <body name="spindle_SO" mocap="true" childclass="eye6" pos="0.0957367878837 0.0720689030123 0.0833487540567">
       <geom class="spindle"/>
       <site name="spool_SO" class="spindle"/>
     </body>
@@ -111,37 +111,37 @@
 
   <!-- cables: spindle -> pulley H -> insertion E; stiffness k / l0 (N/m), dead band [0, l0] -->
   <tendon>
-    <spatial name="IR" class="cable" stiffness="132.01081781257346" springlength="0 0.15150273539245573">
+    <spatial name="IR" class="cable" stiffness="132.010817813" springlength="0 0.151502735392">
       <site site="spool_IR"/>
       <site site="pulley_IR"/>
       <geom geom="globe" sidesite="side_IR"/>
       <site site="ins_IR"/>
     </spatial>
-    <spatial name="MR" class="cable" stiffness="134.62947027819345" springlength="0 0.14855588422559138">
+    <spatial name="MR" class="cable" stiffness="134.629470278" springlength="0 0.148555884226">
       <site site="spool_MR"/>
       <site site="pulley_MR"/>
       <geom geom="globe" sidesite="side_MR"/>
       <site site="ins_MR"/>
     </spatial>
-    <spatial name="SR" class="cable" stiffness="134.3746189541222" springlength="0 0.14883763135974615">
+    <spatial name="SR" class="cable" stiffness="134.374618954" springlength="0 0.14883763136">
       <site site="spool_SR"/>
       <site site="pulley_SR"/>
       <geom geom="globe" sidesite="side_SR"/>
       <site site="ins_SR"/>
     </spatial>
-    <spatial name="LR" class="cable" stiffness="119.05786223408221" springlength="0 0.16798554605892027">
+    <spatial name="LR" class="cable" stiffness="119.057862234" springlength="0 0.167985546059">
       <site site="spool_LR"/>
       <site site="pulley_LR"/>
       <geom geom="globe" sidesite="side_LR"/>
       <site site="ins_LR"/>
     </spatial>
-    <spatial name="IO" class="cable" stiffness="145.62206117490996" springlength="0 0.13734182745825543">
+    <spatial name="IO" class="cable" stiffness="145.622061175" springlength="0 0.137341827458">
       <site site="spool_IO"/>
       <site site="pulley_IO"/>
       <geom geom="globe" sidesite="side_IO"/>
       <site site="ins_IO"/>
     </spatial>
-    <spatial name="SO" class="cable" stiffness="145.17189564664082" springlength="0 0.1377677126203648">
+    <spatial name="SO" class="cable" stiffness="145.171895647" springlength="0 0.13776771262">
       <site site="spool_SO"/>
       <site site="pulley_SO"/>
       <geom geom="globe" sidesite="side_SO"/>
@@ -158,14 +158,14 @@
        eyesim:nominal_antagonists: anatomy's pairs, for the analysis of emergent pairing only
        (nothing in the model or the task couples them). -->
   <custom>
-    <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985045 0.3775692125562732 0.28878215307154387 0.024"/>
-    <text name="eyesim:motor:MR" data="spindle_MR linear -0.9930369115319388 0.11330569584269803 0.0322414581666214 0.024"/>
-    <text name="eyesim:motor:SR" data="spindle_SR linear -0.9013426585492793 0.3666011424680555 -0.2306187638082254 0.024"/>
-    <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744083 0.5383420403447804 0.027346838043639063 0.024"/>
-    <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587001 0.5377248732408245 -0.3276112980927388 0.024"/>
-    <text name="eyesim:motor:SO" data="spindle_SO linear 0.7805659674412238 0.5318292771122423 0.3284423701029093 0.024"/>
+    <text name="eyesim:motor:IR" data="spindle_IR linear -0.879799043985 0.377569212556 0.288782153072 0.024"/>
+    <text name="eyesim:motor:MR" data="spindle_MR linear -0.993036911532 0.113305695843 0.0322414581666 0.024"/>
+    <text name="eyesim:motor:SR" data="spindle_SR linear -0.901342658549 0.366601142468 -0.230618763808 0.024"/>
+    <text name="eyesim:motor:LR" data="spindle_LR linear -0.842282611744 0.538342040345 0.0273468380436 0.024"/>
+    <text name="eyesim:motor:IO" data="spindle_IO linear 0.776867297587 0.537724873241 -0.327611298093 0.024"/>
+    <text name="eyesim:motor:SO" data="spindle_SO linear 0.780565967441 0.531829277112 0.328442370103 0.024"/>
     <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>
-    <numeric name="eyesim:primary_motors" data="2.00284624838151 2.27654061432245 1.99715380061486 1.72345943445618 1.97136780414442 2.0286322449945"/>
+    <numeric name="eyesim:primary_motors" data="2.00284624836 2.27654061433 1.99715380063 1.72345943444 1.97136780415 2.02863224499"/>
   </custom>
 
   <sensor>
@@ -183,12 +183,12 @@
   <!-- primary position: eye at identity, spindles at the primary motor angles -->
   <keyframe>
     <key name="primary" qpos="1 0 0 0" qvel="0 0 0"
-         mpos="-0.1775824149092039 0.07395188244319556 0.017632556167954797
-              -0.19407800911624848 0.06232290827578717 0.0065512340622158605
-              -0.17935658433024304 0.07293585845847805 -0.005378697927513769
-              -0.16863066239829289 0.07340113765530965 0.005725021506438081
-              0.13225216262849177 0.09789340082292401 -0.09879495114404367
-              0.1337403388651978 0.09796216750146398 0.0993396848394054"
+         mpos="-0.177582414909 0.073951882443 0.0176325561678
+              -0.194078009117 0.0623229082758 0.00655123406222
+              -0.179356584331 0.0729358584586 -0.00537869792762
+              -0.168630662398 0.0734011376552 0.00572502150643
+              0.132252162629 0.097893400823 -0.0987949511441
+              0.133740338865 0.0979621675014 0.0993396848394"
          mquat="1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0 1 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -76,8 +76,23 @@ def side_sites() -> np.ndarray:
     return out
 
 
+DIGITS = 12  # significant digits of every number written (see _v)
+
+
 def _v(x) -> str:
-    return " ".join(repr(float(c)) for c in np.atleast_1d(x))
+    """Numbers as the XML holds them: rounded to DIGITS significant digits.
+
+    The derived figures are computed at full double precision, but their last bits depend on
+    the platform's libm (sqrt, trigonometry) and on MuJoCo's solver; rounded to 12 significant
+    digits (1e-12 relative, far below any physical effect) the text is the same on every CPU,
+    so that --check means "the file is what the generator writes" everywhere.
+    """
+    return " ".join(_num(float(c)) for c in np.atleast_1d(x))
+
+
+def _num(c: float) -> str:
+    text = f"{c:.{DIGITS}g}"
+    return "0" if text == "-0" else text
 
 
 # antagonist pairs (first, second): a pair's differential correction raises the first motor's
@@ -158,10 +173,10 @@ def model_xml(wrap: bool, primary: np.ndarray | None = None) -> str:
       <site size="0.002" group="2"/>
       <geom contype="0" conaffinity="0" group="1"/>
       <default class="globe">
-        <geom type="sphere" size="{RADIUS!r}" rgba="0.95 0.95 0.92 0.6"/>
+        <geom type="sphere" size="{_v(RADIUS)}" rgba="0.95 0.95 0.92 0.6"/>
       </default>
       <default class="gaze">
-        <geom type="capsule" size="0.0015" fromto="{RADIUS!r} 0 0 0.075 0 0" rgba="0.1 0.3 0.9 1"/>
+        <geom type="capsule" size="0.0015" fromto="{_v(RADIUS)} 0 0 0.075 0 0" rgba="0.1 0.3 0.9 1"/>
       </default>
       <default class="spindle">
         <geom type="sphere" size="0.005" rgba="0.3 0.3 0.3 1"/>
@@ -185,11 +200,11 @@ def model_xml(wrap: bool, primary: np.ndarray | None = None) -> str:
   <worldbody>
     <!-- the eyeball: a free rotation about its centre -->
     <body name="eyeball" pos="0 0 0" childclass="eye6">
-      <joint name="eye" type="ball" damping="{DAMPING!r}"/>
-      <inertial pos="0 0 0" mass="{MASS!r}" diaginertia="{_v(INERTIA)}"/>
+      <joint name="eye" type="ball" damping="{_v(DAMPING)}"/>
+      <inertial pos="0 0 0" mass="{_v(MASS)}" diaginertia="{_v(INERTIA)}"/>
       <geom name="globe" class="globe"/>
       <geom name="line_of_sight" class="gaze"/>
-      <site name="gaze" pos="{RADIUS!r} 0 0" size="0.003" rgba="0.1 0.3 0.9 1" group="1"/>
+      <site name="gaze" pos="{_v(RADIUS)} 0 0" size="0.003" rgba="0.1 0.3 0.9 1" group="1"/>
       <!-- cable insertions E at primary (eye frame = head frame) -->"""]
     for i, c in enumerate(CABLES):
         lines.append(f'      <site name="ins_{c}" class="insertion" pos="{_v(INSERTION[i])}"/>')
@@ -230,7 +245,7 @@ def model_xml(wrap: bool, primary: np.ndarray | None = None) -> str:
         "\n       With wrapping they are not the straight model's reference angles: the\n"
         "       antagonist-pair correction of generate.py, wrapped_primary_angles." if wrap else "")))
     for i, c in enumerate(CABLES):
-        lines.append(f'    <text name="eyesim:motor:{c}" data="spindle_{c} linear {_v(g["e"][i])} {SPINDLE_RADIUS!r}"/>')
+        lines.append(f'    <text name="eyesim:motor:{c}" data="spindle_{c} linear {_v(g["e"][i])} {_v(SPINDLE_RADIUS)}"/>')
     lines.append('    <text name="eyesim:nominal_antagonists" data="MR LR SR IR SO IO"/>')
     lines.append(f'    <numeric name="eyesim:primary_motors" data="{_v(primary)}"/>')
     lines.append("  </custom>\n")
