@@ -7,7 +7,7 @@ RUN     ?=
 ARGS    ?=
 SWEEP   ?= reward=full,no_force,no_overshoot,no_energy seed=0,1,2
 
-.PHONY: setup train test lint bench sweep tune report replay optimal clean
+.PHONY: setup train test test-all lint bench sweep tune report replay optimal clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,8 +20,13 @@ setup: $(STAMP)
 train: $(STAMP)
 	$(BIN)/python -m agents.train $(ARGS)
 
+# the default suite leaves out the learning runs marked slow (pyproject addopts); test-all
+# runs every test (docs/testing.md)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q $(ARGS)
+	$(BIN)/python -m pytest -q --durations=10 $(ARGS)
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q --durations=10 -m "slow or not slow" $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check eyesim agents tests bench hydra_plugins

@@ -509,6 +509,7 @@ def default_sac_config(act_dim: int, **overrides) -> SACConfig:
     return SACConfig(**{**conf, **overrides})
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_default_learner_reaches_coordinated_optimum():
     """The default agent and its schedules (as agents.train runs them) on a contextual bandit
     whose optimum needs two action dimensions moved together, next to a cliff."""
@@ -625,6 +626,7 @@ def cost_buffer(n, seed, n_costs=3, obs_dim=2, act_dim=2):
     return buf
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_cost_heads_critic_learns_each_cost_and_their_transformed_sum():
     """critic_heads=costs: each twin critic's softplus heads regress the per-saccade costs,
     and its Q is -log(sum + cost_eps), the critic target of the total."""

@@ -70,6 +70,7 @@ def test_resume_without_checkpoint_names_path(tmp_path):
         train_mod.train(cfg, tmp_path)
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_same_seed_same_results(tmp_path):
     cfg = make_cfg(TINY)
     a = train_mod.train(cfg, tmp_path / "a")
@@ -86,6 +87,7 @@ def test_same_seed_same_results(tmp_path):
     assert c["reward"] != a["reward"]
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 @pytest.mark.parametrize("extra", [(), ("train.explore_fraction=0.5",
                                     "train.explore_std_final=0.1"),
                                    ("train.restart_fraction=0.3",)],
@@ -156,6 +158,7 @@ def test_nan_loss_stops_with_last_checkpoint(tmp_path, monkeypatch):
         assert torch.isfinite(v).all()
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 @pytest.mark.parametrize("plant", ["eye3", "eye6"])
 def test_short_training_halves_accuracy_error(tmp_path, plant):
     """A few thousand saccades at least halve the untrained policy's error on a fixed test set
@@ -190,6 +193,7 @@ def test_short_training_halves_accuracy_error(tmp_path, plant):
     assert e1 <= 0.5 * e0, (e0, e1)
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_recording_off_writes_no_file_and_on_writes_training_rrd(tmp_path):
     train_mod.train(make_cfg(TINY), tmp_path / "off")
     assert not list((tmp_path / "off").rglob("*.rrd"))

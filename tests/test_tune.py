@@ -31,6 +31,7 @@ def _rows(sweep_dir: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_two_trials_end_to_end_then_resume(tmp_path):
     """Trial 0 is the paper's weights; the table lists both; a resumed search goes on."""
     sweep = tmp_path / "tune"
@@ -70,6 +71,7 @@ def test_two_trials_end_to_end_then_resume(tmp_path):
     assert not (sweep / "4").exists()
 
 
+@pytest.mark.slow  # a learning run (make test-all, CI)
 def test_a_failed_trial_is_recorded_and_the_search_goes_on(tmp_path):
     """Trial 0 (enqueued) points at a missing model and fails; trial 1 runs and completes."""
     sweep = tmp_path / "tune"
