@@ -38,7 +38,7 @@ train:
 
 eval:
   enabled: true         # run the final evaluation (table1.json, figures, report.md)
-  n_chained: 1000       # the standard chained test set of REFERENCE.md
+  n_chained: 1000       # the standard chained test set of docs/reference/human.md
   n_mild: 300           # the milder set: 5-30 deg saccades within +-30 deg
   seed: 2024            # seed of the test sets' goals (fixed: same test set for every run)
 

@@ -4,7 +4,7 @@ Per-saccade figures (accuracy error, settling time, overshoot, energy, peak velo
 amplitude) come in as arrays from the caller (``eyesim.metrics``); anything needed from the
 trajectories themselves is read through :class:`eyesim.trajectory.Trajectory` properties.
 
-Conventions (``../shared/design/REFERENCE.md``, ``PLANT.md``): head-fixed Listing frame, x
+Conventions (``docs/reference/human.md``, ``docs/reference/plant.md``): head-fixed Listing frame, x
 forward, +r_z turns gaze left (horizontal component), +r_y turns gaze down (vertical
 component), r_x is cyclotorsion. Torsion is reported in two named units:
 
@@ -31,7 +31,7 @@ from eyesim.trajectory import Trajectory
 # ---------------------------------------------------------------------------------------
 
 #: The paper's Table I (1000 chained saccades after 300,000 training episodes), typed in
-#: from ../shared/design/REFERENCE.md ("The paper's Table I"), which copies the paper's
+#: from docs/reference/human.md ("The paper's Table I"), which copies the paper's
 #: Table I. Torsion columns are the paper's own unit (r plotted in degrees); energy is in
 #: the paper's stated kJ kg^-1 m^-2. Rows: full reward, lambda_f = 0, lambda_o = 0,
 #: lambda_e = 0.
@@ -70,7 +70,7 @@ PAPER_TABLE1: dict[str, dict[str, float]] = {
     },
 }
 
-#: Human figures as (low, high) bands, typed in from ../shared/design/REFERENCE.md
+#: Human figures as (low, high) bands, typed in from docs/reference/human.md
 #: ("Human saccades"): main sequence Vmax 450-750 deg/s, C 6-15 deg and coil saturation
 #: 502 +- 32 deg/s (Bahill, Clark & Stark 1975; Collewijn, Erkelens & Steinman 1988);
 #: saturation ratio V(40)/V(10) 1.3-1.6 (derived there from that band); duration
@@ -111,7 +111,8 @@ _PLANE_KEYS = ("a0", "a1", "a2", "thickness", "tilt_deg")
 
 
 def listing_plane_fit(v: np.ndarray) -> dict:
-    """Least-squares Listing's plane ``x = a0 + a1 y + a2 z`` on rotation vectors (REFERENCE.md).
+    """Least-squares Listing's plane ``x = a0 + a1 y + a2 z`` on rotation vectors
+    (docs/reference/human.md).
 
     ``v`` is ``(..., 3)`` (x torsion, y vertical, z horizontal) in any one unit; it is
     flattened and non-finite rows are dropped. Returns ``a0`` (unit of ``v``), ``a1``,
@@ -251,7 +252,7 @@ def table1_row(
 
 
 def main_sequence(amplitude_deg, vmax: float, c: float) -> np.ndarray:
-    """Main sequence ``V = Vmax (1 - exp(-A / C))`` (Bahill et al. 1975; REFERENCE.md)."""
+    """Main sequence ``V = Vmax (1 - exp(-A / C))`` (Bahill et al. 1975; docs/reference/human.md)"""
     return vmax * (1.0 - np.exp(-np.asarray(amplitude_deg, dtype=float) / c))
 
 
@@ -376,7 +377,7 @@ def velocity_threshold_duration(
 ) -> np.ndarray:
     """Saccade duration (s), (N,): offset - onset of :func:`threshold_crossings`.
 
-    This is the usual human criterion (a velocity threshold, REFERENCE.md), not the 95%
+    This is the usual human criterion (a velocity threshold, docs/reference/human.md), not the 95%
     settling time of the reward.
     """
     onset, offset = threshold_crossings(t, speed_deg_s, threshold_deg_s)
@@ -416,7 +417,7 @@ def fit_duration(
     confidence: float = 0.95,
     min_points: int = 5,
 ) -> dict:
-    """Linear duration law ``D = D0 + d A`` (Carpenter; REFERENCE.md) with CIs.
+    """Linear duration law ``D = D0 + d A`` (Carpenter; docs/reference/human.md) with CIs.
 
     Returns ``d0_ms``, ``d0_ci``, ``d_ms_per_deg``, ``d_ci``, ``r2``, ``n`` and ``reason``.
     """

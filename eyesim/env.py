@@ -4,13 +4,14 @@
   orientation (rotation vector, axis * angle), the start motor angles and the 2-D goal, all in
   degrees and divided by the scales of :class:`SaccadeConfig` so that they lie in about [-1, 1].
 * **Action** (eq. 6): ``a = (B_L, D_L, k_L, B_H, D_H, k_H, B_R, D_R, k_R)`` in [-1, 1], mapped
-  linearly to the bounds of PLANT.md (B in 1/s, D in deg, k in 1/s).
+  linearly to the bounds of docs/reference/plant.md (B in 1/s, D in deg, k in 1/s).
 * **Step**: the pulse-step commands of eqs. 2-5 drive the plant for ``horizon_s`` (0.8 s by
   default: a matched pulse-step is within 0.03 deg of its 3 s final position after 0.8 s,
-  PLANT.md), the reward is eq. 7, and the episode ends (``terminated=True``).
-* **Chaining** (REFERENCE.md): each saccade starts where the last ended (orientation, velocity
-  and motors); the eye returns to primary position when it leaves +-40 deg or the simulation
-  diverged. Goals: yaw and pitch uniform in +-40 deg, redrawn until 3-60 deg from the start.
+  docs/reference/plant.md), the reward is eq. 7, and the episode ends (``terminated=True``).
+* **Chaining** (docs/reference/human.md): each saccade starts where the last ended
+  (orientation, velocity and motors); the eye returns to primary position when it leaves
+  +-40 deg or the simulation diverged. Goals: yaw and pitch uniform in +-40 deg, redrawn until
+  3-60 deg from the start.
 
 :class:`SaccadeEnv` is the single environment; :class:`SaccadeVectorEnv` steps ``num_envs``
 saccades in one batched rollout. Both run the same :class:`SaccadeBatch` code, so sub-env

@@ -1,4 +1,4 @@
-"""A policy -> the test sets of REFERENCE.md -> table1.json, Figs. 7-12 and report.md.
+"""A policy -> the test sets of docs/reference/human.md -> table1.json, Figs. 7-12 and report.md.
 
 :func:`evaluate_policy` takes a policy callable (obs -> action) and a task; a training run's
 checkpoint is evaluated by ``python -m agents.evaluate run_dir=PATH`` (``make report``,
@@ -268,7 +268,8 @@ def evaluate_policy(
         mild_res, mild_states = testsets.chained(policy, task, int(n_mild), seed=seed, mild=True)
         test_sets["mild"] = _describe_set(
             mild_res, mild_states, task,
-            "REFERENCE.md's milder set: 5-30 deg saccades in random directions within +-30 deg",
+            "the milder set of docs/reference/human.md: 5-30 deg saccades in random directions "
+            "within +-30 deg",
             seed)
         mild, mild_arrays = set_figures(mild_res, threshold_deg_s, skew_small_max_deg,
                                          skew_large_min_deg)

@@ -2,8 +2,8 @@
 
 A sampler draws one goal (r_y, r_z) in degrees for a chain whose eye starts at ``start``
 (r_y, r_z) deg, from that chain's own random generator, so chains stay independent and
-reproducible. :class:`UniformGoals` is REFERENCE.md's training distribution (and the standard
-chained test set's): yaw and pitch uniform in +-range, redrawn until the amplitude lies in
+reproducible. :class:`UniformGoals` is the training distribution of docs/reference/human.md (and the
+standard chained test set's): yaw and pitch uniform in +-range, redrawn until the amplitude lies in
 [min, max]. A new distribution is a class with the same ``draw`` method.
 """
 
@@ -26,7 +26,7 @@ class GoalSampler(Protocol):
 
 @dataclass(frozen=True)
 class UniformGoals:
-    """REFERENCE.md: yaw, pitch uniform in +-``range_deg``, redrawn until the goal lies
+    """docs/reference/human.md: yaw, pitch uniform in +-``range_deg``, redrawn until the goal lies
     ``min_amplitude_deg`` to ``max_amplitude_deg`` from the start."""
 
     range_deg: float = 40.0

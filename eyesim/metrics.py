@@ -1,4 +1,4 @@
-"""Per-saccade measurements (REFERENCE.md "Conventions for the analysis"; paper eqs. 8-12).
+"""Per-saccade measurements (paper eqs. 8-12; conventions: docs/reference/human.md).
 
 The functions work on plain arrays with any leading batch axes: vector traces are
 ``(..., T, 3)`` (time second to last), scalar traces ``(..., T)`` (time last), and the
@@ -61,7 +61,7 @@ def _settling_from_displacement(t, a, band, atol):
 
 
 def movement_times(t: np.ndarray, speed: np.ndarray, threshold: float = 30.0):
-    """Movement onset and offset by a speed threshold (human saccade studies; REFERENCE.md).
+    """Movement onset and offset by a speed threshold (human studies; docs/reference/human.md).
 
     Onset: the first up-crossing of ``threshold`` (``t[0]`` if the trace starts above it);
     offset: the *last* down-crossing (``t[-1]`` if still above at the end), so a return
@@ -116,7 +116,7 @@ def _overshoot_from_displacement(a, atol):
 
 
 def overshoot_pct(v: np.ndarray, atol: float = 1e-9) -> np.ndarray:
-    """Overshoot in percent, ``100 (max_t a(t) / a_f - 1)`` (REFERENCE.md)."""
+    """Overshoot in percent, ``100 (max_t a(t) / a_f - 1)`` (docs/reference/human.md)."""
     return 100.0 * overshoot(v, atol)
 
 
@@ -171,7 +171,7 @@ def track_velocity_from_omega(quat: np.ndarray, omega: np.ndarray) -> np.ndarray
 def track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:
     """Track speed ``|dg/dt|`` of the line of sight ``g = R(q) e_x`` (rad/s).
 
-    The speed of the 2-D gaze direction (REFERENCE.md; paper Fig. 9); torsion about the
+    The speed of the 2-D gaze direction (docs/reference/human.md; paper Fig. 9); torsion about the
     line of sight does not move it. Quaternions ``(..., T, 4) -> (..., T)``.
     """
     g = rotations.gaze_direction(quat)
@@ -186,7 +186,7 @@ def peak_track_velocity(t: np.ndarray, quat: np.ndarray) -> np.ndarray:
 def angular_velocity_from_er(t: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Head-fixed angular velocity from Euler-Rodrigues vectors ``r = tan(theta/2) n``.
 
-    ``w = 2 (dr/dt + r x dr/dt) / (1 + |r|^2)`` (REFERENCE.md), ``dr/dt`` by finite
+    ``w = 2 (dr/dt + r x dr/dt) / (1 + |r|^2)`` (docs/reference/human.md), ``dr/dt`` by finite
     differences; rad/s for ``t`` in s. ``(..., T, 3) -> (..., T, 3)``.
     """
     r = np.asarray(r, dtype=float)

@@ -10,7 +10,7 @@ on the same plant and the same reward:
   (``SaccadeTask.step`` with N = population size). Restarts (IPOP: the same start with a
   larger population; or a new uniformly drawn start) share one fixed evaluation budget.
 * :func:`test_set` / :func:`compare`: a fixed test set (Figs. 7 and 8 goals from primary
-  position, plus chained saccades of REFERENCE.md), the policy, a freshly initialised
+  position, plus chained saccades of docs/reference/human.md), the policy, a freshly initialised
   (untrained) policy and the optimum on the very same start states; the gap is
   ``R_optimum - R_policy`` and its fraction of the untrained policy's gap.
 * :func:`saccade_properties` / :func:`coupling`: whether saccades (optimal or learned) show
@@ -346,7 +346,7 @@ class _StartRecorder:
 
 
 def chained_set(policy, task: SaccadeTask, n: int, seed: int, mild: bool = False) -> SaccadeSet:
-    """The first ``n`` saccades of the chained test set (REFERENCE.md, one chain, ``seed``).
+    """The first ``n`` saccades of the chained test set (docs/reference/human.md; one chain).
 
     Each starts where ``policy``'s previous saccade ended (the chain depends on the policy),
     so the set is fixed by the policy that is evaluated; the others are scored on the same
@@ -572,7 +572,7 @@ class OptimalConfig:
     run_dir: str = ""  # training run with checkpoint.pt (required)
     out: str = ""  # JSON output (default: <run_dir>/optimal.json)
     report: bool = True  # write the section of <run_dir>/report.md
-    n_chained: int = 50  # chained saccades of REFERENCE.md's standard set
+    n_chained: int = 50  # chained saccades of docs/reference/human.md's standard set
     chain_seed: int = -1  # seed of the chained goals (-1: the run's eval.seed)
     mild: bool = False  # chained saccades from the milder set instead
     fig_goals: bool = True  # include the Figs. 7 and 8 goals from primary position

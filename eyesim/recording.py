@@ -16,7 +16,7 @@ A batch of saccades (:class:`~eyesim.trajectory.Trajectory`) becomes
   holds one quantity of a whole batch, each row is one step (``time``) and carries one value per
   saccade (one line per saccade).
 * the main sequence under ``main_sequence/``: peak speed against amplitude of every saccade, a
-  marker on the current one, and the human band of REFERENCE.md, drawn as a 2-D plot (x:
+  marker on the current one, and the human band of docs/reference/human.md, drawn as a 2-D plot (x:
   amplitude in deg, y: peak speed in deg/s times :data:`SPEED_SCALE`, up).
 * with :meth:`Recorder.log_curve`, the learning curve under ``curve/<group>/<name>`` on the
   ``episode`` timeline (one row per evaluation, the columns of ``metrics.csv``).

@@ -130,8 +130,8 @@ SECTIONS: tuple[Section, ...] = (
         Row("n_saccades", "saccades used", paper_text="1000"),
         Row("n_diverged", "diverged simulations"),
     ), note="The paper's Listing's-plane columns are compared in Euler-Rodrigues units "
-            "(REFERENCE.md: the paper plots tan(theta/2) n in degrees); the human band is the "
-            "SD of torsion in axis*angle degrees."),
+            "(docs/reference/human.md: the paper plots tan(theta/2) n in degrees); the human band "
+            "is the SD of torsion in axis*angle degrees."),
     Section("Main sequence, V = Vmax (1 - exp(-A / C)), peak eye speed |w|", (
         Row("main_sequence.vmax", "Vmax", "deg/s", paper_text="saturating (Fig. 9)",
             band="{human} deg/s", human="vmax_deg_s", band_digits=0, verdict="vmax_deg_s",
@@ -188,7 +188,7 @@ TABLE1_COLUMNS: tuple[str, ...] = (
 def paper_beside(columns: Sequence[str] = TABLE1_COLUMNS) -> dict[str, str]:
     """Column -> the key of ``PAPER_TABLE1`` in the same unit, for the columns that have one.
 
-    The paper's Listing's-plane figures are Euler-Rodrigues "degrees" (REFERENCE.md), so
+    The paper's Listing's-plane figures are Euler-Rodrigues "degrees" (docs/reference/human.md), so
     they sit beside the ``*_er_deg`` columns; its energy is in its own unit
     (kJ kg^-1 m^-2), shown but not comparable.
     """

@@ -1,6 +1,6 @@
 """The five costs of the paper (eqs. 8-12) and their weighted sum, the reward (eq. 7).
 
-Units (PLANT.md; the reference code's, which give the paper's weights their balance):
+Units (docs/reference/plant.md; the reference code's, which give the paper's weights their balance):
 
 ========== ===================================================== ============
 cost       definition                                            unit

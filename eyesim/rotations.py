@@ -1,6 +1,6 @@
 """Rotation conversions for eye orientations (head-fixed Listing frame).
 
-Conventions (``../shared/design/PLANT.md``, ``REFERENCE.md``):
+Conventions (``docs/reference/plant.md``, ``docs/reference/human.md``):
 
 * quaternion ``q = (cos(theta/2), sin(theta/2) n)``, scalar first, as MuJoCo stores it;
 * Euler-Rodrigues vector ``r = tan(theta/2) n`` (Haustein 1989; the paper's ``r``);
@@ -120,7 +120,7 @@ def axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def er_angular_velocity(r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
-    """Head-fixed angular velocity from Euler-Rodrigues vectors (REFERENCE.md).
+    """Head-fixed angular velocity from Euler-Rodrigues vectors (docs/reference/human.md).
 
     ``w = 2 (dr/dt + r x dr/dt) / (1 + |r|^2)``.
     """

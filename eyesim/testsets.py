@@ -1,4 +1,4 @@
-"""The test sets of REFERENCE.md, run for any policy ``obs (N, 8) -> action (N, 9)``.
+"""The test sets of docs/reference/human.md, run for any policy ``obs (N, 8) -> action (N, 9)``.
 
 * :func:`chained`: the standard set: saccades in chains, the first from primary position, each
   next from the end of the previous, goals drawn like the training goals (fixed seed).
@@ -20,7 +20,7 @@ from eyesim.trajectory import Trajectory
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
-#: Goals (r_y, r_z) deg of the paper's figures. REFERENCE.md lists them as (horizontal,
+#: Goals (r_y, r_z) deg of the paper's figures. docs/reference/human.md lists them as (horizontal,
 #: vertical) = (r_z, r_y); +r_z is leftward, +r_y downward.
 FIG7_GOALS = [(10.0, 10.0), (20.0, 20.0), (30.0, 30.0)]
 FIG8_GOALS = [(7.0, 7.0), (14.1, 14.1), (21.2, 21.2)]
@@ -80,7 +80,7 @@ def chained(
 ) -> tuple[SaccadeResult, np.ndarray]:
     """``n_saccades`` chained saccades in ``n_chains`` parallel chains (sequence-major order).
 
-    ``mild``: goals 5-30 deg from the start, within +-30 deg (REFERENCE.md's milder set).
+    ``mild``: goals 5-30 deg from the start, within +-30 deg (docs/reference/human.md's milder set).
     ``keep_trajectories=False`` drops all but the first and last sample of each trajectory
     (enough for accuracy and endpoint figures) to save memory in quick evaluations.
     """

@@ -1,9 +1,9 @@
 """The saccade environments (eyesim/env.py) against independent computations and the Gymnasium API.
 
-Expected figures are typed in from PLANT.md / REFERENCE.md (static gain r_z ~ 1.46 u_H,
-horizontal 1/T ~ 17.7 1/s, +-40 deg reset, goals 3-60 deg away, action bounds B 1-150 1/s,
-D +-30 deg, k 1-25 1/s, state order L, H, R) or computed here (settling time and overshoot by an
-inline rule on scipy rotation vectors, a step-only command simulated directly).
+Expected figures are typed in from docs/reference/plant.md and human.md (static gain
+r_z ~ 1.46 u_H, horizontal 1/T ~ 17.7 1/s, +-40 deg reset, goals 3-60 deg away, action bounds
+B 1-150 1/s, D +-30 deg, k 1-25 1/s, state order L, H, R) or computed here (settling time and
+overshoot by an inline rule on scipy rotation vectors, a step-only command simulated directly).
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ METRIC_KEYS = (
 # State (eq. 1): rotvec/40, motors (L, H, R)/30, goal/40; internal motor order is H, R, L.
 ROT_SCALE, MOTOR_SCALE, GOAL_SCALE = 40.0, 30.0, 40.0
 L_H_R_FROM_H_R_L = [2, 0, 1]
-GAIN_H = 1.46  # deg of r_z per deg of u_H (PLANT.md)
-K_H = 17.7  # 1/s, 1/T of the horizontal axis (PLANT.md)
+GAIN_H = 1.46  # deg of r_z per deg of u_H (docs/reference/plant.md)
+K_H = 17.7  # 1/s, 1/T of the horizontal axis (docs/reference/plant.md)
 
 
 def rotvec_deg(quat: np.ndarray) -> np.ndarray:
@@ -85,7 +85,7 @@ def test_matched_pulse_step_beats_the_step_alone():
     u = np.repeat(np.radians(info["D_deg"])[None, None], len(traj.t), axis=1)
     step = env.task.rollout.simulate(u, np.array([[1.0, 0.0, 0.0, 0.0]]), np.zeros((1, 3)))
     t_step, _ = settle_and_overshoot(step.t, step.quat[0])
-    assert 0.13 < t_step < 0.21  # PLANT.md: the motor step alone settles in about 0.17 s
+    assert 0.13 < t_step < 0.21  # docs/reference/plant.md: a motor step alone settles in ~0.17 s
     assert t_pulse < 0.5 * t_step
     assert os_pulse < 1.0
     # the env's own metrics agree with the inline rule
@@ -157,7 +157,7 @@ def test_chaining_and_return_to_primary():
     np.testing.assert_allclose(obs[3:6] * MOTOR_SCALE, info["final_u_deg"][L_H_R_FROM_H_R_L],
                                atol=1e-4)
     np.testing.assert_allclose(info["final_u_deg"], [10.0, 0.0, 0.0], atol=1e-6)
-    assert 13.0 < info["final_rotvec_deg"][2] < 16.0  # 10 deg of u_H ~ 14.7 deg (PLANT.md)
+    assert 13.0 < info["final_rotvec_deg"][2] < 16.0  # 10 deg of u_H ~ 14.7 deg (plant.md)
     obs, _ = env.reset()
     np.testing.assert_allclose(obs[0:6], _state_of(info), atol=1e-6)
     # the next saccade starts exactly where the last ended (orientation, velocity, motors)

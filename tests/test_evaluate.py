@@ -110,7 +110,7 @@ def test_cli_names_a_missing_run_dir(tmp_path, capsys):
 def _static_inverse(task: SaccadeTask, n: int = 120, settle_s: float = 1.5, seed: int = 0):
     """Motor angles (H, R, L) deg that hold the eye at a rotation vector, from the plant itself.
 
-    Motors held at angles spread by PLANT.md's small-angle gains over +-45 deg are simulated
+    Motors held at angles spread by plant.md's small-angle gains over +-45 deg are simulated
     until the eye settles; a cubic polynomial fitted to (settled orientation -> motor angles)
     is the inverse of the static plant.
     """
@@ -138,7 +138,7 @@ def _static_inverse(task: SaccadeTask, n: int = 120, settle_s: float = 1.5, seed
 
 
 def _matched_pulse_step_policy(task: SaccadeTask):
-    """Reads the goal from the state and sends a matched pulse-step to it (PLANT.md gains)."""
+    """Reads the goal from the state and sends a matched pulse-step to it (gains: plant.md)."""
     inverse = _static_inverse(task)
     scale = task.config.obs_scale_goal_deg
 

@@ -16,7 +16,7 @@ from eyesim import metrics
 from eyesim.env import SaccadeConfig, SaccadeEnv, SaccadeTask, SaccadeVectorEnv
 from eyesim.plant import ModelLoadError, load_model, model_file
 
-CABLES = ("IR", "MR", "SR", "LR", "IO", "SO")  # EYE6.md's order
+CABLES = ("IR", "MR", "SR", "LR", "IO", "SO")  # docs/reference/eye6.md's order
 # conf/plant/eye6.yaml's task numbers
 EYE6 = dict(plant="eye6", D_range_deg=(-100.0, 100.0), motor_reset_limit_deg=110.0,
             obs_scale_motor_deg=100.0, energy_scale=0.04, nthread=1)

@@ -1,6 +1,6 @@
-"""The MJCF eye plant (models/eye3/eye3.xml through eyesim.plant / eyesim.rollout) against PLANT.md.
+"""The MJCF eye plant (models/eye3/eye3.xml via eyesim.plant, eyesim.rollout) against plant.md.
 
-Every expected figure here is typed in from ``../shared/design/PLANT.md`` (the reference
+Every expected figure here is typed in from ``docs/reference/plant.md`` (the reference
 simulator of John et al. 2021, PLOS Comput Biol 17(5)) or computed independently in this file
 (plain geometry with scipy rotations, finite differences, a settling-time rule written inline);
 none is read back from the code under test.
@@ -20,7 +20,7 @@ from eyesim.rollout import BatchRollout
 from eyesim.trajectory import Trajectory
 
 # ----------------------------------------------------------------------------------------------
-# Figures typed in from PLANT.md ("Motors and rods", "Strings"); strings MR LR SO IR SR IO.
+# Figures typed in from docs/reference/plant.md ("Geometry"); strings MR LR SO IR SR IO.
 PIVOT = {"H": (-0.323, 0.0, 0.0), "R": (-0.436, -0.0835, 0.0), "L": (-0.436, 0.0835, 0.0)}
 AXIS = {"H": (0.0, 0.0, 1.0), "R": (0.0, 1.0, 0.0), "L": (0.0, 1.0, 0.0)}
 PULLEY_UPPER = (-0.2055, 0.0, 0.0525)
@@ -38,7 +38,7 @@ NAMES = tuple(STRING_TABLE)
 L0 = np.array([STRING_TABLE[s][4] for s in NAMES])
 K = np.array([STRING_TABLE[s][5] for s in NAMES])
 
-# PLANT.md, "What the model must reproduce (reference equilibria)": u_R, u_H, u_L (deg) ->
+# docs/reference/plant.md, "Reference equilibria": u_R, u_H, u_L (deg) ->
 # r_x, r_y, r_z (axis * angle, deg, Listing frame).
 REFERENCE_EQUILIBRIA = [
     ((0, 10, 0), (0.00, 0.00, 14.67)),
@@ -48,16 +48,16 @@ REFERENCE_EQUILIBRIA = [
     ((6, 0, -6), (-1.89, 0.00, 0.00)),
     ((6, 12, 6), (-0.49, 18.75, 17.72)),
 ]
-# PLANT.md small-angle static gains: r_z ~ 1.46 u_H, r_y ~ 1.57 (u_R + u_L).
+# docs/reference/plant.md small-angle static gains: r_z ~ 1.46 u_H, r_y ~ 1.57 (u_R + u_L).
 GAIN_H, GAIN_V = 1.46, 1.57
-# PLANT.md dynamics: 95% settling of a motor step, s.
+# docs/reference/plant.md dynamics: 95% settling of a motor step, s.
 T95_HORIZONTAL, T95_VERTICAL = 0.17, 0.6
 
 PRIMARY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def u_hrl(u_r: float, u_h: float, u_l: float) -> np.ndarray:
-    """PLANT.md's table lists (u_R, u_H, u_L) in degrees; the plant takes (H, R, L) in rad."""
+    """plant.md's table lists (u_R, u_H, u_L) in degrees; the plant takes (H, R, L) in rad."""
     return np.radians([u_h, u_r, u_l])
 
 
@@ -67,7 +67,7 @@ def scipy_rot(quat_wxyz: np.ndarray) -> Rotation:
 
 
 def geometric_lengths(u: np.ndarray, quat: np.ndarray) -> np.ndarray:
-    """Path lengths tip -> (pulley) -> insertion from PLANT.md's coordinates, (..., 6) m.
+    """Path lengths tip -> (pulley) -> insertion from plant.md's coordinates, (..., 6) m.
 
     ``u`` (..., 3) motor angles H, R, L in rad; ``quat`` (..., 4) eye orientation (w, x, y, z).
     """
@@ -128,7 +128,7 @@ def test_rest_is_balanced_and_pretensioned():
     plant = Plant()
     plant.reset()
     np.testing.assert_allclose(plant.spring_torque(), 0.0, atol=1e-9)
-    # independent geometry from PLANT.md's coordinates
+    # independent geometry from docs/reference/plant.md's coordinates
     length = geometric_lengths(np.zeros(3), PRIMARY)
     np.testing.assert_allclose(plant.lengths, length, rtol=0, atol=1e-12)
     tension = K * np.maximum(length - L0, 0.0)
@@ -139,7 +139,7 @@ def test_rest_is_balanced_and_pretensioned():
 
 
 def test_spring_torque_matches_string_forces_off_primary():
-    """Away from rest the torque is sum_i T_i (moment arm), the arm from PLANT.md's geometry."""
+    """Away from rest the torque is sum_i T_i (moment arm), the arm from plant.md's geometry."""
     plant = Plant()
     u = u_hrl(6, 12, 6)
     quat = Rotation.from_rotvec(np.radians([1.0, 10.0, 8.0])).as_quat()
@@ -214,7 +214,7 @@ def test_string_is_tension_only(index):
     k = K[index]
     assert model.tendon_stiffness[index] == pytest.approx(k, rel=1e-6)
 
-    # stretched (L > L0 = PLANT.md's rest length): force -J^T k (L - L0)
+    # stretched (L > L0 = docs/reference/plant.md's rest length): force -J^T k (L - L0)
     assert length > L0[index]
     np.testing.assert_allclose(
         data.qfrc_passive, -jac * k * (length - L0[index]), rtol=1e-9, atol=1e-15

@@ -2,7 +2,7 @@
 
 Expected values are worked out here by hand (known vectors, hand-made tensions, constructed
 traces), by numerical quadrature of a numerically differentiated command (scipy), or typed in
-from the paper / PLANT.md (weights 100, 1e-6, 1, 2, 1 for accuracy, energy, duration, force,
+from the paper / plant.md (weights 100, 1e-6, 1, 2, 1 for accuracy, energy, duration, force,
 overshoot; beta = 0.6 1/s; antagonist pairs MR/LR, SO/IR, SR/IO).
 """
 
@@ -25,7 +25,7 @@ STRINGS = describe(load_model()).strings
 PAPER_WEIGHTS = {"accuracy": 100.0, "energy": 1e-6, "duration": 1.0, "force": 2.0,
                  "overshoot": 1.0}
 PAPER_BETA = 0.6  # 1/s, eq. 10
-# Antagonist string pairs of the three motors (PLANT.md), by name.
+# Antagonist string pairs of the three motors (docs/reference/plant.md), by name.
 PAIRS = (("MR", "LR"), ("SO", "IR"), ("SR", "IO"))
 
 

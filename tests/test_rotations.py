@@ -1,6 +1,6 @@
 """eyesim.rotations against scipy.spatial.transform.Rotation and finite differences.
 
-Conventions under test (PLANT.md, REFERENCE.md): quaternions scalar first (w, x, y, z);
+Conventions under test (docs/reference/plant.md, human.md): quaternions scalar first (w, x, y, z);
 rotation vector theta n (axis * angle, rad); Euler-Rodrigues vector tan(theta/2) n;
 x forward, y left, z up, so +r_z turns the gaze left and +r_y turns it down.
 """

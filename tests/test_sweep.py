@@ -43,7 +43,7 @@ TINY = [
 # longest file name Linux allows (test_too_long_run_directory_name_stops_before_launch), so
 # the sweeps here name their runs by job number.
 BY_NUMBER = "hydra.sweep.subdir=${hydra.job.num}"
-# Table I of the paper, typed in from ../shared/design/REFERENCE.md (not from the code).
+# Table I of the paper, typed in from docs/reference/human.md (not from the code).
 PAPER_ACCURACY = {"full": 0.64, "no_force": 0.27}
 PAPER_LISTING_SD = {"full": 0.58, "no_force": 0.76}
 

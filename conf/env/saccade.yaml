@@ -4,7 +4,7 @@ B_range: [1.0, 150.0]       # pulse decay rate B, 1/s (eq. 3)
 D_range_deg: [-30.0, 30.0]  # final motor angle D, deg (eq. 5)
 k_range: [1.0, 25.0]        # integrator gain k, 1/s (eq. 2)
 goal_range_deg: 40.0        # goal yaw and pitch uniform in +-this, deg
-min_amplitude_deg: 3.0      # goals 3-60 deg from the start (REFERENCE.md)
+min_amplitude_deg: 3.0      # goals 3-60 deg from the start (docs/reference/human.md)
 max_amplitude_deg: 60.0
 reset_limit_deg: 40.0       # back to primary when the eye leaves +-40 deg
 motor_reset_limit_deg: 45.0 # ... or a motor ends beyond +-45 deg (keeps the state bounded)

@@ -1,6 +1,6 @@
 # @package _global_
-# The six-cable eye of the paper's future work (models/eye6/, EYE6.md): one motor per cable,
-# IR MR SR LR IO SO; no antagonist pairs built in. `make train ARGS="plant=eye6"`.
+# The six-cable eye of the paper's future work (models/eye6/, docs/reference/eye6.md): one
+# motor per cable, IR MR SR LR IO SO; no antagonist pairs built in. `make train ARGS="plant=eye6"`.
 # Only env keys (and the train keys below) differ from eye3 (the reward presets,
 # conf/reward, stay the paper's weights):
 env:

@@ -1,4 +1,4 @@
-# The paper's weights (eq. 7), with the unit of the cost each multiplies (PLANT.md).
+# The paper's weights (eq. 7), with the unit of the cost each multiplies (docs/reference/plant.md).
 lambda_a: 100.0   # accuracy, per rad^2 (squared yaw/pitch error)
 lambda_e: 1.0e-6  # energy, per deg^2/s (integrated squared motor velocity)
 lambda_d: 1.0     # duration, dimensionless (1 - 1/(1 + beta t_d))

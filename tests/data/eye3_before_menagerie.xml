@@ -1,6 +1,6 @@
 <!--
   eye3: the 3-motor biomimetic eye of John, Aleluia, Van Opstal & Bernardino (2021),
-  the plant of the eyesim saccade task. Figures: ../shared/design/PLANT.md; see models/README.md.
+  the plant of the eyesim saccade task. Figures: docs/reference/plant.md; see models/README.md.
 
   Frame: head-fixed Listing frame, x forward (primary line of sight), y left, z up, eye centre at
   the origin. SI units (m, kg, s, rad). Gravity off.
