@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+SELF = Path(__file__).resolve().relative_to(ROOT).as_posix()
 
 # "../" not preceded by a dot or a word character ("...", "a../" are not paths), followed by
 # the rest of the path
@@ -74,6 +75,8 @@ def test_no_tracked_file_refers_outside_the_repository():
     known = set(files)
     bad = []
     for rel in files:
+        if rel == SELF:
+            continue  # its examples are the patterns; the next test checks the check on them
         path = ROOT / rel
         if not path.is_file():
             continue  # deleted in the work tree, not yet in git
@@ -97,7 +100,7 @@ def test_the_check_sees_each_kind_of_outside_reference():
            "beyond ../../../x": ("models/eye3/README.md", "../../../x"),
            "log in /work/main/x.log": ("README.md", "/work/main"),
            "/home/alice/eyesim": ("README.md", "/home/alice"),
-           r"C:\Users\bob": ("README.md", "C:\\Users\\"),
+           "C:\\Users\\bob": ("README.md", "C:\\Users\\"),
            "as REFERENCE.md says": ("eyesim/plant.py", "REFERENCE.md")}
     for text, (rel, ref) in bad.items():
         assert offences(text, rel, files) == [f"1: {ref}"], text
