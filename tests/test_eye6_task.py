@@ -54,7 +54,9 @@ def test_check_env_passes_and_the_vector_env_equals_the_single_env(env):
         for step, a in enumerate(acts):
             if step:
                 single.reset()
-            assert single.step(a[i])[1] == rewards[step][i]
+            # a batch of 1 against a batch of 2: numpy's vectorised loops may round a row by its
+            # place in the batch in the last ulp; 1e-12 relative is thousands of ulp
+            assert single.step(a[i])[1] == pytest.approx(rewards[step][i], rel=1e-12, abs=1e-12)
 
 
 def test_force_term_is_the_tension_change_from_primary(env):

@@ -379,6 +379,8 @@ def test_rollout_tensions_on_first_use_are_the_string_law_of_the_lengths(rollout
     assert "tension" not in traj.__dict__  # neither computed the whole array
     expected = K * np.maximum(traj.length - L0, 0.0)
     np.testing.assert_allclose(traj.tension, expected, rtol=1e-12, atol=1e-12)
+    # exact: the same law on a slice of the same lengths; -, * and max are correctly rounded,
+    # so no vectorised loop can round them differently
     np.testing.assert_array_equal(final, traj.tension[:, -1])
     np.testing.assert_array_equal(slack, traj.tension <= 0.0)
     # a law under which string 0 is slack at some samples and taut at others

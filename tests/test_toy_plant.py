@@ -106,7 +106,9 @@ def test_toy_env_passes_check_env_and_the_vector_env_equals_it(toy_path):
             if step:
                 single.reset()  # the next episode: a new goal from the same chain's RNG
             _, r, *_ = single.step(a[i])
-            assert r == rewards_v[step][i]
+            # a batch of 1 against a batch of 3: numpy's vectorised loops may round a row by its
+            # place in the batch in the last ulp; 1e-12 relative is thousands of ulp
+            assert r == pytest.approx(rewards_v[step][i], rel=1e-12, abs=1e-12)
     assert venv.batch.goal_deg[:, 0].tolist() == [0.0, 0.0, 0.0]  # the injected sampler's
 
 
