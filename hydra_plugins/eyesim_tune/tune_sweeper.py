@@ -14,21 +14,39 @@ from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
 from agents.sweep_checks import NTHREAD_KEY
-from agents.tune import SearchSpaceError, _parse, check_search_space, write_table
+from agents.tune import TRIAL_FILE, SearchSpaceError, _parse, check_search_space, write_table
 
 log = logging.getLogger(__name__)
+
+
+def finished_score(trial_dir: Path) -> float | None:
+    """The score a trial's job wrote (``trial.json``) before the search was interrupted, or
+    None when it did not finish."""
+    import json
+    import math
+
+    try:
+        score = json.loads((trial_dir / TRIAL_FILE).read_text())["score"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(score) if isinstance(score, (int, float)) and math.isfinite(score) else None
 
 
 class TuneSweeper(OptunaSweeper):
     """``OptunaSweeper`` with checks, resume, a baseline trial and the table (module doc).
 
     ``baseline``: ``{key: value}`` enqueued as the first trial of a new study (null: none);
-    the other arguments are the plugin's (``hydra/sweeper/optuna``).
+    ``validate``: the dotted name of the function that checks a trial's composed config
+    (raises ``ConfigError``; ``make fit`` has its own section); ``objective``: what a trial's
+    score is, for the table; the other arguments are the plugin's (``hydra/sweeper/optuna``).
     """
 
-    def __init__(self, baseline: Any = None, **kwargs: Any) -> None:
+    def __init__(self, baseline: Any = None, validate: str = "agents.train.build_configs",
+                 objective: str | None = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.baseline = dict(baseline) if baseline else {}
+        self.validate = validate
+        self.objective = objective
 
     def setup(self, *, hydra_context, task_function, config: DictConfig) -> None:
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
@@ -64,6 +82,14 @@ class TuneSweeper(OptunaSweeper):
         study.set_user_attr("setup", setup)
         for t in trials:  # left running by an interrupted search
             if t.state == optuna.trial.TrialState.RUNNING:
+                score = finished_score(sweep_dir / str(t.number))
+                if score is not None:  # the job ended, the sweeper was killed before its tell
+                    study._storage.set_trial_values(t._trial_id, [score])
+                    study._storage.set_trial_state(t._trial_id,
+                                                   optuna.trial.TrialState.COMPLETE)
+                    log.warning(f"trial {t.number} had finished before the interruption: "
+                                f"its score {score:.4g} recorded")
+                    continue
                 study._storage.set_trial_user_attr(t._trial_id, "failure", "interrupted")
                 study._storage.set_trial_state(t._trial_id, optuna.trial.TrialState.FAIL)
                 log.warning(f"trial {t.number} was interrupted: recorded as failed")
@@ -88,21 +114,25 @@ class TuneSweeper(OptunaSweeper):
             return super().sweep(arguments)
         finally:
             try:
-                path = write_table(sweep_dir, impl.study_name, impl.storage)
+                path = write_table(sweep_dir, impl.study_name, impl.storage,
+                                   objective=self.objective)
                 print(f"tuning table: {path}")
             except Exception as exc:  # never hide the search's own outcome
                 print(f"tuning table not written: {type(exc).__name__}: {exc}", file=sys.stderr)
 
     def _check_configs(self, fixed: list[str], checks: list[tuple[str, list[str]]]) -> None:
         """Compose and validate the config at each searched extreme (one key at a time)."""
+        from hydra.utils import get_method
+
         from agents.sweep_checks import check_job
 
         loader = self._hydra_context.config_loader
-        problem = check_job(loader, self._config, fixed)
+        validate = get_method(self.validate)
+        problem = check_job(loader, self._config, fixed, validate=validate)
         if problem:
             raise SearchSpaceError(f"the fixed overrides {fixed}: {problem}")
         for _, settings in checks:
             for setting in settings:
-                problem = check_job(loader, self._config, [*fixed, setting])
+                problem = check_job(loader, self._config, [*fixed, setting], validate=validate)
                 if problem:
                     raise SearchSpaceError(f"search space: {setting}: {problem}")
