@@ -1,9 +1,9 @@
 """The saccade environments (eyesim/env.py) against independent computations and the Gymnasium API.
 
-Expected figures are typed in from PLANT.md / REFERENCE.md (static gain r_z ~ 1.46 u_H,
-horizontal 1/T ~ 17.7 1/s, +-40 deg reset, goals 3-60 deg away, action bounds B 1-150 1/s,
-D +-30 deg, k 1-25 1/s, state order L, H, R) or computed here (settling time and overshoot by an
-inline rule on scipy rotation vectors, a step-only command simulated directly).
+Expected figures are typed in from docs/reference/plant.md and human.md (static gain
+r_z ~ 1.46 u_H, horizontal 1/T ~ 17.7 1/s, +-40 deg reset, goals 3-60 deg away, action bounds
+B 1-150 1/s, D +-30 deg, k 1-25 1/s, state order L, H, R) or computed here (settling time and
+overshoot by an inline rule on scipy rotation vectors, a step-only command simulated directly).
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ METRIC_KEYS = (
 # State (eq. 1): rotvec/40, motors (L, H, R)/30, goal/40; internal motor order is H, R, L.
 ROT_SCALE, MOTOR_SCALE, GOAL_SCALE = 40.0, 30.0, 40.0
 L_H_R_FROM_H_R_L = [2, 0, 1]
-GAIN_H = 1.46  # deg of r_z per deg of u_H (PLANT.md)
-K_H = 17.7  # 1/s, 1/T of the horizontal axis (PLANT.md)
+GAIN_H = 1.46  # deg of r_z per deg of u_H (docs/reference/plant.md)
+K_H = 17.7  # 1/s, 1/T of the horizontal axis (docs/reference/plant.md)
 
 
 def rotvec_deg(quat: np.ndarray) -> np.ndarray:
@@ -85,7 +85,7 @@ def test_matched_pulse_step_beats_the_step_alone():
     u = np.repeat(np.radians(info["D_deg"])[None, None], len(traj.t), axis=1)
     step = env.task.rollout.simulate(u, np.array([[1.0, 0.0, 0.0, 0.0]]), np.zeros((1, 3)))
     t_step, _ = settle_and_overshoot(step.t, step.quat[0])
-    assert 0.13 < t_step < 0.21  # PLANT.md: the motor step alone settles in about 0.17 s
+    assert 0.13 < t_step < 0.21  # docs/reference/plant.md: a motor step alone settles in ~0.17 s
     assert t_pulse < 0.5 * t_step
     assert os_pulse < 1.0
     # the env's own metrics agree with the inline rule
@@ -104,6 +104,7 @@ def test_check_env_passes():
 def test_seed_reproducibility_over_chained_steps():
     envs = [make_env(), make_env()]
     obs = [e.reset(seed=7)[0] for e in envs]
+    # exact: two identical envs repeat the same computation in one process
     np.testing.assert_array_equal(obs[0], obs[1])
     rng = np.random.default_rng(3)
     for _ in range(4):
@@ -156,7 +157,7 @@ def test_chaining_and_return_to_primary():
     np.testing.assert_allclose(obs[3:6] * MOTOR_SCALE, info["final_u_deg"][L_H_R_FROM_H_R_L],
                                atol=1e-4)
     np.testing.assert_allclose(info["final_u_deg"], [10.0, 0.0, 0.0], atol=1e-6)
-    assert 13.0 < info["final_rotvec_deg"][2] < 16.0  # 10 deg of u_H ~ 14.7 deg (PLANT.md)
+    assert 13.0 < info["final_rotvec_deg"][2] < 16.0  # 10 deg of u_H ~ 14.7 deg (plant.md)
     obs, _ = env.reset()
     np.testing.assert_allclose(obs[0:6], _state_of(info), atol=1e-6)
     # the next saccade starts exactly where the last ended (orientation, velocity, motors)
@@ -219,6 +220,7 @@ def test_info_holds_costs_metrics_and_final_state():
     # the reward is eq. 7 with the paper's weights over the reported costs
     expected = -(100 * info["cost_accuracy"] + 1e-6 * info["cost_energy"]
                  + info["cost_duration"] + 2 * info["cost_force"] + info["cost_overshoot"])
+    # a sum of positive terms in another order: a few ulp; 1e-12 is thousands of them
     assert r == pytest.approx(expected, rel=1e-12)
     # accuracy cost (rad^2) from the final orientation and the goal, torsion ignored
     goal = info["goal_deg"]
@@ -347,9 +349,14 @@ def test_unknown_action_scale_is_refused():
         SaccadeConfig(k_scale="sqrt")
 
 
-def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
+def test_row_chunked_numpy_work_equals_one_chunk():
     """nthread=2 splits commands, tensions, metrics and costs into row chunks on threads
-    (BatchRollout.map_rows); every saccade's numbers equal the one-chunk run's exactly."""
+    (BatchRollout.map_rows); every saccade's numbers equal the one-chunk run's.
+
+    Not compared bit for bit: a chunk is a smaller batch, and a BLAS may pick another kernel
+    (another summation order) for another row count. A row that picked up a neighbour's data
+    would be off by far more than the round-off allowed here (1e-12 relative, 1e-12 absolute
+    for numbers near zero: a few hundred ulp of double precision)."""
     out = {}
     for nt in (1, 2):
         task = SaccadeTask(SaccadeConfig(nthread=nt, horizon_s=0.3))
@@ -362,14 +369,13 @@ def test_row_chunked_numpy_work_is_bit_identical_to_one_chunk():
         out[nt] = res
         task.rollout.close()
     a, b = out[1], out[2]
-    np.testing.assert_array_equal(a.reward, b.reward)
-    for key in a.costs:
-        np.testing.assert_array_equal(a.costs[key], b.costs[key])
-    for key in a.metrics:
-        np.testing.assert_array_equal(a.metrics[key], b.metrics[key])
-    np.testing.assert_array_equal(a.trajectory.rotvec, b.trajectory.rotvec)
-    np.testing.assert_array_equal(a.trajectory.tension, b.trajectory.tension)
-    np.testing.assert_array_equal(a.trajectory.u, b.trajectory.u)
+    pairs = [("reward", a.reward, b.reward)]
+    pairs += [(f"costs[{k}]", a.costs[k], b.costs[k]) for k in a.costs]
+    pairs += [(f"metrics[{k}]", a.metrics[k], b.metrics[k]) for k in a.metrics]
+    pairs += [(k, getattr(a.trajectory, k), getattr(b.trajectory, k))
+              for k in ("rotvec", "tension", "u")]
+    for key, x, y in pairs:
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=key)
 
 
 def test_random_restarts_start_chains_settled_at_random_motor_angles():
