@@ -13,8 +13,8 @@ from pathlib import Path
 
 from agents import cli
 from agents.checkpoint import CheckpointError
+from agents.config import ConfigError
 from agents.runs import load_run, reward_preset
-from agents.train import ConfigError
 from eyesim import evaluate, numfmt
 from eyesim.env import SaccadeTask
 

@@ -1,7 +1,7 @@
 """A training run's directory -> its configs and its policies (the one loader of a run).
 
 :func:`load_run` reads ``<run_dir>/checkpoint.pt`` (agent and config), rebuilds the task's
-:class:`~eyesim.env.SaccadeConfig` through :func:`agents.train.build_configs` and returns a
+:class:`~eyesim.env.SaccadeConfig` through :func:`agents.config.build_configs` and returns a
 :class:`Run` whose policies are plain callables ``obs (N, obs_dim) -> action (N, act_dim)``, the
 only thing ``eyesim`` (evaluation, optimiser) needs. Reward presets (``conf/reward``) are read
 here too, so ``eyesim`` never reads the Hydra configs.
@@ -18,8 +18,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from agents.checkpoint import CheckpointError, load_checkpoint
+from agents.config import CONF_DIR, build_configs, load_run_config
 from agents.sac import SAC, Actor, SACConfig
-from agents.train import CONF_DIR, build_configs, load_run_config
 from eyesim.analysis import PAPER_TABLE1
 from eyesim.env import SaccadeConfig, dims
 from eyesim.reward import RewardWeights
@@ -108,7 +108,7 @@ def load_run(run_dir: str | Path, cfg: DictConfig | None = None) -> Run:
     """Load ``run_dir``; ``cfg`` replaces the config stored in the checkpoint.
 
     FileNotFoundError for a missing directory or checkpoint, CheckpointError (one line) for a
-    damaged one, ``agents.train.ConfigError`` for a config that does not validate.
+    damaged one, ``agents.config.ConfigError`` for a config that does not validate.
     """
     run_dir = Path(run_dir)
     if not run_dir.is_dir():

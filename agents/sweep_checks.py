@@ -1,11 +1,11 @@
 """Hydra callback of `python -m agents.train` (conf/config.yaml, hydra.callbacks).
 
-* A single run (``on_run_start``): :func:`agents.train.preflight` before Hydra creates the run
+* A single run (``on_run_start``): :func:`agents.config.preflight` before Hydra creates the run
   directory and writes ``.hydra/`` into it; a bad value, an unusable checkpoint or a resume that
   would change the run stops with one line and exit status 2, the run directory as it was.
 
 * Before any job starts (``on_multirun_start``): expands the sweep into its jobs, composes each
-  job's config and validates it with :func:`agents.train.build_configs` (and, with
+  job's config and validates it with :func:`agents.config.build_configs` (and, with
   ``resume=true``, that its checkpoint exists). A bad job (unknown preset, negative weight,
   unknown key added with ``+``) stops the whole sweep with exit status 2 and a message naming
   the key and the jobs; nothing is launched. Hydra itself already refuses an unknown key
@@ -68,7 +68,7 @@ def _name_max(path: Path, default: int = 255) -> int:
 
 def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -> str | None:
     """Compose job number ``num`` like the launcher will and validate it; the problem, or None."""
-    from agents.train import ConfigError, build_configs
+    from agents.config import ConfigError, build_configs
 
     try:
         cfg = config_loader.load_sweep_config(config, list(job))
@@ -89,7 +89,7 @@ def check_job(config_loader, config: DictConfig, job: list[str], num: int = 0) -
                 "shorter overrides, or hydra.sweep.subdir='${hydra.job.num}'")
     if cfg.get("resume"):
         from agents.checkpoint import CheckpointError, load_checkpoint
-        from agents.train import check_resume
+        from agents.config import check_resume
 
         ckpt = job_dir / "checkpoint.pt"
         if not ckpt.is_file():
@@ -148,7 +148,7 @@ class SweepChecks(Callback):
     # ------------------------------------------------------------------------ single run
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         from agents.checkpoint import CheckpointError
-        from agents.train import ConfigError, preflight
+        from agents.config import ConfigError, preflight
 
         try:
             preflight(config, Path(str(config.hydra.run.dir)))

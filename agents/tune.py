@@ -39,8 +39,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from agents import cli
+from agents.config import CONF_DIR
 from agents.sweep_checks import SweepChecks
-from agents.train import CONF_DIR
 from eyesim import numfmt
 
 log = logging.getLogger(__name__)
