@@ -9,9 +9,9 @@
   bytes, parts missing) into one :class:`CheckpointError` line naming the file, what is wrong and
   whether the previous checkpoint is intact.
 * :func:`resume_changes`: a resumed run must stay the run it was. Only these may differ from the
-  checkpoint's config (:data:`ALLOWED_ON_RESUME`): ``resume``, ``train.episodes`` (the budget),
-  ``train.progress``, ``train.torch_threads``, ``env.nthread``, and everything under ``eval.``
-  and ``record.``. Any other difference is refused before training.
+  checkpoint's config (:data:`ALLOWED_ON_RESUME`): ``resume``, ``overwrite``, ``train.episodes``
+  (the budget), ``train.progress``, ``train.torch_threads``, ``env.nthread``, and everything
+  under ``eval.`` and ``record.``. Any other difference is refused before training.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import torch
 from eyesim.atomic import write_atomic
 
 #: Config keys (or sections, as prefixes) that may differ between a run and its resume.
-ALLOWED_ON_RESUME = ("resume", "train.episodes", "train.progress", "train.torch_threads",
-                     "env.nthread", "eval", "record")
+ALLOWED_ON_RESUME = ("resume", "overwrite", "train.episodes", "train.progress",
+                     "train.torch_threads", "env.nthread", "eval", "record")
 #: What a training checkpoint holds (agents.train).
 TRAIN_PARTS = ("agent", "buffer", "chains", "explore", "obs", "state", "config")
 _ABSENT = object()
@@ -141,4 +141,5 @@ def format_changes(changes: list[tuple[str, Any, Any]]) -> str:
 
 
 def allowed_summary() -> str:
-    return ", ".join(a if "." in a or a == "resume" else f"{a}.*" for a in ALLOWED_ON_RESUME)
+    return ", ".join(a if "." in a or a in ("resume", "overwrite") else f"{a}.*"
+                     for a in ALLOWED_ON_RESUME)

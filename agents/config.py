@@ -18,6 +18,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from agents import rundir
 from agents.checkpoint import (
     ADDED_KEYS,
     allowed_summary,
@@ -68,7 +69,7 @@ class ConfigError(ValueError):
 
 
 # ------------------------------------------------------------------------- configuration
-TOP_KEYS = {"agent", "env", "reward", "train", "eval", "record", "seed", "resume"}
+TOP_KEYS = {"agent", "env", "reward", "train", "eval", "record", "seed", "resume", "overwrite"}
 EVAL_KEYS = {"enabled": bool, "n_chained": int, "n_mild": int, "seed": int}
 RECORD_KEYS = {"enabled": bool, "every": int, "max_saccades": int, "live": None,
                "live_port": int, "live_web_port": int}  # live: checked by eyesim.live
@@ -144,6 +145,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     _check_keys("top-level", [k for k in cfg if k != "hydra"], TOP_KEYS)
     seed = _integer(cfg.get("seed"), "seed", 0)
     _flag(cfg.get("resume"), "resume")
+    if _flag(cfg.get("overwrite", False), "overwrite") and cfg.get("resume"):
+        raise ConfigError("resume=true continues the run in the directory, overwrite=true "
+                          "replaces it: give one of them")
     weights = _plain(cfg.get("reward"))
     _check_keys("reward", weights, {f.name for f in fields(RewardWeights)})
     _check_types("reward", weights, RewardWeights)
@@ -240,11 +244,19 @@ def preflight(cfg: DictConfig, run_dir: str | Path):
     """Every check before training: config values, the resume, the run directory, recordings.
 
     Returns ``(env config, SAC config, train dict, checkpoint or None)``. Nothing in ``run_dir``
-    is written but the directory itself (and a scratch file where recordings go).
+    is written but the directory itself (and a scratch file where recordings go). A fresh run
+    refuses a directory that holds another run's results (unless ``overwrite=true``), and every
+    run one whose lock another live process holds (:mod:`agents.rundir`).
     """
     run_dir = Path(run_dir)
     env_cfg, sac_cfg, tr = build_configs(cfg)
     ck = None
+    try:
+        rundir.RunLock.check(run_dir)
+        if not cfg.resume:
+            rundir.check_fresh(run_dir, overwrite=bool(cfg.get("overwrite", False)))
+    except rundir.RunDirError as exc:
+        raise ConfigError(str(exc)) from None
     if cfg.resume:
         ckpt_path = run_dir / "checkpoint.pt"
         if not ckpt_path.is_file():

@@ -14,6 +14,7 @@ from pathlib import Path
 from agents import cli
 from agents.checkpoint import CheckpointError
 from agents.config import ConfigError
+from agents.rundir import RunDirError, RunLock
 from agents.runs import load_run, reward_preset
 from eyesim import evaluate, numfmt
 from eyesim.env import SaccadeTask
@@ -37,6 +38,11 @@ def evaluate_run(
     recorded chain (at the checkpoint's episode). Returns the content of ``table1.json``.
     """
     run = load_run(run_dir, cfg)
+    with RunLock(run.run_dir, "evaluation"):  # RunLocked while another process uses it
+        return _evaluate(run, n_chained, n_mild, seed, record, recorder)
+
+
+def _evaluate(run, n_chained, n_mild, seed, record, recorder) -> dict:
     cfg, run_dir = run.cfg, run.run_dir
     ev = cfg.get("eval") or {}
     rec = cfg.get("record") or {}
@@ -86,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     run_dir = Path(args.pop("run_dir"))
     try:
         out = evaluate_run(run_dir, **args)
-    except (FileNotFoundError, CheckpointError, ConfigError) as exc:
+    except (FileNotFoundError, CheckpointError, ConfigError, RunDirError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"evaluation written to {run_dir.resolve()}:")

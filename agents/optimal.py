@@ -14,6 +14,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from agents import cli
+from agents.rundir import RunLock
 from agents.runs import load_run
 from eyesim import optimal as opt
 from eyesim.env import SaccadeTask
@@ -37,6 +38,11 @@ def run(cfg: OptimalConfig) -> dict:
         raise ValueError("run_dir=PATH is required")
     run_dir = Path(cfg.run_dir)
     env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
+    with RunLock(run_dir, "optimum"):  # RunLocked while another process uses the directory
+        return _run(cfg, run_dir, env_cfg, policy, untrained, run_cfg)
+
+
+def _run(cfg: OptimalConfig, run_dir: Path, env_cfg, policy, untrained, run_cfg) -> dict:
     train_horizon = env_cfg.horizon_s
     env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s if cfg.horizon_s > 0
                       else round(cfg.horizon_factor * train_horizon, 9),

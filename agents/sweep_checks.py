@@ -149,12 +149,22 @@ class SweepChecks(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         from agents.checkpoint import CheckpointError
         from agents.config import ConfigError, preflight
+        from agents.rundir import RunLock, RunLocked
 
+        run_dir = Path(str(config.hydra.run.dir))
         try:
-            preflight(config, Path(str(config.hydra.run.dir)))
-        except (ConfigError, CheckpointError) as exc:
+            preflight(config, run_dir)
+            # held from here (before Hydra writes .hydra/) to the end of this process
+            self._lock = RunLock(run_dir, "training").acquire()
+        except (ConfigError, CheckpointError, RunLocked) as exc:
             print(f"error: {exc}", file=sys.stderr)
             raise SystemExit(2) from None
+
+    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.release()
+            self._lock = None
 
     # ----------------------------------------------------------------- multirun, master
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:

@@ -50,6 +50,7 @@ from agents.config import (  # noqa: F401 (the config's names, as before the spl
     load_run_config,
     preflight,
 )
+from agents.rundir import RunLock, clear_results
 from agents.sac import SAC, NonFiniteLossError, ReplayBuffer
 from eyesim import testsets
 from eyesim.atomic import write_atomic
@@ -126,9 +127,18 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
     is closed: :func:`run` puts the final evaluation there, so its chain is recorded too.
     ``on_eval(agent, task, row)``, if given, is called at every evaluation (after the row is
     made, before it is written) and may add columns to the row (e.g. a benchmark's own).
+    The run holds ``run_dir/run.lock`` throughout (:class:`agents.rundir.RunLock`).
     """
     run_dir = Path(run_dir)
-    env_cfg, sac_cfg, tr, ck = preflight(cfg, run_dir)  # nothing is written before this passes
+    checked = preflight(cfg, run_dir)  # nothing is written before this passes
+    with RunLock(run_dir, "training"):
+        if not cfg.resume and cfg.get("overwrite", False):
+            clear_results(run_dir)  # the run before: nothing of it mixes with this one
+        return _train(cfg, run_dir, *checked, final=final, on_eval=on_eval)
+
+
+def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final=None,
+           on_eval=None) -> dict:
     ckpt_path = run_dir / "checkpoint.pt"
     torch.set_num_threads(int(tr["torch_threads"]))
     seed = int(cfg.seed)

@@ -140,12 +140,14 @@ def main(cfg: DictConfig) -> float:
     """One trial: train, evaluate, return the human-likeness score (to be minimised)."""
     from hydra.core.hydra_config import HydraConfig
 
+    from agents.rundir import RunLock
     from agents.train import train
 
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
-    train(cfg, run_dir)  # raises on a bad config: the trial fails, the search goes on
-    out = evaluate_trial(cfg, run_dir)
+    with RunLock(run_dir, "tuning trial"):
+        train(cfg, run_dir)  # raises on a bad config: the trial fails, the search goes on
+        out = evaluate_trial(cfg, run_dir)
     score = float(out["score"])
     (run_dir / TRIAL_FILE).write_text(json.dumps({
         "overrides": list(hc.overrides.task), "score": score,

@@ -11,6 +11,7 @@ defaults:
 
 seed: 0                 # seeds the env chains, the agent and the test sets' policy noise
 resume: false           # continue from <run_dir>/checkpoint.pt (set hydra.run.dir to the run)
+overwrite: false        # a fresh run may replace the results of another run in its directory
 
 train:
   episodes: 30000       # training budget, saccades (one saccade = one episode; whole batches)
@@ -61,7 +62,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume]
+        exclude_keys: [resume, overwrite]
   callbacks:
     sweep_checks:         # --multirun only: validate every job first, write ablation.md at the end
       _target_: agents.sweep_checks.SweepChecks
