@@ -316,7 +316,7 @@ def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final
             final(recorder)
     finally:
         if recorder is not None:
-            recorder.close()
+            _close_recorder(recorder)
     return summary
 
 
@@ -401,6 +401,20 @@ def _open_recorder(cfg: DictConfig, run_dir: Path, model=None):
     return recording.Recorder(path, model=model, app_id="eyesim-training",
                               blueprint="training",
                               sinks=target.sinks if target is not None else ())
+
+
+def _close_recorder(recorder) -> None:
+    """Close the training recording; a live viewer that went away during the run costs one
+    warning line, not the run (the SDK flushes the file sink all the same)."""
+    try:
+        recorder.close()
+    except RuntimeError as exc:  # the gRPC sink's flush: "gRPC connection severed", ...
+        if "grpc" not in str(exc).lower():
+            raise
+        recorder.rec.disconnect()  # finishes the file sink
+        first = (str(exc).splitlines() or [""])[0]
+        print(f"warning: the live viewer went away during training ({first}); the run's "
+              f"files are complete", file=sys.stderr)
 
 
 def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg) -> None:

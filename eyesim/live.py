@@ -10,13 +10,18 @@
 * a viewer's address, ``rerun+http://HOST:PORT/proxy`` (``HOST:PORT`` or ``PORT`` are short
   for it): stream to a viewer or ``rerun --serve-grpc`` already running (``rr.GrpcSink``).
 
-:func:`open_sinks` checks the target first (a TCP connection to the viewer, or that the ports
-to serve on are free) and raises :class:`LiveTargetError` naming the address, so a run stops
-before training rather than stream into nothing.
+:func:`open_sinks` checks the target first and raises :class:`LiveTargetError` naming the
+address, so a run stops before training rather than stream into nothing: a viewer to connect to
+(or one ``spawn`` finds already listening) must open a TCP connection and then pass
+:func:`handshake`, a first flush of the Rerun SDK's gRPC sink that must succeed (a port that
+answers but is no Rerun gRPC server, e.g. the web viewer's 9090 or a plain HTTP server, fails
+it); for ``serve``, the ports must be free. A viewer that goes away *during* a run is the
+caller's to survive (``agents.train`` warns in one line and finishes its files).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import subprocess
@@ -92,6 +97,39 @@ def reachable(url: str, timeout_s: float = 2.0) -> str | None:
         return exc.strerror or str(exc)
 
 
+#: Application id of the handshake's recording: an empty recording of this name appears in the
+#: viewer beside the run's (a reader of a file saved by ``rerun --save`` should skip it).
+PROBE_APP_ID = "eyesim-live-check"
+#: The handshake, run in a fresh interpreter so that the SDK's own log lines (``RUST_LOG=off``)
+#: and a throwaway recording stream stay out of the run's process.
+_PROBE = """
+import sys
+import rerun as rr
+rec = rr.RecordingStream(sys.argv[3], make_default=False, make_thread_default=False)
+rec.set_sinks(rr.GrpcSink(sys.argv[1]))
+try:
+    rec.flush(timeout_sec=float(sys.argv[2]))
+    rec.disconnect()
+except Exception as exc:
+    print(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, file=sys.stderr)
+    raise SystemExit(1)
+"""
+
+
+def handshake(url: str, timeout_s: float = 5.0) -> str | None:
+    """``None`` if a Rerun gRPC server at ``url`` accepts the SDK's first flush, else why not."""
+    env = {**os.environ, "RUST_LOG": "off"}
+    try:
+        argv = [sys.executable, "-c", _PROBE, url, str(float(timeout_s)), PROBE_APP_ID]
+        proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=timeout_s + 30)
+    except subprocess.TimeoutExpired:
+        return f"no answer to the Rerun SDK within {timeout_s:g} s"
+    if proc.returncode == 0:
+        return None
+    lines = proc.stderr.strip().splitlines()
+    return lines[-1] if lines else f"the check exited with status {proc.returncode}"
+
+
 def _port_free(port: int) -> str | None:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -128,6 +166,12 @@ def open_sinks(value, *, port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_P
             raise LiveTargetError(
                 f"record.live: no Rerun viewer reachable at {url} ({why}); start one there "
                 f"(`rerun`, or `rerun --serve-web` for a browser) or set record.live=false")
+        why = handshake(url, timeout_s)
+        if why is not None:
+            raise LiveTargetError(
+                f"record.live: {url} answers but is not a Rerun viewer's gRPC server ({why}); "
+                f"the viewer's gRPC port is {DEFAULT_PORT} by default (9090 is the web "
+                f"viewer's page), or set record.live=false")
         return LiveTarget(mode, url, sinks=[rr.GrpcSink(url)],
                           message=f"streaming live to the Rerun viewer at {url}")
     if mode == "spawn":
@@ -147,6 +191,11 @@ def open_sinks(value, *, port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_P
                         f"record.live=spawn: the viewer did not come up at {url} within "
                         f"{timeout_s:g} s (no display? use record.live=serve and a browser)")
                 time.sleep(0.2)
+        why = handshake(url, timeout_s)
+        if why is not None:
+            raise LiveTargetError(
+                f"record.live=spawn: port {port} answers but is not a Rerun viewer's gRPC "
+                f"server ({why}); choose another record.live_port")
         return LiveTarget(mode, url, sinks=[rr.GrpcSink(url)],
                           message=f"streaming live to the Rerun viewer at {url}")
     # serve: a gRPC server in this process and a web viewer that connects to it
@@ -165,4 +214,5 @@ def open_sinks(value, *, port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_P
                               f"(gRPC {url})")
 
 
-__all__ = ["LiveTarget", "LiveTargetError", "grpc_url", "open_sinks", "parse", "reachable"]
+__all__ = ["LiveTarget", "LiveTargetError", "grpc_url", "handshake", "open_sinks", "parse",
+           "reachable"]

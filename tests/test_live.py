@@ -75,7 +75,9 @@ def read(path):
     out = defaultdict(list)
     with warnings.catch_warnings():  # a streamed file has no footer
         warnings.simplefilter("ignore")
-        for chunk in RrdReader(path).stream():
+        reader = RrdReader(path)  # the run's recording, not the live check's empty one
+        stores = [s for s in reader.recordings() if s.application_id != live.PROBE_APP_ID]
+        for chunk in reader.stream(store=stores[0] if stores else None):
             if not chunk.is_static:
                 out[chunk.entity_path].append(chunk.to_record_batch())
     return out
@@ -157,3 +159,63 @@ def test_live_stream_matches_training_rrd_and_metrics(tmp_path, sink):
     final = [rb for rb in local["/plots/rotation/final_chain/r_y"]]
     assert {e for rb in final for e in rb.column("episode").to_pylist()} == {256}
     assert (run_dir / "saccades.rrd").is_file()
+
+
+# ------------------------------------------------------- issue 27 item 3: a real handshake
+@pytest.fixture
+def http_port():
+    """A port that answers TCP but is a plain HTTP server, not a Rerun gRPC server."""
+    import http.server
+    import threading
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    try:
+        yield srv.server_address[1]
+    finally:
+        srv.shutdown()
+
+
+def test_a_port_that_answers_but_is_no_rerun_viewer_stops_before_training(tmp_path, http_port):
+    # the defect: only a TCP connection was opened, so this trained to the end and failed in
+    # recorder.close() with a traceback (exit 1)
+    url = live.grpc_url("127.0.0.1", http_port)
+    assert live.reachable(url) is None  # the TCP check alone passes
+    assert live.handshake(url, timeout_s=5.0) is not None
+    cfg = make_cfg([*TINY, f"record.live='{url}'"])
+    with pytest.raises(train_mod.ConfigError, match=f"127.0.0.1:{http_port}.*not a Rerun"):
+        train_mod.train(cfg, tmp_path)
+    assert not (tmp_path / "checkpoint.pt").exists()
+    assert not (tmp_path / "metrics.csv").exists()
+
+
+def test_handshake_passes_with_a_rerun_viewer(sink):
+    url, _, _ = sink
+    assert live.handshake(url, timeout_s=10.0) is None
+
+
+def test_a_viewer_that_goes_away_during_training_does_not_fail_the_run(tmp_path, sink, capsys):
+    url, _, proc = sink
+    run_dir = tmp_path / "run"
+    cfg = make_cfg([*TINY, f"record.live='{url}'"])
+
+    def kill_viewer(agent, task, row):  # after the first evaluation (episode 0)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+
+    summary = train_mod.train(cfg, run_dir, on_eval=kill_viewer)
+    assert summary["episodes"] == 256
+    err = capsys.readouterr().err
+    assert "warning: the live viewer went away" in err
+    # training.rrd is complete: every learning-curve row of metrics.csv is in it
+    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    ep, _ = curve(read(run_dir / "training.rrd"), "reward")
+    assert list(ep) == [int(r["episodes"]) for r in rows] == [0, 128, 256]
+    verify = subprocess.run([rerun_binary(), "rrd", "verify", str(run_dir / "training.rrd")],
+                            capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr[-500:]
