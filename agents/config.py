@@ -125,12 +125,20 @@ def _check_types(section: str, given: dict, cls) -> None:
             raise ConfigError(f"{section}.{key} must be a string, got {value!r}")
 
 
+#: The smallest value of each count of the eval and record sections.
+MINIMUMS = {"eval.n_chained": 1, "eval.n_mild": 0, "eval.seed": 0, "record.every": 1,
+            "record.max_saccades": 0, "record.live_port": 1, "record.live_web_port": 1}
+
+
 def _check_section(section: str, given: dict, kinds: dict) -> None:
     _check_keys(section, given, kinds)
     for key, kind in kinds.items():
         if key in given and kind is not None:
-            check = _flag if kind is bool else _integer
-            check(given[key], f"{section}.{key}")
+            name = f"{section}.{key}"
+            if kind is bool:
+                _flag(given[key], name)
+            else:
+                _integer(given[key], name, MINIMUMS.get(name))
 
 
 def _env_message(exc: Exception) -> str:
@@ -177,6 +185,12 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
         train[key] = _integer(train[key], f"train.{key}", 1)
     for key in ("random_episodes", "learning_starts"):
         train[key] = _integer(train[key], f"train.{key}", 0)
+        if train["episodes"] < train[key]:  # the run would end before the policy acts/learns
+            raise ConfigError(
+                f"train.episodes ({train['episodes']}) is below train.{key} ({train[key]}): "
+                f"the run would end before the policy " + (
+                    "ever acts" if key == "random_episodes" else "learns anything")
+                + f"; raise the budget or lower train.{key}")
     for key, value in ADDED_KEYS.items():  # a config written before the key existed
         if key.startswith("train."):
             train.setdefault(key.removeprefix("train."), value)

@@ -37,6 +37,11 @@ def evaluate_run(
     ``cfg.record.enabled``. ``recorder``: an open training recording that also gets the
     recorded chain (at the checkpoint's episode). Returns the content of ``table1.json``.
     """
+    for name, value, least in (("n_chained", n_chained, 1), ("n_mild", n_mild, 0),
+                               ("seed", seed, 0)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                  or value < least):
+            raise ConfigError(f"{name} must be an integer >= {least}, got {value!r}")
     run = load_run(run_dir, cfg)
     with RunLock(run.run_dir, "evaluation"):  # RunLocked while another process uses it
         return _evaluate(run, n_chained, n_mild, seed, record, recorder)

@@ -32,10 +32,23 @@ def load_policies(run_dir: str | Path):
     return run.env_config, run.policy(), run.untrained_policy(), run.cfg
 
 
+def check_counts(cfg: OptimalConfig) -> None:
+    """ValueError naming a count of ``cfg`` out of range (before any CMA-ES is run)."""
+    least = {"n_chained": 0, "chain_seed": -1, "cma.budget": 1, "cma.restarts": 0,
+             "cma.seed": 0}
+    for key, minimum in least.items():
+        value = getattr(cfg.cma, key[4:]) if key.startswith("cma.") else getattr(cfg, key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{key} must be an integer >= {minimum}, got {value!r}")
+    if cfg.n_chained == 0 and not cfg.fig_goals:
+        raise ValueError("n_chained=0 with fig_goals=false leaves no saccade to optimise")
+
+
 def run(cfg: OptimalConfig) -> dict:
     """Everything of the CLI; returns the JSON document that was written."""
     if not cfg.run_dir:
         raise ValueError("run_dir=PATH is required")
+    check_counts(cfg)
     run_dir = Path(cfg.run_dir)
     env_cfg, policy, untrained, run_cfg = load_policies(run_dir)
     with RunLock(run_dir, "optimum"):  # RunLocked while another process uses the directory
@@ -78,7 +91,9 @@ USAGE = ("usage: python -m agents.optimal run_dir=PATH [key=value ...] (the fiel
 def parse_args(argv: list[str]) -> OptimalConfig:
     """``key=value`` arguments (dotted for ``cma.*``) over :class:`OptimalConfig`'s defaults;
     :class:`agents.cli.UsageError` for a bad argument, ValueError for a bad setting."""
-    return cli.parse_dataclass(argv, OptimalConfig, required=("run_dir",))
+    cfg = cli.parse_dataclass(argv, OptimalConfig, required=("run_dir",))
+    check_counts(cfg)
+    return cfg
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -54,6 +54,18 @@ class SearchSpaceError(ValueError):
     """A bad search space, found before any trial runs."""
 
 
+def check_counts(n_trials, n_jobs, max_failure_rate) -> None:
+    """SearchSpaceError naming ``hydra.sweeper.n_trials`` (>= 1), ``n_jobs`` (>= 1) or
+    ``max_failure_rate`` (in [0, 1]) when out of range."""
+    for key, value in (("n_trials", n_trials), ("n_jobs", n_jobs)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise SearchSpaceError(f"hydra.sweeper.{key} must be an integer >= 1, got {value!r}")
+    if isinstance(max_failure_rate, bool) or not isinstance(max_failure_rate, (int, float)) \
+            or not 0.0 <= max_failure_rate <= 1.0:
+        raise SearchSpaceError(f"hydra.sweeper.max_failure_rate must be in [0, 1], got "
+                               f"{max_failure_rate!r}")
+
+
 # ------------------------------------------------------------------------ search space
 def _numbers(override) -> list[tuple[str, Any]]:
     """(what, value) of every number bounding a sweep override (interval, range, choice)."""

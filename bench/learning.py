@@ -59,6 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench import count, positive
 from eyesim import analysis, numfmt, optimal, testsets
 from eyesim.env import SaccadeBatch, SaccadeConfig, SaccadeTask, equilibrium_quat
 
@@ -297,11 +298,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="default,paper")
     ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--n-random", type=int, default=24)
-    ap.add_argument("--budget", type=int, default=1500, help="CMA-ES evaluations per saccade")
-    ap.add_argument("--searches", type=int, default=3,
+    ap.add_argument("--n-random", type=count(0), default=24)
+    ap.add_argument("--budget", type=count(1), default=1500, help="CMA-ES evaluations per saccade")
+    ap.add_argument("--searches", type=count(1), default=3,
                     help="CMA-ES searches per saccade; the optimum is the best of them")
-    ap.add_argument("--horizon", type=float, default=2.0 * SaccadeConfig.horizon_s,
+    ap.add_argument("--horizon", type=positive, default=2.0 * SaccadeConfig.horizon_s,
                     help="horizon (s) at which the optimum is searched and the gap scored "
                          "(default twice training's, as make optimal: no optimum whose eye is "
                          "still moving; 0.8 for training's own)")

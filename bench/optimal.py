@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from bench import count
 from eyesim import optimal, testsets
 from eyesim.env import SaccadeConfig, SaccadeTask
 
@@ -40,13 +41,13 @@ class _TimedRollout:
 def main(argv=None) -> None:
     defaults = optimal.CMAConfig()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--saccades", type=int, default=3, help="goals optimised (max 6)")
-    parser.add_argument("--budget", type=int, default=defaults.budget, help="evaluations each")
-    parser.add_argument("--popsize", type=int, default=defaults.popsize)
-    parser.add_argument("--restarts", type=int, default=defaults.restarts)
-    parser.add_argument("--nthread", type=int, default=None, help="rollout threads (default: "
+    parser.add_argument("--saccades", type=count(1, 6), default=3, help="goals optimised (max 6)")
+    parser.add_argument("--budget", type=count(1), default=defaults.budget, help="evaluations each")
+    parser.add_argument("--popsize", type=count(2), default=defaults.popsize)
+    parser.add_argument("--restarts", type=count(0), default=defaults.restarts)
+    parser.add_argument("--nthread", type=count(1), default=None, help="rollout threads (default: "
                         "one per core)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=count(0), default=0)
     args = parser.parse_args(argv)
     cfg = optimal.CMAConfig(budget=args.budget, popsize=args.popsize, restarts=args.restarts,
                             seed=args.seed)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from bench import count
 from eyesim import recording, rotations
 from eyesim.plant import load_model
 from eyesim.trajectory import Trajectory
@@ -111,11 +112,11 @@ def best_times(fns: dict, repeats: int) -> dict[str, tuple[float, float]]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--saccades", type=int, default=1000)
-    ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--naive", type=int, default=2, help="saccades in the per-step baseline")
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--every", type=int, default=1)
+    ap.add_argument("--saccades", type=count(1), default=1000)
+    ap.add_argument("--steps", type=count(1), default=1000)
+    ap.add_argument("--naive", type=count(1), default=2, help="saccades in the per-step baseline")
+    ap.add_argument("--repeats", type=count(1), default=3)
+    ap.add_argument("--every", type=count(1), default=1)
     ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temp dir)")
     args = ap.parse_args(argv)
 

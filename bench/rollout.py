@@ -27,6 +27,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from bench import count, positive
 from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.plant import Plant, describe, load_model
 
@@ -101,10 +102,10 @@ def raw_rollout(model, nthread: int, n: int, steps: int):
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--batch", type=int, default=256, help="saccades per batched call")
-    p.add_argument("--naive", type=int, default=4, help="saccades of the naive loop")
-    p.add_argument("--repeats", type=int, default=3, help="timed runs (best is kept)")
-    p.add_argument("--horizon", type=float, default=0.8, help="simulated time per saccade, s")
+    p.add_argument("--batch", type=count(1), default=256, help="saccades per batched call")
+    p.add_argument("--naive", type=count(1), default=4, help="saccades of the naive loop")
+    p.add_argument("--repeats", type=count(1), default=3, help="timed runs (best is kept)")
+    p.add_argument("--horizon", type=positive, default=0.8, help="simulated time per saccade, s")
     args = p.parse_args(argv)
 
     n_all = os.cpu_count() or 1

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from agents.sac import SAC, ReplayBuffer, SACConfig
+from bench import count
 
 OBS_DIM, ACT_DIM = 8, 9
 TARGET_RATIO = 2.0
@@ -111,11 +112,12 @@ def measure(runners: dict, n_updates: int, rounds: int, warmup: int) -> dict:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--updates", type=int, default=2000, help="timed updates per agent")
-    parser.add_argument("--rounds", type=int, default=8, help="interleaved timing rounds")
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--warmup", type=int, default=50, help="untimed updates first")
-    parser.add_argument("--buffer", type=int, default=50_000, help="transitions in the buffers")
+    parser.add_argument("--updates", type=count(1), default=2000, help="timed updates per agent")
+    parser.add_argument("--rounds", type=count(1), default=8, help="interleaved timing rounds")
+    parser.add_argument("--batch-size", type=count(1), default=256)
+    parser.add_argument("--warmup", type=count(0), default=50, help="untimed updates first")
+    parser.add_argument("--buffer", type=count(1), default=50_000,
+                        help="transitions in the buffers")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     data = synthetic_transitions(args.buffer)

@@ -266,6 +266,8 @@ class SaccadeTask:
         B, D, k = params["B"], params["D"], params["k"]
         u0_deg, goal_deg = np.asarray(u0_deg, dtype=float), np.asarray(goal_deg, dtype=float)
         n = B.shape[0]
+        if n < 1:  # an empty batch would reach MuJoCo's rollout (a segmentation fault)
+            raise ValueError("a batch of saccades needs at least one row, got 0")
         u = np.empty((n, self.steps + 1, self.n_motors))
 
         def command(rows):
@@ -390,7 +392,7 @@ class SaccadeBatch:
         self.config = config or task.config
         self.goal_sampler = goal_sampler or goals.UniformGoals.from_config(self.config)
         self.restarts = restarts or Restarts()
-        self.n = n
+        self.n = _count(n, "the number of sequences")
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.omega = np.zeros((n, 3))
         self.u_deg = np.tile(task.primary_deg, (n, 1))
@@ -543,6 +545,13 @@ def _is_real(x) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
 
+def _count(value, name: str) -> int:
+    """``value`` as an integer >= 1; ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 def _real_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     """``value`` as a float array of exactly ``shape``; ValueError naming ``name`` otherwise."""
     try:
@@ -686,9 +695,10 @@ class SaccadeVectorEnv(VectorEnv):
                  goal_sampler: goals.GoalSampler | None = None,
                  reward_fn: reward.Reward | None = None, restarts: Restarts | None = None,
                  **overrides):
+        num_envs = _count(num_envs, "num_envs")  # before the model loads: a cheap refusal
         config = _with_overrides(config, overrides)
         self.config = config
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.task = SaccadeTask(config, reward_fn=reward_fn)
         self.batch = SaccadeBatch(self.task, self.num_envs, goal_sampler=goal_sampler,
                                   restarts=restarts)

@@ -14,7 +14,7 @@ from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
 from agents.sweep_checks import NTHREAD_KEY
-from agents.tune import SearchSpaceError, _parse, check_search_space, write_table
+from agents.tune import SearchSpaceError, _parse, check_counts, check_search_space, write_table
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +41,7 @@ class TuneSweeper(OptunaSweeper):
         impl = self.sweeper
         given = [f"{k!s}={v}" for k, v in (impl.params or {}).items()] + list(arguments)
         try:
+            check_counts(impl.n_trials, impl.n_jobs, impl.max_failure_rate)
             parsed = _parse(given)
             fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
             checks = check_search_space([o.input_line for o in parsed if o.is_sweep_override()])
