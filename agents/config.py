@@ -28,6 +28,7 @@ from agents.checkpoint import (
 )
 from agents.sac import SACConfig
 from eyesim.env import SaccadeConfig
+from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward, RewardWeights
 
 TRAIN_KEYS = {
@@ -277,6 +278,12 @@ def preflight(cfg: DictConfig, run_dir: str | Path):
             raise ConfigError(f"resume=true but no checkpoint at {ckpt_path}")
         ck = load_checkpoint(ckpt_path)
         check_resume(cfg, ck, ckpt_path)
+    try:  # what only the model file knows: that it loads, and its plant's motors
+        env_cfg.check_model()
+    except ModelLoadError as exc:
+        raise ConfigError(f"env.model_path: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(_env_message(exc)) from None
     _check_run_dir(run_dir)
     _check_recordings(cfg, run_dir)
     return env_cfg, sac_cfg, tr, ck
@@ -293,3 +300,38 @@ def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
     except recording.RecordingPathError as exc:
         raise ConfigError(str(exc)) from exc
 
+
+#: Config groups whose choice a user names on the command line (``plant=eye6``).
+CHOICE_GROUPS = ("plant", "preset", "reward")
+
+
+def group_choices(group: str, conf_dir: Path = CONF_DIR) -> list[str]:
+    """The options of config group ``group``: the names of ``conf/<group>/*.yaml``."""
+    return sorted(p.stem for p in (Path(conf_dir) / group).glob("*.yaml"))
+
+
+def check_choices(argv: list[str], conf_dir: Path = CONF_DIR) -> str | None:
+    """The problem with an unknown ``plant=`` / ``preset=`` / ``reward=`` choice in ``argv``
+    (one line listing the options), else None. Sweep values (``a,b``) are checked one by one;
+    Hydra's sweep functions (``choice(...)``) are left to Hydra."""
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        key = key.lstrip("+~")
+        if not sep or key not in CHOICE_GROUPS or "(" in value:
+            continue
+        options = group_choices(key, conf_dir)
+        bad = [v for v in value.split(",") if v.strip() not in options]
+        if bad:
+            return (f"{key}={bad[0]}: no such {key} (conf/{key}/{bad[0]}.yaml); "
+                    f"{key}s: {', '.join(options)}")
+    return None
+
+
+def exit_on_bad_choice(argv: list[str]) -> None:
+    """Before Hydra composes: one line and exit status 2 for an unknown group choice."""
+    problem = check_choices(argv)
+    if problem is not None:
+        import sys
+
+        print(f"error: {problem}", file=sys.stderr)
+        raise SystemExit(2)

@@ -47,6 +47,7 @@ from agents.config import (  # noqa: F401 (the config's names, as before the spl
     _env_message,
     build_configs,
     check_resume,
+    exit_on_bad_choice,
     load_run_config,
     preflight,
 )
@@ -442,4 +443,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    exit_on_bad_choice(sys.argv[1:])  # Hydra's own message is 11 lines and exit status 1
     main()

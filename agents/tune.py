@@ -261,4 +261,7 @@ if __name__ == "__main__":
                 from None
         print(write_table(table))
     else:
+        from agents.config import exit_on_bad_choice
+
+        exit_on_bad_choice(sys.argv[1:])
         main()

@@ -31,7 +31,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from eyesim import goals, metrics, pulse, reward, rotations
-from eyesim.plant import model_file
+from eyesim.plant import PlantDescription, load_model, model_file
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import Trajectory
 
@@ -119,6 +119,26 @@ class SaccadeConfig:
         if self.model_path is None:
             model_file(self.plant)  # ValueError naming the plants there are
 
+    def check_model(self, description: PlantDescription | None = None) -> PlantDescription:
+        """The model's plant description; ValueError when ``model_path`` has other motors (count
+        or names) than ``plant``'s own model, whose ranges and scales this config holds.
+        ``description``: the model's, if already read (else the file is loaded:
+        :class:`~eyesim.plant.ModelLoadError` for a missing or unusable file)."""
+        if description is None:
+            description = PlantDescription.from_model(load_model(self.model_file),
+                                                       source=self.model_file)
+        if self.model_path is None:
+            return description
+        own_file = model_file(self.plant)
+        own = PlantDescription.from_model(load_model(own_file), source=str(own_file))
+        if own.motor_names != description.motor_names:
+            raise ValueError(
+                f"model_path {self.model_path} has {description.n_motors} motors "
+                f"{list(description.motor_names)}, but plant {self.plant!r} ({own_file}) has "
+                f"{own.n_motors} {list(own.motor_names)}: choose the model's plant (plant=...) "
+                f"or a model of this plant")
+        return description
+
     @property
     def model_file(self) -> str:
         """The MJCF file of this task: ``model_path`` if given, else the plant's model."""
@@ -162,6 +182,8 @@ class SaccadeTask:
         )
         #: the plant description (motors, strings, antagonists) read from the model
         self.plant = plant = self.rollout.description
+        if rollout is None:
+            self.config.check_model(plant)
         #: the reward of eq. 7: costs by name and their weights
         self.reward = reward_fn or reward.Reward.from_weights(self.config.weights)
         m = self.n_motors = plant.n_motors

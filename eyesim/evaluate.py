@@ -307,6 +307,8 @@ def evaluate_policy(
 
     out = dict(standard)  # the standard set's figures at the top level
     out.update(
+        plant=task.config.plant,
+        model_file=task.config.model_file,
         mild=mild,
         weights_label=weights_label,
         paper=PAPER_TABLE1[weights_label],
@@ -344,6 +346,7 @@ def evaluate_policy(
 
     write_json(out_dir / "table1.json", out)
     path = out_dir / "report.md"
+    notes = [f"Plant: `{task.config.plant}`, model `{task.config.model_file}`.", *notes]
     text = report.render(out, title, notes)
     kept = report.kept_sections(path.read_text()) if path.is_file() else ""
     write_atomic(path, text + ("\n" + kept if kept else ""))

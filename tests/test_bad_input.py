@@ -25,7 +25,9 @@ PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python
     else sys.executable
 NAN = float("nan")
 TINY = ["train.episodes=128", "train.batch_envs=64", "eval.enabled=false",
-        "record.enabled=false", "train.progress=false", "env.nthread=1"]
+        "record.enabled=false", "train.progress=false", "env.nthread=1",
+        # a budget below these is refused (issue 27): the policy would never act
+        "train.random_episodes=64", "train.learning_starts=64"]
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,9 @@ from agents import tune
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["hydra/launcher=basic", "train.episodes=128", "train.batch_envs=64",
-        "train.eval_every=128", "eval.n_chained=10"]
+        "train.eval_every=128", "eval.n_chained=10",
+        # a budget below these is refused (issue 27): every trial would tie untrained
+        "train.random_episodes=64", "train.learning_starts=64"]
 
 
 def run_tune(sweep_dir: Path, *args: str) -> subprocess.CompletedProcess:
