@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import fields
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -28,16 +29,125 @@ from agents.checkpoint import (
 )
 from agents.sac import SACConfig
 from eyesim.env import SaccadeConfig
+from eyesim.live import DEFAULT_PORT, DEFAULT_WEB_PORT
 from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward, RewardWeights
+from eyesim.testsets import EVAL_SEED
 
-TRAIN_KEYS = {
-    "episodes", "batch_envs", "updates_per_saccade", "random_episodes", "learning_starts",
-    "buffer_size", "reward_transform", "reward_eps", "eval_every", "eval_chains",
-    "eval_saccades", "snapshot_fractions", "torch_threads", "progress", "lr_final_fraction",
-    "overlap", "explore_fraction", "explore_std", "explore_std_final", "restart_fraction",
-    "restart_range_deg",
-}
+
+# ------------------------------------------------------------------------------- schema
+# The one source of every default: these dataclasses, the task's SaccadeConfig (eyesim/env.py),
+# the agent's SACConfig (agents/sac.py) and the reward's RewardWeights (eyesim/reward.py). They
+# are registered with Hydra's ConfigStore (:func:`register`) as ``base_config``,
+# ``agent/base_sac`` and ``env/base_saccade``; the YAML files of conf/ hold only presets and
+# what ``make train`` sets differently (each with its reason).
+@dataclass
+class TrainConfig:
+    """``train.*``: the training loop (agents/train.py). Saccades are episodes."""
+
+    episodes: int = 30000  # training budget, saccades (whole batches)
+    batch_envs: int = 128  # saccades simulated per batch (vector env size)
+    updates_per_saccade: float = 2.0  # gradient updates per collected saccade
+    lr_final_fraction: float = 0.1  # learning rates decay linearly to this fraction at the end
+    overlap: bool = True  # simulate the next batch while the last one's updates run
+    random_episodes: int = 2048  # first saccades act uniformly at random (exploration)
+    explore_fraction: float = 0.0  # fraction of each batch acting with wide Gaussian noise
+    explore_std: float = 0.3  # its std in the pre-tanh action at the start ...
+    explore_std_final: float = 0.3  # ... and at the end (linear)
+    restart_fraction: float = 0.25  # a chain restarts after a saccade with this probability,
+    restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
+    learning_starts: int = 1024  # no updates before the buffer holds this many saccades
+    buffer_size: int = 10000  # replay capacity, saccades
+    reward_transform: str = "log"  # critic target: "log" = -log(cost + reward_eps), or "none"
+    reward_eps: float = 0.01  # offset of the log transform (cost units of eq. 7)
+    eval_every: int = 4000  # saccades between evaluations (metrics.csv rows, checkpoint)
+    eval_chains: int = 8  # quick evaluation: parallel chains ...
+    eval_saccades: int = 32  # ... of this many chained saccades each (fixed seed)
+    snapshot_fractions: list[float] = field(
+        default_factory=lambda: [0.0, 0.1, 0.25, 0.5, 1.0])  # actor snapshots (Fig. 7)
+    torch_threads: int = 1  # torch intra-op threads (the paper's nets are tiny)
+    progress: bool = True  # tqdm progress bar
+
+
+@dataclass
+class EvalConfig:
+    """``eval.*``: the final evaluation (agents/evaluate.py)."""
+
+    enabled: bool = True  # table1.json, figures, report.md at the end of training
+    n_chained: int = 1000  # the standard chained test set
+    n_mild: int = 300  # the milder set: 5-30 deg saccades within +-30 deg
+    seed: int = EVAL_SEED  # seed of the test sets' goals: the same test set for every run
+
+
+@dataclass
+class RecordConfig:
+    """``record.*``: recordings and the live viewer (eyesim/recording.py, eyesim/live.py)."""
+
+    enabled: bool = True  # training.rrd (Fig. 7 goals per evaluation) and saccades.rrd
+    every: int = 2  # log every k-th simulation step
+    max_saccades: int = 200  # saccades of the test sets written to saccades.rrd
+    live: Any = False  # false, spawn, serve (browser) or a viewer's rerun+http://HOST:PORT/proxy
+    live_port: int = DEFAULT_PORT  # gRPC port for live=spawn / live=serve
+    live_web_port: int = DEFAULT_WEB_PORT  # web-viewer port for live=serve
+
+
+@dataclass
+class RunConfig:
+    """The top level of a run's config besides its groups (agent, env, reward)."""
+
+    seed: int = 0  # seeds the env chains, the agent and the test sets' policy noise
+    resume: bool = False  # continue from <run_dir>/checkpoint.pt (hydra.run.dir = the run)
+    overwrite: bool = False  # a fresh run may replace another run's results in its directory
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
+
+
+#: SACConfig fields that are not the user's: set from ``seed``, ``train.reward_eps`` and the
+#: reward's terms by :func:`build_configs` (``device``: the learner runs on the CPU).
+AGENT_DERIVED = ("seed", "device", "n_costs", "cost_eps")
+
+
+def _kind(default) -> type | None:
+    return bool if isinstance(default, bool) else int if isinstance(default, int) else None
+
+
+def _plain_defaults(cls, exclude=()) -> dict:
+    """The field defaults of dataclass ``cls`` as plain YAML values (tuples as lists, nested
+    dataclasses as dicts; not what ``__post_init__`` makes of them), minus ``exclude``."""
+    def plain(v):
+        if is_dataclass(v):
+            return _plain_defaults(type(v))
+        if isinstance(v, (tuple, list)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v
+    return {f.name: plain(f.default if f.default is not MISSING else f.default_factory())
+            for f in fields(cls) if f.name not in exclude}
+
+
+def schema_defaults() -> dict[str, dict]:
+    """The registered default nodes: ``base_config``, ``agent/base_sac``, ``env/base_saccade``."""
+    return {"base_config": _plain_defaults(RunConfig),
+            "agent/base_sac": _plain_defaults(SACConfig, AGENT_DERIVED),
+            "env/base_saccade": _plain_defaults(SaccadeConfig, ("weights",))}
+
+
+def register() -> None:
+    """Put the defaults into Hydra's ConfigStore (plain, untyped nodes: the values are checked
+    by :func:`build_configs`, whose messages name the key; Hydra's type errors would not)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    for name, node in schema_defaults().items():
+        group, _, leaf = name.rpartition("/")
+        cs.store(name=leaf, group=group or None, node=node)
+
+
+register()
+
+TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
 #: The Hydra configs: package data of an installed agents (``agents/conf``), else the
 #: checkout's ``conf/`` folder beside the package.
 CONF_DIR = next(p for p in (Path(__file__).resolve().parent / "conf",
@@ -70,10 +180,9 @@ class ConfigError(ValueError):
 
 
 # ------------------------------------------------------------------------- configuration
-TOP_KEYS = {"agent", "env", "reward", "train", "eval", "record", "seed", "resume", "overwrite"}
-EVAL_KEYS = {"enabled": bool, "n_chained": int, "n_mild": int, "seed": int}
-RECORD_KEYS = {"enabled": bool, "every": int, "max_saccades": int, "live": None,
-               "live_port": int, "live_web_port": int}  # live: checked by eyesim.live
+TOP_KEYS = {"agent", "env", "reward"} | {f.name for f in fields(RunConfig)}
+EVAL_KEYS = {f.name: _kind(f.default) for f in fields(EvalConfig)}
+RECORD_KEYS = {f.name: _kind(f.default) for f in fields(RecordConfig)}  # live: eyesim.live's
 
 
 def _plain(node) -> dict:
@@ -116,8 +225,11 @@ def _flag(value, key: str) -> bool:
 def _check_types(section: str, given: dict, cls) -> None:
     """Numbers, flags and strings where the dataclass's defaults are (None defaults: any)."""
     defaults = {f.name: f.default for f in fields(cls)}
+    optional = {f.name for f in fields(cls) if "None" in str(f.type)}  # e.g. "float | None"
     for key, value in given.items():
         d = defaults.get(key)
+        if value is None and key in optional:
+            continue
         if isinstance(d, bool):
             _flag(value, f"{section}.{key}")
         elif _is_number(d) and not _is_number(value):

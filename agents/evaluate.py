@@ -18,6 +18,7 @@ from agents.rundir import RunDirError, RunLock
 from agents.runs import load_run, reward_preset
 from eyesim import evaluate, numfmt
 from eyesim.env import SaccadeTask
+from eyesim.testsets import EVAL_SEED
 
 
 def evaluate_run(
@@ -53,7 +54,7 @@ def _evaluate(run, n_chained, n_mild, seed, record, recorder) -> dict:
     rec = cfg.get("record") or {}
     n_chained = int(ev.get("n_chained", 1000) if n_chained is None else n_chained)
     n_mild = int(ev.get("n_mild", 300) if n_mild is None else n_mild)
-    seed = int(ev.get("seed", 2024) if seed is None else seed)
+    seed = int(ev.get("seed", EVAL_SEED) if seed is None else seed)
     record = bool(rec.get("enabled", False) if record is None else record)
     preset = reward_preset(run.env_config.weights)
     notes = [f"Run: `{run_dir}`, checkpoint after {run.episodes} training episodes."]

@@ -20,6 +20,7 @@ from eyesim import optimal as opt
 from eyesim.env import SaccadeTask
 from eyesim.jsonio import write_json
 from eyesim.optimal import OptimalConfig
+from eyesim.testsets import EVAL_SEED
 
 
 def load_policies(run_dir: str | Path):
@@ -60,8 +61,8 @@ def _run(cfg: OptimalConfig, run_dir: Path, env_cfg, policy, untrained, run_cfg)
     env_cfg = replace(env_cfg, horizon_s=cfg.horizon_s if cfg.horizon_s > 0
                       else round(cfg.horizon_factor * train_horizon, 9),
                       nthread=cfg.nthread or None)  # threads: a machine setting, not the task's
-    seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get("seed",
-                                                                                       2024))
+    seed = cfg.chain_seed if cfg.chain_seed >= 0 else int(run_cfg.get("eval", {}).get(
+        "seed", EVAL_SEED))
     task = SaccadeTask(env_cfg)
     t0 = time.perf_counter()
     saccades = opt.test_set(policy, task, cfg.n_chained, seed, cfg.fig_goals, cfg.mild)

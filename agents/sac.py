@@ -122,14 +122,14 @@ class SACConfig:
 
     gamma: float = 0.0
     tau: float = 0.005
-    actor_lr: float = 3e-4
+    actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     alpha_lr: float = 1e-3
     batch_size: int = 256
     init_alpha: float = 0.01
     autotune: bool = True
-    target_entropy: float | None = None
-    target_entropy_final: float | None = None
+    target_entropy: float | None = 0.0
+    target_entropy_final: float | None = -36.0
     target_entropy_end: float = 1.0
     actor_hidden: tuple[int, ...] = (32, 32, 32)
     critic1_hidden: tuple[int, ...] = (128, 64, 32)
@@ -143,8 +143,8 @@ class SACConfig:
     critic_cost_eps: float = 0.002
     n_costs: int = 5
     cost_eps: float = 0.01
-    critic_layernorm: bool = False
-    critic_activation: str = "relu"
+    critic_layernorm: bool = True
+    critic_activation: str = "silu"
     seed: int = 0
     device: str = "cpu"
 

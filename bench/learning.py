@@ -94,7 +94,7 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
     score_task = score_task or task
     r_pol = stick.step(score_task, policy(stick.observation(task))).reward
     primary = np.array([not name.startswith("random") for name in stick.names])
-    res, _ = testsets.chained(policy, task, n_saccades=300, seed=2024, n_chains=4,
+    res, _ = testsets.chained(policy, task, n_saccades=300, seed=testsets.EVAL_SEED, n_chains=4,
                               keep_trajectories=False)
     ms = analysis.fit_main_sequence(res.metrics["amplitude_deg"],
                                     res.metrics["peak_velocity_deg_s"])

@@ -66,7 +66,7 @@ class SaccadeConfig:
     #: (log-uniform over the same range: equal resolution per factor; for k it puts the slow
     #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.
     B_scale: str = "linear"
-    k_scale: str = "linear"
+    k_scale: str = "log"
     #: pulse shape of eq. 3 (:data:`eyesim.pulse.PULSE_SHAPES`): "paper" (A t^2 e^{-Bt}) or a
     #: gamma pulse "gamma3" / "gamma4" with the same peak time 2/B and a faster decay
     pulse: str = "paper"

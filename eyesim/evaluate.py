@@ -200,7 +200,7 @@ def evaluate_policy(
     *,
     n_chained: int = 1000,
     n_mild: int = 300,
-    seed: int = 2024,
+    seed: int = testsets.EVAL_SEED,
     snapshots: Sequence[tuple[str, Policy]] | None = None,
     weights_label: str = "full",
     title: str = "eyesim evaluation",

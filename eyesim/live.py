@@ -31,8 +31,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote, urlsplit
 
-import rerun as rr
-
 DEFAULT_PORT = 9876  # Rerun's gRPC port
 DEFAULT_WEB_PORT = 9090  # Rerun's web-viewer port
 OFF = {"", "false", "off", "none", "no", "0"}
@@ -153,6 +151,8 @@ def open_sinks(value, *, port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_P
     ``port``: gRPC port to spawn or serve on; ``web_port``: the web viewer's (``"serve"``).
     Returns ``None`` when off. Raises :class:`LiveTargetError` naming the address.
     """
+    import rerun as rr  # here: the ports above are read by configs that stream nothing
+
     try:
         parsed = parse(value, port)
     except ValueError as exc:

@@ -362,7 +362,7 @@ def chained_set(policy, task: SaccadeTask, n: int, seed: int, mild: bool = False
     return SaccadeSet([f"chained {i}" for i in range(n)], quat0, omega0, u0_deg, goal_deg)
 
 
-def test_set(policy, task: SaccadeTask, n_chained: int = 50, seed: int = 2024,
+def test_set(policy, task: SaccadeTask, n_chained: int = 50, seed: int = testsets.EVAL_SEED,
              fig_goals: bool = True, mild: bool = False) -> SaccadeSet:
     """Figs. 7 and 8 goals from primary position (if ``fig_goals``) plus ``n_chained``."""
     sets = []

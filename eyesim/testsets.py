@@ -18,6 +18,10 @@ import numpy as np
 from eyesim.env import SaccadeBatch, SaccadeResult, SaccadeTask
 from eyesim.trajectory import Trajectory
 
+#: Seed of the test sets' goals: the same chained and milder sets for every run and command
+#: (``eval.seed``, ``agents.evaluate``, ``agents.optimal``, the benchmarks).
+EVAL_SEED = 2024
+
 Policy = Callable[[np.ndarray], np.ndarray]
 
 #: Goals (r_y, r_z) deg of the paper's figures. REFERENCE.md lists them as (horizontal,
@@ -73,7 +77,7 @@ def chained(
     policy: Policy,
     task: SaccadeTask,
     n_saccades: int = 1000,
-    seed: int = 2024,
+    seed: int = EVAL_SEED,
     n_chains: int = 1,
     mild: bool = False,
     keep_trajectories: bool = True,

@@ -106,9 +106,10 @@ def test_training_recording_draws_the_tasks_model_and_summary_is_strict(tmp_path
     from agents import train as train_mod
 
     path = _model_file(tmp_path, lambda t: t.replace(ROD_H_POS, MOVED_ROD_H))
-    # learning_starts past the budget: no update, so the losses of the summary are NaN
+    # no update (0 per saccade), so the losses of the summary are NaN (a learning_starts
+    # past the budget, as before, is refused since issue 27: the run would learn nothing)
     cfg = _tiny_cfg([f"env.model_path={path}", "record.enabled=true",
-                     "train.learning_starts=100000"])
+                     "train.updates_per_saccade=0", "train.learning_starts=64"])
     seen = _geometry_spy(monkeypatch)
     run = tmp_path / "run"
     train_mod.train(cfg, run)
