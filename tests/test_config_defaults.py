@@ -114,3 +114,17 @@ def test_an_override_still_reaches_the_dataclass(override):
     env_cfg, sac_cfg, _ = config_mod.build_configs(OmegaConf.create(make_cfg([override])))
     assert sac_cfg.actor_lr == (3e-4 if "actor_lr" in override else 1e-3)
     assert env_cfg.k_scale == ("linear" if "k_scale" in override else "log")
+
+
+def test_the_config_is_its_own_module_and_no_import_circle_is_left():
+    # issue 25 item 6: train -> evaluate -> runs -> train was a circle; the schema and its
+    # checks are agents/config.py, which imports no training loop
+    import subprocess
+    import sys
+
+    code = ("import sys, agents.evaluate, agents.runs, agents.optimal, agents.config\n"
+            "print('agents.train' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == "False"
