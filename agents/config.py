@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -367,6 +368,9 @@ def _check_run_dir(run_dir: Path) -> None:
         raise ConfigError(f"hydra.run.dir: run directory {run_dir} is not writable")
 
 
+_WARNED: set[str] = set()
+
+
 def preflight(cfg: DictConfig, run_dir: str | Path):
     """Every check before training: config values, the resume, the run directory, recordings.
 
@@ -391,7 +395,13 @@ def preflight(cfg: DictConfig, run_dir: str | Path):
         ck = load_checkpoint(ckpt_path)
         check_resume(cfg, ck, ckpt_path)
     try:  # what only the model file knows: that it loads, and its plant's motors
-        env_cfg.check_model()
+        description = env_cfg.check_model()
+        if not env_cfg.matches_plant(description) and env_cfg.model_path not in _WARNED:
+            _WARNED.add(env_cfg.model_path)  # your own model: say whose numbers it gets (once)
+            print(f"warning: env.model_path {env_cfg.model_path} has motors "
+                  f"{list(description.motor_names)}, not plant {env_cfg.plant!r}'s: the task "
+                  f"numbers (ranges, scales) are conf/plant/{env_cfg.plant}.yaml's; a plant of "
+                  f"its own is models/<name>/ and conf/plant/<name>.yaml", file=sys.stderr)
     except ModelLoadError as exc:
         raise ConfigError(f"env.model_path: {exc}") from None
     except ValueError as exc:

@@ -31,7 +31,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from eyesim import goals, metrics, pulse, reward, rotations
-from eyesim.plant import PlantDescription, load_model, model_file
+from eyesim.plant import PlantDescription, load_model, model_file, plants
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import Trajectory
 
@@ -120,24 +120,29 @@ class SaccadeConfig:
             model_file(self.plant)  # ValueError naming the plants there are
 
     def check_model(self, description: PlantDescription | None = None) -> PlantDescription:
-        """The model's plant description; ValueError when ``model_path`` has other motors (count
-        or names) than ``plant``'s own model, whose ranges and scales this config holds.
-        ``description``: the model's, if already read (else the file is loaded:
-        :class:`~eyesim.plant.ModelLoadError` for a missing or unusable file)."""
+        """The model's plant description; ValueError when ``model_path`` is a model of another
+        shipped plant (its motors, count and names, are that plant's and not ``plant``'s, whose
+        ranges and scales this config holds). A model of motors no plant has (your own) passes:
+        :meth:`matches_plant` tells. ``description``: the model's, if already read (else the
+        file is loaded: :class:`~eyesim.plant.ModelLoadError` for a missing or unusable one)."""
         if description is None:
             description = PlantDescription.from_model(load_model(self.model_file),
                                                        source=self.model_file)
-        if self.model_path is None:
+        if self.model_path is None or self.matches_plant(description):
             return description
-        own_file = model_file(self.plant)
-        own = PlantDescription.from_model(load_model(own_file), source=str(own_file))
-        if own.motor_names != description.motor_names:
-            raise ValueError(
-                f"model_path {self.model_path} has {description.n_motors} motors "
-                f"{list(description.motor_names)}, but plant {self.plant!r} ({own_file}) has "
-                f"{own.n_motors} {list(own.motor_names)}: choose the model's plant (plant=...) "
-                f"or a model of this plant")
+        own = _motors(self.plant)
+        for other in plants():
+            if other != self.plant and _motors(other) == description.motor_names:
+                raise ValueError(
+                    f"model_path {self.model_path} has {description.n_motors} motors "
+                    f"{list(description.motor_names)} (plant {other}'s), but plant "
+                    f"{self.plant!r} ({model_file(self.plant)}) has {len(own)} {list(own)}: "
+                    f"set plant={other} or give a model of plant {self.plant!r}")
         return description
+
+    def matches_plant(self, description: PlantDescription) -> bool:
+        """Whether the model described has the motors (count and names) of ``plant``'s model."""
+        return description.motor_names == _motors(self.plant)
 
     @property
     def model_file(self) -> str:
@@ -565,6 +570,12 @@ def _info(res: SaccadeResult, i: int) -> dict:
 
 def _is_real(x) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def _motors(plant: str) -> tuple[str, ...]:
+    """The motor names of the shipped plant ``plant``'s own model."""
+    path = model_file(plant)
+    return PlantDescription.from_model(load_model(path), source=str(path)).motor_names
 
 
 def _count(value, name: str) -> int:

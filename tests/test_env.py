@@ -241,7 +241,7 @@ def test_nan_or_inf_action_raises_naming_entries():
 
 def test_out_of_range_actions_are_clipped_and_counted():
     a = np.array([0.0, 1.5, 0.0, -3.0, 0.2, 0.0, 0.0, 0.0, 1.0001])
-    envs = [make_env(), make_env()]
+    envs = [make_env(k_scale="linear"), make_env(k_scale="linear")]  # eq. 6 (the default: log)
     for e in envs:
         e.reset(seed=5)
     _, r_raw, _, _, info = envs[0].step(a)

@@ -2,9 +2,9 @@
 quadrature, geometric series, a plain-Python ring buffer)."""
 
 import copy
+import dataclasses
 import io
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,8 +22,6 @@ from agents.sac import (
     ScalarAdam,
     squashed_gaussian_log_prob,
 )
-
-CONF_AGENT = Path(__file__).resolve().parent.parent / "conf" / "agent" / "sac.yaml"
 
 torch.set_num_threads(1)
 
@@ -445,8 +443,8 @@ def test_scale_learning_rates_scales_every_optimiser_step():
 
     torch.set_num_threads(1)
 
-    def first_step(scale):
-        agent = SAC(3, 2, SACConfig(seed=4))
+    def first_step(scale):  # the paper's plain ReLU critics (not the default's layer norm)
+        agent = SAC(3, 2, SACConfig(seed=4, critic_layernorm=False, critic_activation="relu"))
         agent.scale_learning_rates(scale)
         critics = [*agent.critic1.parameters(), *agent.critic2.parameters()]
         before = [p.detach().clone() for p in critics]
@@ -490,11 +488,10 @@ def coordinated_reward(obs, act):
 
 
 def default_sac_config(act_dim: int, **overrides) -> SACConfig:
-    """The agent of ``make train`` (conf/agent/sac.yaml, written for the saccade's 9 action
-    dimensions), its entropy targets scaled to ``act_dim`` (the same nats per dimension)."""
-    from omegaconf import OmegaConf
-
-    conf = OmegaConf.to_container(OmegaConf.load(CONF_AGENT))
+    """The agent of ``make train`` (SACConfig's defaults since issue 25, written for the
+    saccade's 9 action dimensions), its entropy targets scaled to ``act_dim`` (the same nats
+    per dimension)."""
+    conf = dataclasses.asdict(SACConfig())
     for key in ("target_entropy", "target_entropy_final"):
         if conf[key] is not None:
             conf[key] = conf[key] * act_dim / 9.0
@@ -541,7 +538,7 @@ def test_set_progress_anneals_target_entropy_and_learning_rates():
     assert agent.actor_opt.lr == pytest.approx(cfg.actor_lr * 0.8)
     agent.set_progress(2.0)  # clamped to the end
     assert agent.target_entropy == pytest.approx(-12.0)
-    fixed = SAC(2, 3, SACConfig(seed=0))
+    fixed = SAC(2, 3, SACConfig(seed=0, target_entropy=None, target_entropy_final=None))
     fixed.set_progress(0.5)
     assert fixed.target_entropy == -3.0  # no schedule: -act_dim throughout
     # the annealed target is part of the checkpoint
@@ -620,7 +617,8 @@ def cost_buffer(n, seed, n_costs=3, obs_dim=2, act_dim=2):
 def test_cost_heads_critic_learns_each_cost_and_their_transformed_sum():
     """critic_heads=costs: each twin critic's softplus heads regress the per-saccade costs,
     and its Q is -log(sum + cost_eps), the critic target of the total."""
-    agent = SAC(2, 2, SACConfig(seed=2, critic_heads="costs", n_costs=3, cost_eps=0.01))
+    agent = SAC(2, 2, SACConfig(seed=2, critic_heads="costs", n_costs=3, cost_eps=0.01,
+                                critic_layernorm=False, critic_activation="relu"))  # the paper's
     buf = cost_buffer(20_000, 0)
     for _ in range(2500):
         agent.update(buf.sample(256, agent.generator), return_info=False)
@@ -696,7 +694,8 @@ def test_buffer_saved_without_costs_loads_as_before_and_refuses_a_cost_buffer():
 
 
 def test_critic_layernorm_matches_torch_layer_norm():
-    agent = SAC(3, 2, SACConfig(seed=4, critic_layernorm=True, critic1_hidden=(16, 8)))
+    agent = SAC(3, 2, SACConfig(seed=4, critic_layernorm=True, critic1_hidden=(16, 8),
+                                critic_activation="relu"))
     net = agent.critic1.net
     x = torch.randn(5, 5)
     h = x
@@ -729,7 +728,7 @@ def test_critic_silu_matches_the_formula_and_has_a_smooth_action_gradient(layern
     # without layer norm the action gradient of a ReLU critic is piecewise constant, of a
     # SiLU one it is not: tiny steps along one action change it everywhere
     for act, changes in (("relu", False), ("silu", True)):
-        a = SAC(3, 2, SACConfig(seed=4, critic_activation=act))
+        a = SAC(3, 2, SACConfig(seed=4, critic_activation=act, critic_layernorm=False))
         sa = torch.randn(64, 5, generator=torch.Generator().manual_seed(1))
         grads = []
         for eps in (0.0, 1e-4):
