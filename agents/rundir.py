@@ -40,7 +40,7 @@ class RunLocked(RunDirError):
 def results_in(run_dir: str | Path) -> list[str]:
     """Names of the results of a run found in ``run_dir`` (empty when none)."""
     run_dir = Path(run_dir)
-    found = [n for n in RESULT_FILES if (run_dir / n).exists()]
+    found = [n for n in RESULT_FILES if (run_dir / n).is_file()]
     if any((run_dir / "snapshots").glob("actor_*.pt")):
         found.append("snapshots/")
     return found
