@@ -13,10 +13,12 @@ from pathlib import Path
 
 from agents import cli
 from agents.checkpoint import CheckpointError
+from agents.config import ConfigError
+from agents.rundir import RunDirError, RunLock
 from agents.runs import load_run, reward_preset
-from agents.train import ConfigError
 from eyesim import evaluate, numfmt
 from eyesim.env import SaccadeTask
+from eyesim.testsets import EVAL_SEED
 
 
 def evaluate_run(
@@ -36,13 +38,23 @@ def evaluate_run(
     ``cfg.record.enabled``. ``recorder``: an open training recording that also gets the
     recorded chain (at the checkpoint's episode). Returns the content of ``table1.json``.
     """
+    for name, value, least in (("n_chained", n_chained, 1), ("n_mild", n_mild, 0),
+                               ("seed", seed, 0)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                  or value < least):
+            raise ConfigError(f"{name} must be an integer >= {least}, got {value!r}")
     run = load_run(run_dir, cfg)
+    with RunLock(run.run_dir, "evaluation"):  # RunLocked while another process uses it
+        return _evaluate(run, n_chained, n_mild, seed, record, recorder)
+
+
+def _evaluate(run, n_chained, n_mild, seed, record, recorder) -> dict:
     cfg, run_dir = run.cfg, run.run_dir
     ev = cfg.get("eval") or {}
     rec = cfg.get("record") or {}
     n_chained = int(ev.get("n_chained", 1000) if n_chained is None else n_chained)
     n_mild = int(ev.get("n_mild", 300) if n_mild is None else n_mild)
-    seed = int(ev.get("seed", 2024) if seed is None else seed)
+    seed = int(ev.get("seed", EVAL_SEED) if seed is None else seed)
     record = bool(rec.get("enabled", False) if record is None else record)
     preset = reward_preset(run.env_config.weights)
     notes = [f"Run: `{run_dir}`, checkpoint after {run.episodes} training episodes."]
@@ -86,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     run_dir = Path(args.pop("run_dir"))
     try:
         out = evaluate_run(run_dir, **args)
-    except (FileNotFoundError, CheckpointError, ConfigError) as exc:
+    except (FileNotFoundError, CheckpointError, ConfigError, RunDirError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"evaluation written to {run_dir.resolve()}:")

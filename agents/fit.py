@@ -34,7 +34,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from agents import cli
-from agents.train import CONF_DIR, ConfigError, build_configs
+from agents.config import CONF_DIR, ConfigError, build_configs
 from eyesim import fit
 from eyesim.analysis import SCORE_TERMS
 from eyesim.atomic import write_atomic

@@ -39,8 +39,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from agents import cli
+from agents.config import CONF_DIR
 from agents.sweep_checks import SweepChecks
-from agents.train import CONF_DIR
 from eyesim import numfmt
 
 log = logging.getLogger(__name__)
@@ -52,6 +52,18 @@ TRIAL_FILE = "trial.json"
 
 class SearchSpaceError(ValueError):
     """A bad search space, found before any trial runs."""
+
+
+def check_counts(n_trials, n_jobs, max_failure_rate) -> None:
+    """SearchSpaceError naming ``hydra.sweeper.n_trials`` (>= 1), ``n_jobs`` (>= 1) or
+    ``max_failure_rate`` (in [0, 1]) when out of range."""
+    for key, value in (("n_trials", n_trials), ("n_jobs", n_jobs)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise SearchSpaceError(f"hydra.sweeper.{key} must be an integer >= 1, got {value!r}")
+    if isinstance(max_failure_rate, bool) or not isinstance(max_failure_rate, (int, float)) \
+            or not 0.0 <= max_failure_rate <= 1.0:
+        raise SearchSpaceError(f"hydra.sweeper.max_failure_rate must be in [0, 1], got "
+                               f"{max_failure_rate!r}")
 
 
 # ------------------------------------------------------------------------ search space
@@ -140,12 +152,14 @@ def main(cfg: DictConfig) -> float:
     """One trial: train, evaluate, return the human-likeness score (to be minimised)."""
     from hydra.core.hydra_config import HydraConfig
 
+    from agents.rundir import RunLock
     from agents.train import train
 
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
-    train(cfg, run_dir)  # raises on a bad config: the trial fails, the search goes on
-    out = evaluate_trial(cfg, run_dir)
+    with RunLock(run_dir, "tuning trial"):
+        train(cfg, run_dir)  # raises on a bad config: the trial fails, the search goes on
+        out = evaluate_trial(cfg, run_dir)
     score = float(out["score"])
     (run_dir / TRIAL_FILE).write_text(json.dumps({
         "overrides": list(hc.overrides.task), "score": score,
@@ -251,4 +265,7 @@ if __name__ == "__main__":
                 from None
         print(write_table(table))
     else:
+        from agents.config import exit_on_bad_choice
+
+        exit_on_bad_choice(sys.argv[1:])
         main()

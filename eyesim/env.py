@@ -32,7 +32,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from eyesim import goals, metrics, noise, pulse, reward, rotations
-from eyesim.plant import model_file
+from eyesim.plant import PlantDescription, load_model, model_file, plants
 from eyesim.rollout import BatchRollout
 from eyesim.trajectory import Trajectory
 
@@ -67,7 +67,7 @@ class SaccadeConfig:
     #: (log-uniform over the same range: equal resolution per factor; for k it puts the slow
     #: vertical plant's k ~ 3-4 1/s mid-range instead of 8 % from the edge). D is linear.
     B_scale: str = "linear"
-    k_scale: str = "linear"
+    k_scale: str = "log"
     #: pulse shape of eq. 3 (:data:`eyesim.pulse.PULSE_SHAPES`): "paper" (A t^2 e^{-Bt}) or a
     #: gamma pulse "gamma3" / "gamma4" with the same peak time 2/B and a faster decay
     pulse: str = "paper"
@@ -120,6 +120,31 @@ class SaccadeConfig:
         if self.model_path is None:
             model_file(self.plant)  # ValueError naming the plants there are
 
+    def check_model(self, description: PlantDescription | None = None) -> PlantDescription:
+        """The model's plant description; ValueError when ``model_path`` is a model of another
+        shipped plant (its motors, count and names, are that plant's and not ``plant``'s, whose
+        ranges and scales this config holds). A model of motors no plant has (your own) passes:
+        :meth:`matches_plant` tells. ``description``: the model's, if already read (else the
+        file is loaded: :class:`~eyesim.plant.ModelLoadError` for a missing or unusable one)."""
+        if description is None:
+            description = PlantDescription.from_model(load_model(self.model_file),
+                                                       source=self.model_file)
+        if self.model_path is None or self.matches_plant(description):
+            return description
+        own = _motors(self.plant)
+        for other in plants():
+            if other != self.plant and _motors(other) == description.motor_names:
+                raise ValueError(
+                    f"model_path {self.model_path} has {description.n_motors} motors "
+                    f"{list(description.motor_names)} (plant {other}'s), but plant "
+                    f"{self.plant!r} ({model_file(self.plant)}) has {len(own)} {list(own)}: "
+                    f"set plant={other} or give a model of plant {self.plant!r}")
+        return description
+
+    def matches_plant(self, description: PlantDescription) -> bool:
+        """Whether the model described has the motors (count and names) of ``plant``'s model."""
+        return description.motor_names == _motors(self.plant)
+
     @property
     def model_file(self) -> str:
         """The MJCF file of this task: ``model_path`` if given, else the plant's model."""
@@ -163,6 +188,8 @@ class SaccadeTask:
         )
         #: the plant description (motors, strings, antagonists) read from the model
         self.plant = plant = self.rollout.description
+        if rollout is None:
+            self.config.check_model(plant)
         #: the reward of eq. 7: costs by name and their weights
         self.reward = reward_fn or reward.Reward.from_weights(self.config.weights)
         m = self.n_motors = plant.n_motors
@@ -267,6 +294,8 @@ class SaccadeTask:
         B, D, k = params["B"], params["D"], params["k"]
         u0_deg, goal_deg = np.asarray(u0_deg, dtype=float), np.asarray(goal_deg, dtype=float)
         n = B.shape[0]
+        if n < 1:  # an empty batch would reach MuJoCo's rollout (a segmentation fault)
+            raise ValueError("a batch of saccades needs at least one row, got 0")
         u = np.empty((n, self.steps + 1, self.n_motors))
 
         def command(rows):
@@ -394,7 +423,7 @@ class SaccadeBatch:
         self.config = config or task.config
         self.goal_sampler = goal_sampler or goals.UniformGoals.from_config(self.config)
         self.restarts = restarts or Restarts()
-        self.n = n
+        self.n = _count(n, "the number of sequences")
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.omega = np.zeros((n, 3))
         self.u_deg = np.tile(task.primary_deg, (n, 1))
@@ -547,6 +576,19 @@ def _is_real(x) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
 
+def _motors(plant: str) -> tuple[str, ...]:
+    """The motor names of the shipped plant ``plant``'s own model."""
+    path = model_file(plant)
+    return PlantDescription.from_model(load_model(path), source=str(path)).motor_names
+
+
+def _count(value, name: str) -> int:
+    """``value`` as an integer >= 1; ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 def _real_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     """``value`` as a float array of exactly ``shape``; ValueError naming ``name`` otherwise."""
     try:
@@ -690,9 +732,10 @@ class SaccadeVectorEnv(VectorEnv):
                  goal_sampler: goals.GoalSampler | None = None,
                  reward_fn: reward.Reward | None = None, restarts: Restarts | None = None,
                  **overrides):
+        num_envs = _count(num_envs, "num_envs")  # before the model loads: a cheap refusal
         config = _with_overrides(config, overrides)
         self.config = config
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.task = SaccadeTask(config, reward_fn=reward_fn)
         self.batch = SaccadeBatch(self.task, self.num_envs, goal_sampler=goal_sampler,
                                   restarts=restarts)

@@ -148,7 +148,7 @@ def test_trial_score_is_the_optimum_score_not_a_policy(tmp_path):
 def _compose(overrides: list[str]):
     from hydra import compose, initialize_config_dir
 
-    from agents.train import CONF_DIR
+    from agents.config import CONF_DIR
 
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
         return compose("fit", overrides=overrides)
@@ -211,7 +211,7 @@ def test_preset_round_trips(tmp_path):
 
 def test_fit_section_is_checked():
     from agents.fit import check_config
-    from agents.train import ConfigError
+    from agents.config import ConfigError
 
     env_cfg, fc = check_config(_compose(["fit.horizon_s=1.2"]))
     assert env_cfg.horizon_s == 1.2 and fc.budget == 400
