@@ -210,8 +210,8 @@ def test_preset_round_trips(tmp_path):
 
 
 def test_fit_section_is_checked():
-    from agents.fit import check_config
     from agents.config import ConfigError
+    from agents.fit import check_config
 
     env_cfg, fc = check_config(_compose(["fit.horizon_s=1.2"]))
     assert env_cfg.horizon_s == 1.2 and fc.budget == 400
