@@ -156,11 +156,7 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
     finally:
         task.rollout.close()
     hl = result["human_likeness"]
-    run_dir.mkdir(parents=True, exist_ok=True)
-    buf = run_dir / (OPTIMA_FILE + ".tmp.npz")
-    np.savez(buf, names=np.array(saccades.names), actions=np.stack([o.action for o in optima]),
-             reward=np.array([o.reward for o in optima]))
-    buf.replace(run_dir / OPTIMA_FILE)
+    write_optima(run_dir, saccades.names, optima)
     doc = {
         "objective": "human-likeness score S of the reward's CMA-ES optimum (no policy)",
         "overrides": _overrides(), "score": hl["score"], "terms": hl["terms"],
@@ -176,6 +172,16 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
     }
     write_json(run_dir / TRIAL_FILE, doc, indent=1)
     return {**result, "trial": doc}
+
+
+def write_optima(out_dir: Path, names: list[str], optima) -> Path:
+    """``optimum.npz`` (the saccades' names, optimal actions and rewards), written atomically:
+    the warm starts of later trials and the reference of ``policy=``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    buf = out_dir / (OPTIMA_FILE + ".tmp.npz")
+    np.savez(buf, names=np.array(names), actions=np.stack([o.action for o in optima]),
+             reward=np.array([o.reward for o in optima]))
+    return buf.replace(out_dir / OPTIMA_FILE)
 
 
 def _overrides() -> list[str]:
@@ -278,6 +284,7 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int) -
                        "reward_mean": result["reward_mean"], "n_unsettled": result["n_unsettled"],
                        "budget": budget, "straightness_max": result["straightness_max"]}
     out_dir.mkdir(parents=True, exist_ok=True)
+    write_optima(out_dir, saccades.names, optima)
     write_json(out_dir / TRIAL_FILE, jsonable(result), indent=1)
     return result
 
