@@ -384,8 +384,12 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
                                   f"({type(exc).__name__}: {exc})") from None
         obs = ck["obs"]
         state = ck["state"]
-    recorder = _open_recorder(cfg, run_dir, env.task.rollout.model)
     total = -(-int(tr["episodes"]) // env.num_envs) * env.num_envs  # whole batches, rounded up
+    recorder = _open_recorder(cfg, run_dir, env.task.rollout.model, episodes=total,
+                              keep_before=state["episodes"] if ck is not None else None)
+    if recorder is not None and ck is not None:  # the rest of training.rrd, from the checkpoint
+        recorder.log_curve(state["rows"])
+        _record_fig7(recorder, agent, env, state["episodes"], cfg)
     fractions = sorted(float(f) for f in tr["snapshot_fractions"])
     snap_dir = run_dir / "snapshots"
     snap_dir.mkdir(exist_ok=True)
@@ -422,7 +426,7 @@ def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dic
         _write_metrics(run_dir, state["rows"])
         snapshot_due()
         if recorder is not None:
-            recorder.log_curve(state["rows"])  # after a resume, the rows before it too
+            recorder.log_curve(state["rows"])
             _record_fig7(recorder, agent, env, state["episodes"], cfg)
         return row
 
@@ -604,8 +608,9 @@ def _check_recordings(cfg: DictConfig, run_dir: Path) -> None:
         raise ConfigError(str(exc)) from exc
 
 
-def _open_recorder(cfg: DictConfig, run_dir: Path, model=None):
-    """training.rrd and the live target (``record.live``), checked; ``None`` if neither."""
+def _open_recorder(cfg: DictConfig, run_dir: Path, model=None, episodes=None, keep_before=None):
+    """training.rrd and the live target (``record.live``), checked; ``None`` if neither.
+    ``keep_before``: on resume, the checkpoint's episode (see ``Recorder``)."""
     live = cfg.record.get("live", False)
     if not cfg.record.enabled and not live:
         return None
@@ -625,7 +630,7 @@ def _open_recorder(cfg: DictConfig, run_dir: Path, model=None):
     if target is not None:
         print(target.message, file=sys.stderr)
     return recording.Recorder(path, model=model, app_id="eyesim-training",
-                              blueprint="training",
+                              blueprint="training", episodes=episodes, keep_before=keep_before,
                               sinks=target.sinks if target is not None else ())
 
 
@@ -634,6 +639,7 @@ def _record_fig7(recorder, agent: SAC, env: SaccadeVectorEnv, episodes: int, cfg
                                    testsets.FIG7_GOALS)
     recorder.log(res.trajectory, goals_deg=res.goal_deg, episode=episodes,
                  every=int(cfg.record.every))
+    recorder.log_fig7(res.trajectory, res.goal_deg, episodes)
 
 
 # ------------------------------------------------------------------------------------ main

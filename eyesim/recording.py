@@ -36,8 +36,10 @@ chain tab (3-D eye framed on the whole plant, main sequence, scrolling chain plo
 
 from __future__ import annotations
 
+import os
 import tempfile
 import uuid
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -46,12 +48,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute  # noqa: F401 (pa.compute)
 import rerun as rr
 import rerun.blueprint as rrb
 
 from eyesim import rotations
 from eyesim.analysis import HUMAN_BAND, main_sequence
 from eyesim.plant import PlantDescription, describe, load_model
+from eyesim.testsets import FIG7_GOALS
 from eyesim.trajectory import Trajectory
 
 # ----------------------------------------------------------------------------- entity paths
@@ -65,8 +69,10 @@ RODS = "world/rods"
 STRINGS_PATH = "world/strings"
 PULLEYS = "world/pulleys"
 PLOTS = "plots"
+GOAL_MARKER = "world/goal/marker"
 MAIN_SEQUENCE = "main_sequence"
 CURVE = "curve"
+FIG7 = "fig7"
 #: Per-saccade overlay groups (one view each, timeline ``time``) and their entities' names:
 #: the quantities of the main sequence. The chain plots hold these and the motors, tensions.
 PLOT_GROUPS: dict[str, tuple[str, ...]] = {
@@ -94,25 +100,49 @@ def chain_views(motors: Sequence[str], strings: Sequence[str]) -> dict[str, tupl
     return {"rotation": ("r_x", "r_y", "r_z"), "speed": ("speed",),
             "motors": tuple(f"{x}_{m}" for x in "up" for m in motors),
             "tension": tuple(strings)}
-CHAIN_PLANT = "chain/plant"
+CHAIN_ROOT = "chain"
 CHAIN_GOAL = "chain/goal"
-#: Learning-curve groups: entity name -> (view title, the metrics.csv columns it holds);
-#: other numeric columns go to ``other``.
+
+
+def chain_entity(group: str) -> str:
+    """The chain entity of one view group (:func:`chain_views`): ``chain/<group>``."""
+    return f"{CHAIN_ROOT}/{group}"
+
+
+#: Learning-curve groups: entity name -> (view title, the metrics.csv columns it holds), one
+#: view each; other numeric columns go to ``other``. The five costs of eq. 7 span four
+#: decades (energy 1e3-1e4, the others below 1), so each has its own plot.
 CURVE_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "reward": ("reward (eq. 7): test set, training batch", ("reward", "train_reward")),
-    "costs": ("costs (eq. 7 terms)", ("cost_accuracy", "cost_energy", "cost_duration",
-                                      "cost_force", "cost_overshoot")),
+    "cost_accuracy": ("accuracy cost (eq. 7)", ("cost_accuracy",)),
+    "cost_energy": ("energy cost (eq. 7)", ("cost_energy",)),
+    "cost_duration": ("duration cost (eq. 7)", ("cost_duration",)),
+    "cost_force": ("force cost (eq. 7)", ("cost_force",)),
+    "cost_overshoot": ("overshoot cost (eq. 7)", ("cost_overshoot",)),
     "accuracy": ("accuracy error (deg)", ("accuracy_error_deg",)),
     "overshoot": ("overshoot (%)", ("overshoot_pct",)),
     "settling": ("95 % settling time (s)", ("settling_time_s",)),
     "alpha": ("entropy temperature alpha", ("alpha",)),
     "losses": ("SAC losses", ("critic_loss", "actor_loss")),
-    "progress": ("gradient updates, wall time (s)", ("updates", "wall_s")),
+    "updates": ("gradient updates", ("updates",)),
+    "wall": ("wall time (s)", ("wall_s",)),
 }
 #: Main-sequence plot: plot units per deg/s on the y axis (x: 1 unit per deg).
 SPEED_SCALE = 0.1
 MS_AMPLITUDE_MAX = 70.0  # deg, x extent of the axes
 MS_SPEED_MAX = 800.0  # deg/s, y extent of the axes
+#: Fig. 7 grid (``fig7/``): one column per goal, rows r_z then r_y (the paper's panels);
+#: a cell is ``FIG7_CELL`` plot units (x: the saccade's duration, y: 1.25 x the goal), cells
+#: ``FIG7_GAP`` apart.
+FIG7_ROWS: tuple[tuple[str, int], ...] = (("r_z", 2), ("r_y", 1))
+FIG7_CELL = (60.0, 40.0)
+FIG7_GAP = (16.0, 22.0)
+#: Stage colours (untrained to trained): this colormap from 0 to STAGE_TOP, as eyesim.figures.
+STAGE_COLORMAP, STAGE_TOP = "viridis", 0.9
+
+#: The recording property (``rr.send_property``) holding what a resumed recorder needs back.
+PROPERTY = "eyesim"
+PROPERTIES_ENTITY = f"__properties/{PROPERTY}"
 
 # ----------------------------------------------------------------------------- timelines
 TIME = "time"
@@ -484,12 +514,38 @@ def _main_sequence_view(name: str) -> rrb.Spatial2DView:
         origin=MAIN_SEQUENCE, name=name,
         visual_bounds=rrb.VisualBounds2D(
             x_range=[-pad, MS_AMPLITUDE_MAX + 4.0],
-            y_range=[-SPEED_SCALE * MS_SPEED_MAX - 6.0, pad]),
+            y_range=[-SPEED_SCALE * MS_SPEED_MAX - 14.0, pad]),
     )
 
 
+def _fig7_view(name: str) -> rrb.Spatial2DView:
+    """The Fig. 7 grid: every evaluation up to the time cursor, the one under it on top."""
+    width = len(FIG7_GOALS) * (FIG7_CELL[0] + FIG7_GAP[0])
+    height = len(FIG7_ROWS) * (FIG7_CELL[1] + FIG7_GAP[1])
+    return rrb.Spatial2DView(
+        origin=FIG7, name=name,
+        visual_bounds=rrb.VisualBounds2D(x_range=[-14.0, width], y_range=[-12.0, height + 14.0]),
+        time_ranges=rrb.VisibleTimeRange(EPISODE, start=rrb.TimeRangeBoundary.infinite(),
+                                         end=rrb.TimeRangeBoundary.cursor_relative(seq=0)),
+    )
+
+
+def whole_run(episodes: int | None) -> rrb.TimeAxis:
+    """The learning curve's x axis: episodes 0 to ``episodes`` (the run's budget), or the
+    whole timeline when the budget is not known."""
+    if episodes is None:
+        ends = rrb.TimeRangeBoundary.infinite(), rrb.TimeRangeBoundary.infinite()
+    else:
+        ends = (rrb.TimeRangeBoundary.absolute(seq=0),
+                rrb.TimeRangeBoundary.absolute(seq=int(episodes)))
+    return rrb.TimeAxis(view_range=rrb.TimeRange(start=ends[0], end=ends[1]))
+
+
 def _chain_tab(geometry: SceneGeometry, window_s: float, name: str) -> rrb.Horizontal:
-    """3-D eye and main sequence beside the chain plots, which scroll with the time cursor."""
+    """3-D eye and main sequence beside the chain plots, which scroll with the time cursor.
+
+    Each plot has its own entity (``chain/<group>``), so its legend lists only its lines.
+    """
     window = rrb.VisibleTimeRange(
         CHAIN,
         start=rrb.TimeRangeBoundary.cursor_relative(seconds=-float(window_s)),
@@ -503,12 +559,11 @@ def _chain_tab(geometry: SceneGeometry, window_s: float, name: str) -> rrb.Horiz
         ),
         rrb.Vertical(*(
             rrb.TimeSeriesView(
-                origin="chain", name=f"chain: {PLOT_TITLES[g]}", time_ranges=window,
-                contents=[CHAIN_PLANT, CHAIN_GOAL] if g == "rotation" else [CHAIN_PLANT],
-                overrides={CHAIN_PLANT: rr.SeriesLines.from_fields(
-                    visible_series=[x in shown for x in geometry.chain_lines])},
+                origin=chain_entity(g), name=f"chain: {PLOT_TITLES[g]}", time_ranges=window,
+                contents=[chain_entity(g), CHAIN_GOAL] if g == "rotation" else chain_entity(g),
+                plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop),
             )
-            for g, shown in geometry.chain_views.items()
+            for g in geometry.chain_views
         )),
         column_shares=[1, 1],
         name=name,
@@ -516,10 +571,14 @@ def _chain_tab(geometry: SceneGeometry, window_s: float, name: str) -> rrb.Horiz
 
 
 def _overlay_tab(name: str) -> rrb.Horizontal:
-    """Every saccade from its onset (timeline ``time``), one line each, and the main sequence."""
+    """Every saccade from its onset (timeline ``time``), one line each, and the main sequence.
+
+    No legend: it would list one entry per saccade; the view titles name the quantities.
+    """
     return rrb.Horizontal(
         rrb.Vertical(*(
-            rrb.TimeSeriesView(origin=f"{PLOTS}/{g}", name=f"overlay: {PLOT_TITLES[g]}")
+            rrb.TimeSeriesView(origin=f"{PLOTS}/{g}", name=f"overlay: {PLOT_TITLES[g]}",
+                               plot_legend=rrb.PlotLegend(visible=False))
             for g in PLOT_GROUPS
         )),
         _main_sequence_view("main sequence: peak speed against amplitude, human band"),
@@ -529,7 +588,11 @@ def _overlay_tab(name: str) -> rrb.Horizontal:
 
 CHAIN_TAB = "chain (timeline chain: press play)"
 OVERLAY_TAB = "per-saccade overlay (timeline time)"
-CURVE_TAB = "learning curve (timeline episode)"
+CURVE_TAB = "learning curve and Fig. 7 (timeline episode)"
+FINAL_CHAIN_TAB = "final chain (pick timeline chain)"
+FINAL_OVERLAY_TAB = "overlay (pick timeline time)"
+#: Seconds a played ``episode`` timeline takes for the whole run (time panel's fps).
+EPISODE_PLAY_S = 20.0
 
 
 def default_blueprint(
@@ -542,13 +605,15 @@ def default_blueprint(
     """Tabs: the chain as a movie (default, on ``timeline``) and the per-saccade overlay.
 
     ``window_s``: seconds of chain the scrolling plots show before the cursor;
-    ``playback_speed``: the time panel's speed (saccades last tens of ms).
+    ``playback_speed``: the time panel's speed (saccades last tens of ms). Looping over the
+    whole timeline makes the viewer start playing at its first time, not follow the end.
     """
     geometry = geometry if geometry is not None else SceneGeometry.from_model(load_model())
     return rrb.Blueprint(
         rrb.Tabs(_chain_tab(geometry, window_s, CHAIN_TAB), _overlay_tab(OVERLAY_TAB),
                  active_tab=0 if timeline == CHAIN else 1),
-        rrb.TimePanel(timeline=timeline, state="collapsed", playback_speed=playback_speed),
+        rrb.TimePanel(timeline=timeline, state="collapsed", playback_speed=playback_speed,
+                      loop_mode="all"),
         collapse_panels=True,
     )
 
@@ -556,43 +621,75 @@ def default_blueprint(
 def training_blueprint(
     geometry: SceneGeometry | None = None,
     *,
+    episodes: int | None = None,
     window_s: float = 3.0,
     playback_speed: float = 0.25,
 ) -> rrb.Blueprint:
-    """Tabs: the learning curve on ``episode`` (default) with the Fig. 7 goals' eye, the chain
-    of every logged saccade, and the per-saccade overlay."""
+    """Tabs: the learning curve on ``episode`` (default) with Fig. 7 and the main sequence of
+    every evaluation, the final chain and the per-saccade overlay.
+
+    ``episodes``: the run's budget; the curve's x axes span 0 to it, and playing the
+    ``episode`` timeline goes through the run in :data:`EPISODE_PLAY_S` s. A Rerun view
+    plots against the time panel's one timeline (Rerun has no per-view timeline), so the
+    other tabs need the timeline their name gives.
+    """
     geometry = geometry if geometry is not None else SceneGeometry.from_model(load_model())
+    axis = whole_run(episodes)
     curve = rrb.Horizontal(
         rrb.Grid(*(
-            rrb.TimeSeriesView(origin=f"{CURVE}/{g}", name=title)
+            rrb.TimeSeriesView(origin=f"{CURVE}/{g}", name=title, axis_x=axis,
+                               plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightBottom))
             for g, (title, _) in CURVE_GROUPS.items()
-        )),
-        _scene_view(geometry, "Fig. 7 goals at this evaluation", margin=1.6),  # a tall pane
+        ), grid_columns=3),
+        rrb.Vertical(
+            _fig7_view("Fig. 7: r_z, r_y (deg) against time, evaluations up to the cursor"),
+            _main_sequence_view("main sequence of each evaluation (colour: episode)"),
+            row_shares=[3, 2],
+        ),
         column_shares=[3, 2],
         name=CURVE_TAB,
     )
+    fps = None if not episodes else float(episodes) / (EPISODE_PLAY_S * playback_speed)
     return rrb.Blueprint(
-        rrb.Tabs(curve, _chain_tab(geometry, window_s, CHAIN_TAB), _overlay_tab(OVERLAY_TAB),
-                 active_tab=0),
-        rrb.TimePanel(timeline=EPISODE, state="collapsed", playback_speed=playback_speed),
+        rrb.Tabs(curve, _chain_tab(geometry, window_s, FINAL_CHAIN_TAB),
+                 _overlay_tab(FINAL_OVERLAY_TAB), active_tab=0),
+        rrb.TimePanel(timeline=EPISODE, state="collapsed", playback_speed=playback_speed,
+                      fps=fps, loop_mode="all"),
         collapse_panels=True,
     )
 
 
 # ----------------------------------------------------------------------------- recorder
+def partial_path(path: str | Path) -> Path:
+    """Where a recording is written until it is complete (then renamed to ``path``)."""
+    path = Path(path)
+    return path.with_name(path.name + ".partial")
+
+
+def _resume_path(path: Path) -> Path:
+    """An interrupted run's recording, moved aside while a resumed run copies from it."""
+    return path.with_name(path.name + ".resume")
+
+
 class Recorder:
     """An open recording (``.rrd`` file and/or live sinks) to which batches are appended.
 
-    ``path``: the file (checked with :func:`check_writable` first); ``sinks``: further Rerun
-    sinks that get the same data (``rr.GrpcSink`` to a viewer, ``rr.GrpcServerSink`` for a
-    browser; see :mod:`eyesim.live`); ``recording``: log into this stream instead of a new one
-    (then ``path`` may be ``None`` and the caller keeps its sinks). ``blueprint``:
-    ``"saccades"`` (:func:`default_blueprint` on ``timeline``), ``"training"``
-    (:func:`training_blueprint`) or a blueprint. ``tension_range``: tensions (N) spanning the
-    string colormap; ``None`` takes ``(0, max)`` of the first batch and keeps it, so later
-    batches are comparable. ``goal_length``: how far (m) from the centre goal arrows reach
-    (default: the model's line of sight). ``wire_radius``: line radius (m) of the globe's
-    wireframe; ``series_width``: plot line width (UI points). Other sizes are the model's.
+    ``path``: the file (checked with :func:`check_writable` first); it is written to
+    :func:`partial_path` and renamed to ``path`` by :meth:`close`, so a file at ``path`` is
+    always complete. ``sinks``: further Rerun sinks that get the same data (``rr.GrpcSink``
+    to a viewer, ``rr.GrpcServerSink`` for a browser; see :mod:`eyesim.live`);
+    ``recording``: log into this stream instead of a new one (then ``path`` may be ``None``
+    and the caller keeps its sinks). ``blueprint``: ``"saccades"`` (:func:`default_blueprint`
+    on ``timeline``), ``"training"`` (:func:`training_blueprint`) or a blueprint.
+    ``episodes``: a training run's budget (the curve's x range, the stage colours).
+    ``keep_before``: resume a training recording: copy from the earlier file at ``path``
+    (or its unfinished ``.partial``) every batch logged at an episode before this one; the
+    caller then logs the learning curve's rows and what follows. ``tension_range``: tensions
+    (N) spanning the string colormap; ``None`` takes ``(0, max)`` of the first batch and
+    keeps it, so later batches are comparable. ``goal_length``: how far (m) from the centre
+    goal arrows reach (default: the model's line of sight). ``wire_radius``: line radius (m)
+    of the globe's wireframe; ``series_width``: plot line width (UI points). Other sizes are
+    the model's.
     """
 
     def __init__(
@@ -608,43 +705,28 @@ class Recorder:
         colormap: str = "viridis",
         timeline: str = CHAIN,
         goal_length: float | None = None,
-        wire_radius: float = 0.0003,
+        wire_radius: float = 0.0005,
         series_width: float = 1.0,
+        episodes: int | None = None,
+        keep_before: int | None = None,
     ):
         sinks = list(sinks)
         if path is None and recording is None and not sinks:
             raise ValueError("give a path to write, sinks or a recording stream to log into")
         self.path = check_writable(path) if path is not None else None
+        self.partial = partial_path(self.path) if self.path is not None else None
         self.geometry = SceneGeometry.from_model(model if model is not None else load_model())
+        self.episodes = int(episodes) if episodes is not None else None
         self.tension_range = tension_range
         self.colormap = colormap
         self._lut = colormap_lut(colormap)
+        self._stage_lut = colormap_lut(STAGE_COLORMAP)
         self.wire_radius = float(wire_radius)
         self.series_width = float(series_width)
         self.goal_length = (
             float(goal_length) if goal_length is not None
             else float(np.linalg.norm(self.geometry.line_of_sight[1]))
         )
-        self._own = recording is None
-        self.rec = recording if recording is not None else rr.RecordingStream(
-            app_id, recording_id=uuid.uuid4()
-        )
-        if isinstance(blueprint, str):
-            if blueprint not in ("saccades", "training"):
-                raise ValueError(f"blueprint must be 'saccades', 'training' or a Blueprint, "
-                                 f"got {blueprint!r}")
-            blueprint = (training_blueprint(self.geometry) if blueprint == "training"
-                         else default_blueprint(self.geometry, timeline))
-        if sinks:
-            files = [rr.FileSink(self.path)] if self.path is not None else []
-            self.rec.set_sinks(*files, *sinks, default_blueprint=blueprint)
-        elif self.path is not None:
-            try:
-                self.rec.save(self.path, default_blueprint=blueprint)
-            except Exception as exc:  # rerun reports sink failures as RuntimeError
-                raise RecordingPathError(f"cannot write recording {self.path}: {exc}") from exc
-        else:
-            self.rec.send_blueprint(blueprint)
         self.n_saccades = 0
         self.n_steps = 0
         self.n_batches = 0
@@ -653,11 +735,103 @@ class Recorder:
         self._labels: set[str] = set()
         self._styled: set[str] = set()  # entities whose static style is logged
         self._closed = False
+        self._next_after: float | None = None  # resumed: the last kept saccade's chain start
+        kept = (self._read_kept(int(keep_before))
+                if keep_before is not None and self.path is not None else [])
+
+        self._own = recording is None
+        self.rec = recording if recording is not None else rr.RecordingStream(
+            app_id, recording_id=uuid.uuid4()
+        )
+        if isinstance(blueprint, str):
+            if blueprint not in ("saccades", "training"):
+                raise ValueError(f"blueprint must be 'saccades', 'training' or a Blueprint, "
+                                 f"got {blueprint!r}")
+            blueprint = (training_blueprint(self.geometry, episodes=self.episodes)
+                         if blueprint == "training"
+                         else default_blueprint(self.geometry, timeline))
+        if sinks:
+            files = [rr.FileSink(self.partial)] if self.partial is not None else []
+            self.rec.set_sinks(*files, *sinks, default_blueprint=blueprint)
+        elif self.partial is not None:
+            try:
+                self.rec.save(self.partial, default_blueprint=blueprint)
+            except Exception as exc:  # rerun reports sink failures as RuntimeError
+                raise RecordingPathError(f"cannot write recording {self.path}: {exc}") from exc
+        else:
+            self.rec.send_blueprint(blueprint)
+        # static data first, so a file still streaming in already shows the scene
         self._log_static()
         self._log_main_sequence_frame()
+        self.rec.flush()
+        if kept:
+            self.rec.send_chunks(kept)
+            self.rec.flush()
+        if self.path is not None:
+            _resume_path(self.path).unlink(missing_ok=True)  # what it held is in .partial now
+
+    # ------------------------------------------------------------------ resume
+    def _read_kept(self, before: int) -> list:
+        """The earlier recording's batches at episodes before ``before`` (see ``keep_before``).
+
+        Reads ``path.resume`` (a resume that was itself interrupted), else the unfinished
+        ``.partial`` (moved to ``.resume`` first, so a kill now loses nothing), else the
+        complete file. Keeps temporal chunks with an ``episode`` index all below ``before``
+        (not the learning curve, which the caller logs again from metrics.csv) and the static
+        styles of their entities; restores the chain clock, saccade count and tension range.
+        """
+        from rerun.chunk import RrdReader
+
+        src = _resume_path(self.path)
+        if not src.exists() and self.partial.exists():
+            os.replace(self.partial, src)
+        if not src.exists():
+            src = self.path
+        if not src.exists():
+            return []
+        with warnings.catch_warnings():  # a killed run's file has no footer: read what is whole
+            warnings.simplefilter("ignore")
+            chunks = RrdReader(src).stream().to_chunks()
+        kept, static, labels, starts = [], [], set(), []
+        for chunk in chunks:
+            entity = chunk.entity_path.lstrip("/")
+            if entity.startswith(CURVE + "/") or entity == CURVE:
+                continue
+            if chunk.is_static:
+                if entity == PROPERTIES_ENTITY:
+                    rb = chunk.to_record_batch()
+                    col = [c for c in rb.schema.names if c.endswith("tension_range")]
+                    if col and self.tension_range is None:
+                        self.tension_range = tuple(rb.column(col[0]).to_pylist()[0])
+                elif entity.startswith((PLOTS + "/", FIG7 + "/", CHAIN_ROOT + "/")) or (
+                        entity.startswith(MAIN_SEQUENCE + "/episode_")):
+                    static.append(chunk)
+                continue
+            if EPISODE not in chunk.timeline_names:
+                continue
+            rb = chunk.to_record_batch()
+            ep = np.asarray(rb.column(EPISODE).to_pylist())
+            if ep.size == 0 or ep.max() >= before:
+                continue
+            kept.append(chunk)
+            if entity == f"{MAIN_SEQUENCE}/current":
+                labels.update(f"episode_{e}" for e in np.unique(ep))
+                starts.extend(_seconds(rb.column(CHAIN)))
+                self.n_saccades = max(self.n_saccades,
+                                      1 + int(np.max(rb.column(SACCADE).to_pylist())))
+        if starts:
+            self._next_after = float(max(starts))
+        self._labels |= labels
+        self.n_batches = len(labels)
+        return static + kept
 
     # ------------------------------------------------------------------ static scene
     def _log_static(self) -> None:
+        """The fixed scene and every entity's style, logged once, before any batch.
+
+        String and rod names stay in the hover text (the insertions carry the strings'
+        names), so labels do not pile up at the pulleys.
+        """
         g, rec = self.geometry, self.rec
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(
@@ -677,13 +851,36 @@ class Recorder:
         pul = g.pulleys
         rec.log(PULLEYS, rr.Points3D(g.offset[pul], colors=[PULLEY_COLOR], radii=g.radius[pul],
                                      labels=[g.names[i] for i in pul]), static=True)
-        rec.log(STRINGS_PATH, rr.LineStrips3D.from_fields(labels=list(g.plant.strings),
-                                                          radii=g.string_radius), static=True)
+        rec.log(STRINGS_PATH, rr.LineStrips3D.from_fields(
+            labels=list(g.plant.strings), radii=g.string_radius, show_labels=False), static=True)
         rec.log(RODS, rr.LineStrips3D.from_fields(
             labels=[f"rod_{m}" for m in g.rod_motors], colors=[ROD_COLOR],
-            radii=[g.radius[r[0]] for r in g.rod_points]), static=True)
+            radii=[g.radius[r[0]] for r in g.rod_points], show_labels=False), static=True)
         rec.log(GOAL, rr.Arrows3D.from_fields(colors=[GOAL_COLOR], radii=g.gaze_radius),
                 static=True)
+        # the goal's end: seen past the tip of the line of sight once the eye is on target
+        rec.log(GOAL_MARKER, rr.Points3D.from_fields(colors=[GOAL_COLOR],
+                                                     radii=2.5 * g.gaze_radius), static=True)
+        for group, names in self.geometry.chain_views.items():
+            self._style_chain(chain_entity(group), names)
+        self._style_chain(CHAIN_GOAL, ("goal_y", "goal_z"),
+                          interpolation=rr.components.InterpolationMode.StepAfter)
+        rec.log(f"{MAIN_SEQUENCE}/current", rr.Points2D.from_fields(
+            radii=1.6, colors=[GOAL_COLOR], draw_order=20.0), static=True)
+
+    def _style_chain(self, path, names, interpolation=None) -> None:
+        self.rec.log(path, rr.SeriesLines(colors=[series_color(x) for x in names],
+                                          widths=self.series_width, names=list(names),
+                                          interpolation_mode=interpolation), static=True)
+
+    def stage_color(self, episode: int | None) -> tuple[int, int, int, int]:
+        """The colour of a training stage: :data:`STAGE_COLORMAP` from untrained (episode 0)
+        to trained (the budget ``episodes``); the gaze colour without a budget."""
+        if episode is None or not self.episodes:
+            return GAZE_COLOR
+        x = STAGE_TOP * min(max(episode / self.episodes, 0.0), 1.0)
+        c = int(self._stage_lut[int(round(x * (len(self._stage_lut) - 1)))])
+        return (c >> 24 & 255, c >> 16 & 255, c >> 8 & 255, c & 255)
 
     # ------------------------------------------------------------------ batches
     def log(
@@ -701,6 +898,9 @@ class Recorder:
         Logs every ``every``-th step (0, every, 2 every, ...). ``episode`` adds the
         ``episode`` timeline to every row of this batch. ``label`` names the batch's
         time-series entities (default ``episode_<e>`` or ``batch_<b>``). Returns the label.
+        Order in the file: the batch's static styles, its goals and main sequence, the scene
+        saccade by saccade (chain plots in growing blocks), the overlay; then a flush, so a
+        run killed after this call keeps the batch.
         """
         if self._closed:
             raise RuntimeError("the recorder is closed")
@@ -719,6 +919,10 @@ class Recorder:
         if self.tension_range is None:
             top = float(np.max(traj.tension)) if traj.tension.size else 0.0
             self.tension_range = (0.0, top if top > 0 else 1.0)
+            self.rec.send_property(PROPERTY, rr.AnyValues(tension_range=list(self.tension_range)))
+        if self._next_after is not None:  # resumed: continue the chain after the kept batches
+            self.chain_end = self._next_after + _horizon(traj.t)
+            self._next_after = None
 
         k = slice(0, steps_total, every)  # basic slicing: views, no copies
         rows = len(range(0, steps_total, every))
@@ -733,18 +937,27 @@ class Recorder:
         rel = t - float(traj.t[0])  # time since onset of the logged steps
         chain0 = self.chain_end + _horizon(traj.t) * np.arange(n)  # saccade starts on the chain
 
-        plant = self._log_scene(traj, k, rel, chain0, ep, first, pulses)
+        for group, names in PLOT_GROUPS.items():  # the overlay's styles, before any data
+            for name in names:
+                if name in ("goal_y", "goal_z") and goals_deg is None:
+                    continue
+                self._style_series(f"{PLOTS}/{group}/{label}/{name}", n, first)
+        if n:
+            self._log_main_sequence(traj, chain0, episode, label, first)
+        else:
+            self.rec.flush()
+        if goals_deg is not None:
+            self._log_goals(goals_deg, t, rel, chain0, episode, label, first)
+
+        plant = self._log_scene(traj, k, rel, chain0, ep, first, pulses, episode)
         overlay = _blocked_transpose(plant[..., :4])  # (4, rows, N): r_x, r_y, r_z, speed
         series = dict(zip(("r_x", "r_y", "r_z", "speed"), overlay, strict=True))
         index = [rr.TimeColumn(TIME, duration=t), *ep]
         for group, names in PLOT_GROUPS.items():
             for name in names:
                 if name in series:
-                    self._send_series(f"{PLOTS}/{group}/{label}/{name}", series[name], index,
-                                      first)
-        if goals_deg is not None:
-            self._log_goals(goals_deg, t, rel, chain0, episode, label, first)
-        self._log_main_sequence(traj, chain0, episode, label, first)
+                    self._send_series(f"{PLOTS}/{group}/{label}/{name}", series[name], index)
+        self.rec.flush()
 
         self.n_saccades += n
         self.n_steps += n * rows
@@ -752,12 +965,14 @@ class Recorder:
         self.chain_end = float(chain0[-1] + _horizon(traj.t)) if n else self.chain_end
         return label
 
-    def _log_scene(self, traj, k, rel, chain0, ep, first, pulses) -> np.ndarray:
+    def _log_scene(self, traj, k, rel, chain0, ep, first, pulses, episode) -> np.ndarray:
         """Eye transform, strings, rods and the chain plots, one chunk per saccade and entity.
 
         Works a saccade at a time (its arrays stay in cache, which beats whole-batch numpy
         here; one chunk of the whole batch would also encode several times slower) and
-        returns the chain's values: (N, rows, len(chain_lines)), degrees, deg/s and N.
+        returns the chain's values: (N, rows, len(chain_lines)), degrees, deg/s and N. The
+        chain plots (one entity per view) go out in blocks of 1, 2, 4, ... 64 saccades: the
+        first saccade's lines come at once, and few chunks in all.
         """
         g, rec = self.geometry, self.rec
         n = traj.n
@@ -775,12 +990,15 @@ class Recorder:
         d_strips = rr.LineStrips3D.descriptor_strips()
         d_colors = rr.LineStrips3D.descriptor_colors()
         lines = g.chain_lines
+        groups = {grp: np.array([lines.index(x) for x in names])
+                  for grp, names in g.chain_views.items()}
         m = g.plant.n_motors
         u_cols, p_cols = slice(4, 4 + m), slice(4 + m, 4 + 2 * m)
         plant = np.empty((n, rows, len(lines)))
         if pulses is None:
             plant[..., p_cols] = np.nan
         deg = 180.0 / np.pi
+        sent, block = 0, 1
         for i in range(n):
             index = [
                 rr.TimeColumn(SACCADE, sequence=np.full(rows, first + i)),
@@ -813,14 +1031,21 @@ class Recorder:
                 rec.send_columns(RODS, indexes=index, columns=[
                     _column(d_strips, _strips(pts[:, n_str:], rod_len), len(rod_len), rows),
                 ])
-            self._send_chain(CHAIN_PLANT, row[None], [index[1]], lines)
+            if i + 1 - sent >= block or i == n - 1:
+                on_chain = [rr.TimeColumn(CHAIN, duration=(chain0[sent:i + 1, None]
+                                                           + rel).ravel())]
+                if episode is not None:
+                    on_chain.append(rr.TimeColumn(
+                        EPISODE, sequence=np.full((i + 1 - sent) * rows, episode)))
+                for grp, cols in groups.items():
+                    self._send_chain(chain_entity(grp), plant[sent:i + 1][..., cols], on_chain)
+                sent, block = i + 1, min(2 * block, 64)
         return plant
 
     def _log_goals(self, goals_deg, t, rel, chain0, episode, label, first) -> None:
-        """Goal arrows (one per saccade, at its first step) and goal lines in the rotation plots.
-
-        On the chain the goal is a step: each saccade's goal from its onset to the next one's.
-        """
+        """Goal arrows and markers (one per saccade, at its first step) and goal lines in the
+        rotation plots. On the chain the goal is a step: each saccade's goal from its onset to
+        the next one's."""
         n = goals_deg.shape[0]
         d = goal_direction(goals_deg)
         r = self.geometry.globe_radius
@@ -834,27 +1059,24 @@ class Recorder:
             GOAL, indexes=index,
             columns=rr.Arrows3D.columns(origins=r * d, vectors=(self.goal_length - r) * d),
         )
+        self.rec.send_columns(GOAL_MARKER, indexes=index,
+                              columns=rr.Points3D.columns(positions=self.goal_length * d))
         ends = [rr.TimeColumn(TIME, duration=[t[0], t[-1]])]
         if episode is not None:
             ends.append(rr.TimeColumn(EPISODE, sequence=[episode, episode]))
         for c, name in enumerate(("goal_y", "goal_z")):
             self._send_series(f"{PLOTS}/rotation/{label}/{name}",
-                              np.tile(goals_deg[:, c], (2, 1)), ends, first)
+                              np.tile(goals_deg[:, c], (2, 1)), ends)
         # one point per saccade held until the next (step interpolation), and the last's end
         on_chain = [rr.TimeColumn(CHAIN, duration=np.append(chain0, chain0[-1] + rel[-1]))]
+        if episode is not None:
+            on_chain.append(rr.TimeColumn(EPISODE, sequence=np.full(n + 1, episode)))
         held = np.vstack([goals_deg, goals_deg[-1:]])[:, None]
-        self._send_chain(CHAIN_GOAL, held, on_chain, ("goal_y", "goal_z"),
-                         interpolation=rr.components.InterpolationMode.StepAfter)
+        self._send_chain(CHAIN_GOAL, held, on_chain)
 
-    def _send_chain(self, path, values, index, names, interpolation=None) -> None:
-        """One chain entity: ``values`` (N, rows, m) row by row, lines ``names``."""
+    def _send_chain(self, path, values, index) -> None:
+        """One chain entity: ``values`` (N, rows, m) row by row (styled in _log_static)."""
         n, rows, m = values.shape
-        if path not in self._styled:
-            self._styled.add(path)
-            self.rec.log(path, rr.SeriesLines(colors=[series_color(x) for x in names],
-                                              widths=self.series_width, names=list(names),
-                                              interpolation_mode=interpolation),
-                         static=True)
         flat = pa.array(np.ascontiguousarray(values, dtype=float).reshape(-1))
         self.rec.send_columns(path, indexes=index, columns=[
             _column(rr.Scalars.descriptor_scalars(), rr.components.ScalarBatch(flat), m, n * rows)
@@ -862,7 +1084,8 @@ class Recorder:
 
     # ------------------------------------------------------------------ main sequence
     def _log_main_sequence_frame(self) -> None:
-        """Axes with ticks every 10 deg and 100 deg/s, and the human band (static)."""
+        """Axes with ticks every 10 deg and 100 deg/s, and the human band (static); the band's
+        name above the plot, clear of the points."""
         rec, ys = self.rec, SPEED_SCALE
         a_max, y_max = MS_AMPLITUDE_MAX, ys * MS_SPEED_MAX
         tick = 1.2
@@ -886,35 +1109,105 @@ class Recorder:
             fill, colors=[BAND_COLOR], radii=0.6 * (a[1] - a[0]), draw_order=1.0), static=True)
         rec.log(f"{MAIN_SEQUENCE}/human_band/edges", rr.LineStrips2D(
             [np.column_stack([a, -ys * low]), np.column_stack([a, -ys * high])],
-            colors=[BAND_EDGE_COLOR], radii=0.2, draw_order=2.0,
-            labels=[f"human band: Vmax {v_lo:g}-{v_hi:g} deg/s, C {c_lo:g}-{c_hi:g} deg", ""],
+            colors=[BAND_EDGE_COLOR], radii=0.2, draw_order=2.0), static=True)
+        rec.log(f"{MAIN_SEQUENCE}/human_band/label", rr.Points2D(
+            [(0.62 * a_max, -y_max - 9.0)], colors=[BAND_EDGE_COLOR], radii=0.01,
+            labels=[f"grey band: human, Vmax {v_lo:g}-{v_hi:g} deg/s, C {c_lo:g}-{c_hi:g} deg"],
             show_labels=True), static=True)
 
     def _log_main_sequence(self, traj, chain0, episode, label, first) -> None:
-        """Peak speed against amplitude of the batch's saccades; a marker on the current one."""
+        """Peak speed against amplitude of the batch's saccades (static, in the batch's stage
+        colour); a marker on the current one. Flushes the batch's static styles first."""
         n = traj.n
-        if n == 0:
-            return
         ends = rotations.quat_to_rotvec(traj.quat[:, [0, -1]])
         amplitude = np.degrees(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=-1))
         omega = traj.omega
         peak = np.degrees(np.sqrt(np.einsum("ntc,ntc->nt", omega, omega).max(axis=1)))
         xy = np.column_stack([amplitude, -SPEED_SCALE * peak])
+        stage = "" if episode is None else f", episode {episode}"
         self.rec.log(f"{MAIN_SEQUENCE}/{label}", rr.Points2D(
-            xy, radii=0.6, colors=[GAZE_COLOR], draw_order=10.0,
-            labels=[f"#{first + i}: {a:.1f} deg, {v:.0f} deg/s"
+            xy, radii=0.6, colors=[self.stage_color(episode)], draw_order=10.0,
+            labels=[f"#{first + i}: {a:.1f} deg, {v:.0f} deg/s{stage}"
                     for i, (a, v) in enumerate(zip(amplitude, peak, strict=True))],
             show_labels=False), static=True)
+        self.rec.flush()  # the static styles (batched by the SDK) before the columns below
         index = [rr.TimeColumn(CHAIN, duration=chain0),
                  rr.TimeColumn(SACCADE, sequence=first + np.arange(n))]
         if episode is not None:
             index.append(rr.TimeColumn(EPISODE, sequence=np.full(n, episode)))
         self.rec.send_columns(f"{MAIN_SEQUENCE}/current", indexes=index,
                               columns=rr.Points2D.columns(positions=xy))
-        if f"{MAIN_SEQUENCE}/current" not in self._styled:
-            self._styled.add(f"{MAIN_SEQUENCE}/current")
-            self.rec.log(f"{MAIN_SEQUENCE}/current", rr.Points2D.from_fields(
-                radii=1.6, colors=[GOAL_COLOR], draw_order=20.0), static=True)
+
+    # ------------------------------------------------------------------ Fig. 7
+    def log_fig7(self, traj: Trajectory, goals_deg: np.ndarray, episode: int) -> None:
+        """Fig. 7 of one evaluation: r_z and r_y (deg) against time of the saccades to
+        ``goals_deg`` (the Fig. 7 goals), one cell per goal and component (:data:`FIG7_ROWS`),
+        on the ``episode`` timeline in the stage colour (later stages drawn on top)."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        goals = np.asarray(goals_deg, dtype=float)
+        t = np.asarray(traj.t, dtype=float) - float(traj.t[0])
+        rv = np.degrees(rotations.quat_to_rotvec(traj.quat))
+        (w, h), (gx, gy) = FIG7_CELL, FIG7_GAP
+        if FIG7 not in self._styled:
+            self._styled.add(FIG7)
+            self._log_fig7_frame(goals, float(t[-1]))
+        strips = []
+        for j, goal in enumerate(goals):
+            scale = h / (1.25 * max(np.max(np.abs(goal)), 1e-9))
+            for r, (_, c) in enumerate(FIG7_ROWS):
+                x0, y0 = j * (w + gx), r * (h + gy) + h
+                strips.append(np.column_stack([x0 + w * t / max(t[-1], 1e-12),
+                                               y0 - scale * rv[j, :, c]]))
+        color = self.stage_color(episode)
+        frac = 0.0 if not self.episodes else episode / self.episodes
+        self.rec.send_columns(
+            f"{FIG7}/stages",
+            indexes=[rr.TimeColumn(EPISODE, sequence=[int(episode)])],
+            columns=rr.LineStrips2D.columns(
+                strips=strips, colors=[color] * len(strips), radii=[0.35] * len(strips),
+                labels=[f"episode {episode}"] * len(strips),
+                draw_order=[10.0 + 10.0 * frac] * len(strips),
+            ).partition([len(strips)]),
+        )
+        self.rec.flush()
+
+    def _log_fig7_frame(self, goals: np.ndarray, duration_s: float) -> None:
+        """Cell frames, dashed goal lines, titles, tick labels and the stage colour bar."""
+        (w, h), (gx, gy) = FIG7_CELL, FIG7_GAP
+        frames, dashes, points, texts = [], [], [], []
+        for j, goal in enumerate(goals):
+            scale = h / (1.25 * max(np.max(np.abs(goal)), 1e-9))
+            for r, (name, c) in enumerate(FIG7_ROWS):
+                x0, y0 = j * (w + gx), r * (h + gy) + h
+                frames.append([[x0, y0 - h], [x0, y0], [x0 + w, y0]])
+                yg = y0 - scale * goal[c - 1]
+                dashes += [[[x, yg], [min(x + 2.0, x0 + w), yg]]
+                           for x in np.arange(x0, x0 + w, 4.0)]
+                points += [(x0 + 0.5 * w, y0 - h - 3.0), (x0 - 5.0, yg), (x0 - 3.0, y0),
+                           (x0 + w, y0 + 3.5)]
+                texts += [f"goal ({goal[0]:g}, {goal[1]:g}): {name}", f"{goal[c - 1]:g}", "0",
+                          f"{1e3 * duration_s:.0f} ms"]
+        rows = len(FIG7_ROWS) * (h + gy)
+        bar_w = len(goals) * (w + gx) - gx
+        levels = 32
+        bar = [[[bar_w * i / levels, rows + 6.0], [bar_w * (i + 1) / levels, rows + 6.0]]
+               for i in range(levels)]
+        bar_colors = [self.stage_color(int(round((self.episodes or 0) * i / (levels - 1))))
+                      for i in range(levels)]
+        top = f"episode {self.episodes}: trained" if self.episodes else "trained"
+        points += [(0.0, rows + 10.0), (bar_w, rows + 10.0)]
+        texts += ["episode 0: untrained", top]
+        rec = self.rec
+        rec.log(f"{FIG7}/axes", rr.LineStrips2D(frames, colors=[AXIS_COLOR], radii=0.15),
+                static=True)
+        rec.log(f"{FIG7}/goals", rr.LineStrips2D(dashes, colors=[AXIS_COLOR], radii=0.15),
+                static=True)
+        rec.log(f"{FIG7}/labels", rr.Points2D(points, labels=texts, radii=0.01,
+                                              colors=[AXIS_COLOR], show_labels=True),
+                static=True)
+        rec.log(f"{FIG7}/stage_bar", rr.LineStrips2D(bar, colors=bar_colors, radii=1.2),
+                static=True)
 
     # ------------------------------------------------------------------ learning curve
     def log_curve(self, rows: Sequence[dict], episode_key: str = "episodes") -> int:
@@ -939,14 +1232,16 @@ class Recorder:
                 self._styled.add(path)
                 self.rec.log(path, rr.SeriesLines(names=[c], widths=1.5 * self.series_width),
                              static=True)
+        self.rec.flush()
+        for c in names:
+            path = f"{CURVE}/{group_of.get(c, 'other')}/{c}"
             self.rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(
                 scalars=np.array([float(r[c]) for r in new])))
+        self.rec.flush()
         self.n_curve_rows += len(new)
         return len(new)
 
-    def _send_series(self, path, values, index, first) -> None:
-        """One entity: row ``k`` of ``values`` (rows, N) holds step k of every saccade."""
-        rows, n = values.shape
+    def _style_series(self, path, n, first) -> None:
         name = path.rsplit("/", 1)[-1]
         self.rec.log(
             path,
@@ -954,6 +1249,10 @@ class Recorder:
                            names=[f"{name} #{first + i}" for i in range(n)]),
             static=True,
         )
+
+    def _send_series(self, path, values, index) -> None:
+        """One entity: row ``k`` of ``values`` (rows, N) holds step k of every saccade."""
+        rows, n = values.shape
         flat = pa.array(np.ascontiguousarray(values, dtype=float).reshape(-1))
         self.rec.send_columns(path, indexes=index, columns=[
             _column(rr.Scalars.descriptor_scalars(), rr.components.ScalarBatch(flat), n, rows)
@@ -965,12 +1264,15 @@ class Recorder:
         self.rec.flush()
 
     def close(self) -> None:
-        """Flush and, for a stream this recorder opened, finish the file (idempotent)."""
+        """Flush and, for a stream this recorder opened, finish the file and give it its
+        name (idempotent)."""
         if self._closed:
             return
         self.rec.flush()
         if self._own:
             self.rec.disconnect()
+        if self.partial is not None and self.partial.exists():
+            os.replace(self.partial, self.path)
         self._closed = True
 
     def __enter__(self) -> Recorder:
@@ -978,6 +1280,11 @@ class Recorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _seconds(column) -> list[float]:
+    """A duration column of a record batch (ns) -> seconds."""
+    return [v / 1e9 for v in pa.compute.cast(column, pa.int64()).to_pylist()]
 
 
 def _blocked_transpose(x: np.ndarray, block: int = 64) -> np.ndarray:

@@ -132,7 +132,8 @@ def test_file_holds_scene_series_and_blueprint(recorded):
     assert [r.application_id for r in reader.recordings()] == ["eyesim"]
     expected = {
         "/world/eye", "/world/eye/globe", "/world/eye/line_of_sight", "/" + GOAL, "/" + RODS,
-        "/" + STRINGS_PATH, "/" + PULLEYS, "/chain/plant", "/chain/goal",
+        "/" + STRINGS_PATH, "/" + PULLEYS, "/chain/goal", "/world/goal/marker",
+        *(f"/chain/{g}" for g in ("rotation", "speed", "motors", "tension")),
         *(f"/plots/rotation/batch_0/{c}" for c in ("r_x", "r_y", "r_z", "goal_y", "goal_z")),
         "/plots/speed/batch_0/speed",
         "/main_sequence/batch_0", "/main_sequence/current", "/main_sequence/human_band",
@@ -149,7 +150,8 @@ def test_file_holds_scene_series_and_blueprint(recorded):
             panel = row
     assert sorted(views) == sorted([
         ("3D", "world"), ("2D", "main_sequence"), ("2D", "main_sequence"),
-        *[("TimeSeries", "chain")] * 4, ("TimeSeries", "plots/rotation"),
+        *[("TimeSeries", f"chain/{g}") for g in ("rotation", "speed", "motors", "tension")],
+        ("TimeSeries", "plots/rotation"),
         ("TimeSeries", "plots/speed"),
     ])
     assert panel["TimePanelBlueprint:timeline"] == ["chain"]
@@ -159,7 +161,7 @@ def test_chain_timeline_is_continuous(recorded, traj):
     """Saccade k sits in [k H, (k + 1) H) on ``chain``: times increase strictly across them."""
     _, chunks = recorded
     horizon = traj.t[-1] + traj.dt
-    for entity in ("/world/eye", "/" + STRINGS_PATH, "/chain/plant"):
+    for entity in ("/world/eye", "/" + STRINGS_PATH, "/chain/rotation", "/chain/tension"):
         chain = seconds(temporal(chunks, entity)["chain"])
         assert len(chain) == N * (T + 1)
         order = np.sort(chain)
@@ -179,10 +181,17 @@ def test_chain_timeline_is_continuous(recorded, traj):
 
 
 def test_chain_plots_hold_the_plant(recorded, traj):
+    """Each chain view's entity holds its lines (``chain_views``), in the order of the chain."""
     _, chunks = recorded
-    plant = temporal(chunks, "/chain/plant")
-    order = np.argsort(seconds(plant["chain"]))
-    values = np.array(plant["Scalars:scalars"])[order].reshape(N, T + 1, len(CHAIN_LINES))
+    groups = {"rotation": ("r_x", "r_y", "r_z"), "speed": ("speed",),
+              "motors": tuple(f"{x}_{m}" for x in "up" for m in MOTORS), "tension": STRINGS}
+    values = np.full((N, T + 1, len(CHAIN_LINES)), np.nan)
+    for group, names in groups.items():
+        cols = temporal(chunks, f"/chain/{group}")
+        order = np.argsort(seconds(cols["chain"]))
+        v = np.array(cols["Scalars:scalars"])[order].reshape(N, T + 1, len(names))
+        for j, name in enumerate(names):
+            values[..., CHAIN_LINES.index(name)] = v[..., j]
     scipy_rv = Rotation.from_quat(traj.quat.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_rotvec()
     np.testing.assert_allclose(values[..., :3], np.degrees(scipy_rv).reshape(N, T + 1, 3),
                                atol=1e-9)
