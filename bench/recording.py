@@ -11,14 +11,20 @@ main sequence. Baselines, same run:
     extrapolated linearly to the full batch;
 (b) raw: ``np.save`` of the trajectory's arrays (the I/O floor for the same data).
 
+(c) with ``--baseline FILE``: ``record_saccades`` of another version of
+    ``eyesim/recording.py`` (e.g. ``git show <commit>:eyesim/recording.py > FILE``), timed
+    interleaved with this one, so a change is measured under the same machine load.
+
 Figures are the best of ``--repeats`` timed runs after one warm-up.
 
     python -m bench.recording [--saccades 1000] [--steps 1000] [--naive 2] [--repeats 3]
+                              [--every 1] [--baseline FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import tempfile
 import time
@@ -109,6 +115,16 @@ def best_times(fns: dict, repeats: int) -> dict[str, tuple[float, float]]:
     return {name: (min(w for w, _ in ts), min(c for _, c in ts)) for name, ts in times.items()}
 
 
+def load_module(path: Path):
+    """A module from a source file (another version of eyesim/recording.py)."""
+    spec = importlib.util.spec_from_file_location("recording_baseline", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"error: --baseline {path}: not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--saccades", type=int, default=1000)
@@ -117,7 +133,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--every", type=int, default=1)
     ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temp dir)")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="another eyesim/recording.py to time against, interleaved")
     args = ap.parse_args(argv)
+    if args.baseline is not None and not args.baseline.is_file():
+        ap.error(f"--baseline {args.baseline}: no such file")
+    baseline = load_module(args.baseline) if args.baseline is not None else None
 
     model = load_model()
     traj, goals, pulses = synthetic(args.saccades, args.steps)
@@ -131,8 +152,13 @@ def main(argv: list[str] | None = None) -> None:
             "naive": lambda: naive_log(folder / "naive.rrd", small, goals, model, args.every),
             "np.savez": lambda: raw_save(folder, traj, goals, pulses),
         }
+        if baseline is not None:
+            fns["baseline"] = lambda: baseline.record_saccades(
+                folder / "baseline.rrd", traj, goals, pulses, model=model, every=args.every)
         best = best_times(fns, args.repeats)
         size = os.path.getsize(out) / 1e6
+        base_size = (os.path.getsize(folder / "baseline.rrd") / 1e6
+                     if baseline is not None else float("nan"))
         raw = os.path.getsize(folder / "raw.npz") / 1e6
 
     wall, cpu = best["columns"]
@@ -151,6 +177,12 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  np.savez of the same arrays:    {raw_wall:7.2f} s wall   {raw:7.1f} MB")
     print(f"  ratios: naive / columns = {naive_wall / wall:.0f}x, "
           f"columns / np.savez = {wall / raw_wall:.1f}x")
+    if baseline is not None:
+        b_wall, b_cpu = best["baseline"]
+        print(f"  baseline {args.baseline.name}:    {b_wall:7.2f} s wall, {b_cpu:.2f} s CPU   "
+              f"{base_size:7.1f} MB")
+        print(f"  this / baseline: {wall / b_wall:.3f} wall, {cpu / b_cpu:.3f} CPU, "
+              f"{size / base_size:.3f} size")
 
 
 if __name__ == "__main__":

@@ -1196,7 +1196,7 @@ class Recorder:
         bar_colors = [self.stage_color(int(round((self.episodes or 0) * i / (levels - 1))))
                       for i in range(levels)]
         top = f"episode {self.episodes}: trained" if self.episodes else "trained"
-        points += [(0.0, rows + 10.0), (bar_w, rows + 10.0)]
+        points += [(0.15 * bar_w, rows + 10.5), (0.85 * bar_w, rows + 10.5)]  # inside the view
         texts += ["episode 0: untrained", top]
         rec = self.rec
         rec.log(f"{FIG7}/axes", rr.LineStrips2D(frames, colors=[AXIS_COLOR], radii=0.15),
