@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import sys
 import tempfile
 import time
 import uuid
@@ -121,6 +122,7 @@ def load_module(path: Path):
     if spec is None or spec.loader is None:
         raise SystemExit(f"error: --baseline {path}: not a Python file")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 

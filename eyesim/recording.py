@@ -524,7 +524,7 @@ def _fig7_view(name: str) -> rrb.Spatial2DView:
     height = len(FIG7_ROWS) * (FIG7_CELL[1] + FIG7_GAP[1])
     return rrb.Spatial2DView(
         origin=FIG7, name=name,
-        visual_bounds=rrb.VisualBounds2D(x_range=[-14.0, width], y_range=[-12.0, height + 14.0]),
+        visual_bounds=rrb.VisualBounds2D(x_range=[-14.0, width], y_range=[-12.0, height + 18.0]),
         time_ranges=rrb.VisibleTimeRange(EPISODE, start=rrb.TimeRangeBoundary.infinite(),
                                          end=rrb.TimeRangeBoundary.cursor_relative(seq=0)),
     )
@@ -1191,12 +1191,12 @@ class Recorder:
         rows = len(FIG7_ROWS) * (h + gy)
         bar_w = len(goals) * (w + gx) - gx
         levels = 32
-        bar = [[[bar_w * i / levels, rows + 6.0], [bar_w * (i + 1) / levels, rows + 6.0]]
+        bar = [[[bar_w * i / levels, rows + 9.0], [bar_w * (i + 1) / levels, rows + 9.0]]
                for i in range(levels)]
         bar_colors = [self.stage_color(int(round((self.episodes or 0) * i / (levels - 1))))
                       for i in range(levels)]
         top = f"episode {self.episodes}: trained" if self.episodes else "trained"
-        points += [(0.15 * bar_w, rows + 10.5), (0.85 * bar_w, rows + 10.5)]  # inside the view
+        points += [(0.15 * bar_w, rows + 13.5), (0.85 * bar_w, rows + 13.5)]  # inside the view
         texts += ["episode 0: untrained", top]
         rec = self.rec
         rec.log(f"{FIG7}/axes", rr.LineStrips2D(frames, colors=[AXIS_COLOR], radii=0.15),
@@ -1208,6 +1208,8 @@ class Recorder:
                 static=True)
         rec.log(f"{FIG7}/stage_bar", rr.LineStrips2D(bar, colors=bar_colors, radii=1.2),
                 static=True)
+        rec.log(f"{FIG7}/stages", rr.LineStrips2D.from_fields(show_labels=False), static=True)
+        rec.flush()  # before the first stage's columns
 
     # ------------------------------------------------------------------ learning curve
     def log_curve(self, rows: Sequence[dict], episode_key: str = "episodes") -> int:

@@ -137,7 +137,7 @@ def test_live_stream_matches_training_rrd_and_metrics(tmp_path, sink):
 
     local, streamed = read(run_dir / "training.rrd"), read(live_file)
     assert set(streamed) == set(local)
-    assert {"/world/eye", "/chain/plant", "/main_sequence/current",
+    assert {"/world/eye", "/chain/rotation", "/main_sequence/current",
             "/plots/rotation/final_chain/r_y", "/curve/reward/reward"} <= set(local)
     # the learning curve: one row per evaluation, equal to metrics.csv, in both
     rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
