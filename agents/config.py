@@ -106,7 +106,7 @@ class RunConfig:
 
 #: SACConfig fields that are not the user's: set from ``seed``, ``train.reward_eps`` and the
 #: reward's terms by :func:`build_configs` (``device``: the learner runs on the CPU).
-AGENT_DERIVED = ("seed", "device", "n_costs", "cost_eps")
+AGENT_DERIVED = ("seed", "n_costs", "cost_eps")
 
 
 def _kind(default) -> type | None:
@@ -182,8 +182,14 @@ class ConfigError(ValueError):
 
 # ------------------------------------------------------------------------- configuration
 TOP_KEYS = {"agent", "env", "reward"} | {f.name for f in fields(RunConfig)}
-EVAL_KEYS = {f.name: _kind(f.default) for f in fields(EvalConfig)}
-RECORD_KEYS = {f.name: _kind(f.default) for f in fields(RecordConfig)}  # live: eyesim.live's
+def _field_kind(f) -> type | None:
+    """The type :func:`_check_section` enforces: a field typed ``Any`` (record.live: a flag or
+    an address, eyesim.live's to check) none, the others their default's."""
+    return None if f.type in ("Any", Any) else _kind(f.default)
+
+
+EVAL_KEYS = {f.name: _field_kind(f) for f in fields(EvalConfig)}
+RECORD_KEYS = {f.name: _field_kind(f) for f in fields(RecordConfig)}
 
 
 def _plain(node) -> dict:

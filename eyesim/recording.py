@@ -37,6 +37,7 @@ chain tab (3-D eye framed on the whole plant, main sequence, scrolling chain plo
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import uuid
 import warnings
@@ -728,6 +729,7 @@ class Recorder:
             else float(np.linalg.norm(self.geometry.line_of_sight[1]))
         )
         self.n_saccades = 0
+        self.live_lost = False  # a live viewer went away (flush): warned once, files go on
         self.n_steps = 0
         self.n_batches = 0
         self.chain_end = 0.0  # s: where the next saccade starts on the chain timeline
@@ -763,10 +765,10 @@ class Recorder:
         # static data first, so a file still streaming in already shows the scene
         self._log_static()
         self._log_main_sequence_frame()
-        self.rec.flush()
+        self.flush()
         if kept:
             self.rec.send_chunks(kept)
-            self.rec.flush()
+            self.flush()
         if self.path is not None:
             _resume_path(self.path).unlink(missing_ok=True)  # what it held is in .partial now
 
@@ -945,7 +947,7 @@ class Recorder:
         if n:
             self._log_main_sequence(traj, chain0, episode, label, first)
         else:
-            self.rec.flush()
+            self.flush()
         if goals_deg is not None:
             self._log_goals(goals_deg, t, rel, chain0, episode, label, first)
 
@@ -957,7 +959,7 @@ class Recorder:
             for name in names:
                 if name in series:
                     self._send_series(f"{PLOTS}/{group}/{label}/{name}", series[name], index)
-        self.rec.flush()
+        self.flush()
 
         self.n_saccades += n
         self.n_steps += n * rows
@@ -1130,7 +1132,7 @@ class Recorder:
             labels=[f"#{first + i}: {a:.1f} deg, {v:.0f} deg/s{stage}"
                     for i, (a, v) in enumerate(zip(amplitude, peak, strict=True))],
             show_labels=False), static=True)
-        self.rec.flush()  # the static styles (batched by the SDK) before the columns below
+        self.flush()  # the static styles (batched by the SDK) before the columns below
         index = [rr.TimeColumn(CHAIN, duration=chain0),
                  rr.TimeColumn(SACCADE, sequence=first + np.arange(n))]
         if episode is not None:
@@ -1170,7 +1172,7 @@ class Recorder:
                 draw_order=[10.0 + 10.0 * frac] * len(strips),
             ).partition([len(strips)]),
         )
-        self.rec.flush()
+        self.flush()
 
     def _log_fig7_frame(self, goals: np.ndarray, duration_s: float) -> None:
         """Cell frames, dashed goal lines, titles, tick labels and the stage colour bar."""
@@ -1209,7 +1211,7 @@ class Recorder:
         rec.log(f"{FIG7}/stage_bar", rr.LineStrips2D(bar, colors=bar_colors, radii=1.2),
                 static=True)
         rec.log(f"{FIG7}/stages", rr.LineStrips2D.from_fields(show_labels=False), static=True)
-        rec.flush()  # before the first stage's columns
+        self.flush()  # before the first stage's columns
 
     # ------------------------------------------------------------------ learning curve
     def log_curve(self, rows: Sequence[dict], episode_key: str = "episodes") -> int:
@@ -1234,12 +1236,12 @@ class Recorder:
                 self._styled.add(path)
                 self.rec.log(path, rr.SeriesLines(names=[c], widths=1.5 * self.series_width),
                              static=True)
-        self.rec.flush()
+        self.flush()
         for c in names:
             path = f"{CURVE}/{group_of.get(c, 'other')}/{c}"
             self.rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(
                 scalars=np.array([float(r[c]) for r in new])))
-        self.rec.flush()
+        self.flush()
         self.n_curve_rows += len(new)
         return len(new)
 
@@ -1262,15 +1264,26 @@ class Recorder:
 
     # ------------------------------------------------------------------ closing
     def flush(self) -> None:
-        """Push everything logged so far to the file."""
-        self.rec.flush()
+        """Push everything logged so far to the file (and the live viewer, if any). A live
+        viewer that went away costs one warning line, never the run: the SDK writes the file
+        sink all the same (:meth:`close` finishes it)."""
+        try:
+            self.rec.flush()
+        except RuntimeError as exc:  # the gRPC sink's: "gRPC connection severed", ...
+            if "grpc" not in str(exc).lower():
+                raise
+            if not self.live_lost:
+                first = (str(exc).splitlines() or [""])[0]
+                print(f"warning: the live viewer went away ({first}); recording to the file "
+                      f"goes on", file=sys.stderr)
+            self.live_lost = True
 
     def close(self) -> None:
         """Flush and, for a stream this recorder opened, finish the file and give it its
         name (idempotent)."""
         if self._closed:
             return
-        self.rec.flush()
+        self.flush()
         if self._own:
             self.rec.disconnect()
         if self.partial is not None and self.partial.exists():

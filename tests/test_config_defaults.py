@@ -58,8 +58,10 @@ def test_the_composed_config_is_the_dataclasses_defaults():
     assert cfg["agent"] == field_defaults(SACConfig, config_mod.AGENT_DERIVED)
     assert cfg["env"] == field_defaults(SaccadeConfig, ("weights", "nthread"))
     # conf/reward/full.yaml is the paper's Table I row (a preset); "extra" (no further costs)
-    # is left out of the presets
-    assert cfg["reward"] == field_defaults(RewardWeights, ("extra",))
+    # and the motor-noise model's keys (read only with the endpoint_variance cost, whose preset
+    # conf/reward/noise.yaml sets them) are left out of the presets
+    noise = tuple(f.name for f in dataclasses.fields(RewardWeights) if f.name.startswith("noise_"))
+    assert noise and cfg["reward"] == field_defaults(RewardWeights, ("extra", *noise))
     run = field_defaults(config_mod.RunConfig)
     assert {k: cfg[k] for k in run} == run
 
