@@ -216,9 +216,9 @@ def _trials(sweep_dir: Path) -> list[tuple[int, dict]]:
 
 
 def _trial_cfg(sweep_dir: Path, num: int) -> DictConfig:
+    """The config trial ``num`` ran with (its ``.hydra/config.yaml``, without the hydra node)."""
     cfg = OmegaConf.load(sweep_dir / str(num) / ".hydra" / "config.yaml")
-    with_hydra = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
-    return with_hydra
+    return OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
 
 
 def _commit() -> str:
