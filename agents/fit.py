@@ -177,11 +177,12 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
 def write_optima(out_dir: Path, names: list[str], optima) -> Path:
     """``optimum.npz`` (the saccades' names, optimal actions and rewards), written atomically:
     the warm starts of later trials and the reference of ``policy=``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    buf = out_dir / (OPTIMA_FILE + ".tmp.npz")
-    np.savez(buf, names=np.array(names), actions=np.stack([o.action for o in optima]),
-             reward=np.array([o.reward for o in optima]))
-    return buf.replace(out_dir / OPTIMA_FILE)
+    def save(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, names=np.array(names), actions=np.stack([o.action for o in optima]),
+                     reward=np.array([o.reward for o in optima]))
+
+    return write_atomic(out_dir / OPTIMA_FILE, save, mkdir=True)
 
 
 def _overrides() -> list[str]:

@@ -58,3 +58,10 @@ def write_atomic(path: str | Path, content: str | bytes | Callable[[Path], objec
         except OSError:  # some file systems cannot sync a directory
             pass
     return path
+
+
+def move_atomic(src: str | Path, dst: str | Path) -> Path:
+    """Give a finished file (``src``, e.g. a recording written as ``*.partial``) its name: one
+    rename, so a reader of ``dst`` sees the old or the new whole file. Returns ``dst``."""
+    os.replace(src, dst)
+    return Path(dst)

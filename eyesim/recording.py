@@ -36,7 +36,6 @@ chain tab (3-D eye framed on the whole plant, main sequence, scrolling chain plo
 
 from __future__ import annotations
 
-import os
 import sys
 import tempfile
 import uuid
@@ -55,6 +54,7 @@ import rerun.blueprint as rrb
 
 from eyesim import rotations
 from eyesim.analysis import HUMAN_BAND, main_sequence
+from eyesim.atomic import move_atomic
 from eyesim.plant import PlantDescription, describe, load_model
 from eyesim.testsets import FIG7_GOALS
 from eyesim.trajectory import Trajectory
@@ -786,7 +786,7 @@ class Recorder:
 
         src = _resume_path(self.path)
         if not src.exists() and self.partial.exists():
-            os.replace(self.partial, src)
+            move_atomic(self.partial, src)
         if not src.exists():
             src = self.path
         if not src.exists():
@@ -1287,7 +1287,7 @@ class Recorder:
         if self._own:
             self.rec.disconnect()
         if self.partial is not None and self.partial.exists():
-            os.replace(self.partial, self.path)
+            move_atomic(self.partial, self.path)
         self._closed = True
 
     def __enter__(self) -> Recorder:
