@@ -37,6 +37,9 @@ from agents import rundir
 from agents import train as train_mod
 from agents.config import ConfigError
 
+# every case trains, kills and resumes real runs (20-30 s each): the slow suite (make test-all, CI)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python").exists() \
     else sys.executable

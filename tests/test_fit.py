@@ -123,6 +123,7 @@ def _fit_cmd(sweep: Path, *extra: str) -> list[str]:
             *extra]
 
 
+@pytest.mark.slow
 def test_trial_score_is_the_optimum_score_not_a_policy(tmp_path):
     """run_trial reads no checkpoint; re-simulating its stored optimal actions gives its score."""
     from agents.fit import OPTIMA_FILE, check_config, run_trial
@@ -154,6 +155,7 @@ def _compose(overrides: list[str]):
         return compose("fit", overrides=overrides)
 
 
+@pytest.mark.slow
 def test_bad_bounds_and_keys_stop_before_any_trial(tmp_path):
     for i, (bad, words) in enumerate((("reward.lambda_e=tag(log,interval(-1,1))", "negative"),
                                       ("+fit.nope=1", "unknown fit key"))):
@@ -232,6 +234,7 @@ def test_step_time_constants_match_the_linearised_plant(task):
     assert tau["horizontal"] < lo  # faster than the human orbit: docs/fit.md
 
 
+@pytest.mark.slow
 def test_policy_against_an_optimum(tmp_path):
     """A trained policy scored on the figure set against an 'optimum' that is the policy's own
     saccades (gap 0, the same S), then against a worse one (the policy is better: counted)."""

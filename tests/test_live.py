@@ -120,6 +120,7 @@ def test_live_target_problem_stops_before_training(tmp_path, value):
     assert not (tmp_path / "metrics.csv").exists()
 
 
+@pytest.mark.slow
 def test_live_stream_matches_training_rrd_and_metrics(tmp_path, sink):
     url, live_file, proc = sink
     run_dir = tmp_path / "run"
@@ -198,6 +199,7 @@ def test_handshake_passes_with_a_rerun_viewer(sink):
     assert live.handshake(url, timeout_s=10.0) is None
 
 
+@pytest.mark.slow
 def test_a_viewer_that_goes_away_during_training_does_not_fail_the_run(tmp_path, sink, capsys):
     url, _, proc = sink
     run_dir = tmp_path / "run"

@@ -91,6 +91,7 @@ def test_zero_noise_gives_zero_cost_either_way(method):
     assert np.all(_cost(task) == 0.0)
 
 
+@pytest.mark.slow
 def test_linear_estimate_matches_monte_carlo():
     """The linearised variance (3 simulations a saccade) against K = 256 noisy copies: within
     the Monte-Carlo reference's own 3-sigma error, sqrt(2/255) per unit, plus 5 % for what the

@@ -211,6 +211,7 @@ def test_bad_cma_config_is_rejected():
 # --------------------------------------------------------------------- policy vs optimum
 
 
+@pytest.mark.slow
 def test_untrained_policy_has_larger_gap_than_trained(run_dir):
     env_cfg, policy, untrained, _ = optimal_cli.load_policies(run_dir)
     task = SaccadeTask(env_cfg)

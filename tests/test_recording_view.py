@@ -31,6 +31,9 @@ from eyesim import recording
 from eyesim.plant import load_model
 from eyesim.rollout import BatchRollout
 
+# the checks train and resume small runs to record them: the slow suite (make test-all, CI)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python").exists() \
     else sys.executable

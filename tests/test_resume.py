@@ -255,6 +255,7 @@ def test_fault_inside_the_write_keeps_the_previous_checkpoint(tmp_path, monkeypa
     assert torch.load(ckpt_mod.previous_path(path), weights_only=False) == {"v": 2}
 
 
+@pytest.mark.slow
 def test_kill_between_write_and_rename_then_resume_is_exact(base_run, tmp_path, monkeypatch):
     run = tmp_path / "run"
     kill_at_checkpoint(monkeypatch, 2, before_rename=True)  # the 512-saccade checkpoint

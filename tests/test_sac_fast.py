@@ -114,6 +114,7 @@ TINY = [  # as tests/test_resume.py: checkpoints after 256 and 512 saccades
 ]
 
 
+@pytest.mark.slow
 def test_training_resumed_mid_cycle_of_the_actor_delay_is_exact(tmp_path, monkeypatch):
     """384 updates by the first checkpoint, 384 = 76 x 5 + 4: the resume starts mid-cycle."""
     delayed = [*TINY, "agent.actor_delay=5"]

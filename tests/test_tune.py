@@ -107,6 +107,7 @@ def test_search_space_bounds(space, named):
     ("env.pulse=choice(paper,square)", "env.pulse=square"),
     ("reward.duration=choice(settling,onset)", "reward.duration=onset"),
 ])
+@pytest.mark.slow
 def test_a_bad_search_space_stops_before_any_trial(tmp_path, bad, named):
     sweep = tmp_path / "tune"
     p = run_tune(sweep, bad)
