@@ -135,8 +135,7 @@ def previous_optima(sweep_dir: Path, names: list[str], n: int, exclude: Path | N
     return np.stack([a for _, a in found[:n]]) if found else None
 
 
-def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
-              budget: int | None = None, warm: bool = True) -> dict:
+def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None) -> dict:
     """One weighting: its optimum on the figure set and that optimum's score (the trial's
     ``trial.json`` and ``optimum.npz`` in ``run_dir``). No policy is involved."""
     env_cfg, fc = check_config(cfg)
@@ -144,14 +143,11 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
     task = SaccadeTask(env_cfg)
     try:
         saccades = fit.figure_set(task)
-        cand = None
-        if warm:
-            found = [previous_optima(Path(d), saccades.names, fc.warm_trials, exclude=run_dir)
-                     for d in (sweep_dir, fc.warm_dir or None) if d is not None]
-            found = [c for c in found if c is not None]
-            cand = np.concatenate(found) if found else None
-        x0 = fit.warm_start(task, saccades, cand)
-        optima = fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed)
+        found = [previous_optima(Path(d), saccades.names, fc.warm_trials, exclude=run_dir)
+                 for d in (sweep_dir, fc.warm_dir or None) if d is not None]
+        found = [c for c in found if c is not None]
+        x0 = fit.warm_start(task, saccades, np.concatenate(found) if found else None)
+        optima = fit.optimum(task, saccades, fc.search(), x0=x0, seed=fc.seed)
         result = fit.optimum_score(task, saccades, optima)
     finally:
         task.rollout.close()
@@ -163,7 +159,7 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None,
         "values": hl["values"], "reward_mean": result["reward_mean"],
         "n_unsettled": result["n_unsettled"], "n_evaluations": result["n_evaluations"],
         "warm_started": x0 is not None, "n_saccades": len(saccades),
-        "budget": fc.budget if budget is None else budget,
+        "budget": fc.budget,
         "straightness_max": result["straightness_max"],
         "cross_coupling": {k: result["cross_coupling"].get(k)
                            for k in ("relative", "cos_model", "rms_to_cos", "rms_to_one")},

@@ -24,7 +24,7 @@ Only plain numpy and the simulation: the Hydra sweep lives in ``agents/fit.py``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -222,8 +222,6 @@ def optimum(task: SaccadeTask, saccades: SaccadeSet, search: FitSearch | None = 
     """CMA-ES optimum of every saccade of ``saccades`` under ``task``'s reward (one batched
     rollout per generation of all of them); ``x0`` (N, A) warm starts (None: cold, from the
     box centre with ``cma.sigma0``)."""
-    from dataclasses import replace
-
     search = search or FitSearch()
     cfg = search.cma if x0 is None else replace(search.cma, sigma0=search.warm_sigma0)
     starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,
