@@ -57,6 +57,8 @@ class TrainConfig:
     explore_std_final: float = 0.3  # ... and at the end (linear)
     restart_fraction: float = 0.25  # a chain restarts after a saccade with this probability,
     restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
+    small_goal_fraction: float = 0.0  # fraction of training goals with log-uniform amplitude
+    small_goal_min_deg: float = 2.0  # ... from this amplitude (eyesim.goals.training_goals)
     learning_starts: int = 1024  # no updates before the buffer holds this many saccades
     buffer_size: int = 10000  # replay capacity, saccades
     reward_transform: str = "log"  # critic target: "log" = -log(cost + reward_eps), or "none"
@@ -325,6 +327,15 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
         raise ConfigError(f"train.restart_fraction must be in [0, 1], got {restart}")
     train["restart_fraction"] = restart
     train["restart_range_deg"] = _real(train["restart_range_deg"], "train.restart_range_deg", 0.0)
+    small = _real(train["small_goal_fraction"], "train.small_goal_fraction")
+    if not 0.0 <= small <= 1.0:
+        raise ConfigError(f"train.small_goal_fraction must be in [0, 1], got {small}")
+    train["small_goal_fraction"] = small
+    train["small_goal_min_deg"] = _real(train["small_goal_min_deg"], "train.small_goal_min_deg",
+                                        0.0)
+    if small > 0 and not train["small_goal_min_deg"] > 0:
+        raise ConfigError("train.small_goal_min_deg must be > 0 deg when "
+                          "train.small_goal_fraction > 0")
     lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
     if not 0.0 < lr_final <= 1.0:
         raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")

@@ -56,6 +56,7 @@ from agents.sac import SAC, NonFiniteLossError, ReplayBuffer
 from eyesim import testsets
 from eyesim.atomic import write_atomic
 from eyesim.env import Restarts, SaccadeVectorEnv
+from eyesim.goals import training_goals
 from eyesim.jsonio import write_json
 from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward
@@ -146,6 +147,8 @@ def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final
 
     try:
         env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg,
+                               goal_sampler=training_goals(env_cfg, tr["small_goal_fraction"],
+                                                           tr["small_goal_min_deg"]),
                                restarts=Restarts(tr["restart_fraction"], tr["restart_range_deg"]))
     except ModelLoadError as exc:
         raise ConfigError(f"env.model_path: {exc}") from exc

@@ -48,6 +48,8 @@ def make_cfg(overrides=()):
         ("train.explore_std=-0.1", "explore_std"),
         ("train.restart_fraction=-0.1", "restart_fraction"),
         ("train.restart_range_deg=nan", "restart_range_deg"),
+        ("train.small_goal_fraction=1.5", "small_goal_fraction"),
+        ("train.small_goal_min_deg=-1", "small_goal_min_deg"),
     ],
 )
 def test_bad_config_stops_before_training(tmp_path, override, needle):
