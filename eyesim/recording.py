@@ -975,6 +975,11 @@ class Recorder:
         returns the chain's values: (N, rows, len(chain_lines)), degrees, deg/s and N. The
         chain plots (one entity per view) go out in blocks of 1, 2, 4, ... 64 saccades: the
         first saccade's lines come at once, and few chunks in all.
+
+        The values are computed in float64 and kept to float32 precision (relative 6e-8, far
+        below a plot's pixel), then sent as Rerun's float64 scalars: the dropped low mantissa
+        bits are zeros that the file's compression packs, 11 % of the file at every = 2
+        (``python -m bench.recording --sizes``); the overlay takes the same values.
         """
         g, rec = self.geometry, self.rec
         n = traj.n
@@ -996,7 +1001,7 @@ class Recorder:
                   for grp, names in g.chain_views.items()}
         m = g.plant.n_motors
         u_cols, p_cols = slice(4, 4 + m), slice(4 + m, 4 + 2 * m)
-        plant = np.empty((n, rows, len(lines)))
+        plant = np.empty((n, rows, len(lines)), dtype=np.float32)
         if pulses is None:
             plant[..., p_cols] = np.nan
         deg = 180.0 / np.pi

@@ -321,6 +321,21 @@ def test_geometry_matches_mujoco_at_random_poses(model):
                 np.testing.assert_allclose(x, data.site(name).xpos, atol=1e-12)
 
 
+def test_plant_scalars_kept_to_float32_precision(recorded, traj):
+    """The chain and overlay values are float32 numbers in Rerun's float64 column (the zeroed
+    low bits compress: issue 28, item 4), within float32 rounding of the float64 values."""
+    _, chunks = recorded
+    for entity in ("/chain/rotation", "/chain/speed", "/chain/motors", "/chain/tension",
+                   "/plots/speed/batch_0/speed"):
+        v = np.array(temporal(chunks, entity)["Scalars:scalars"], dtype=float).ravel()
+        v = v[np.isfinite(v)]
+        assert v.size and np.array_equal(v.astype(np.float32).astype(float), v), entity
+    cols = temporal(chunks, "/chain/tension")
+    order = np.argsort(seconds(cols["chain"]))
+    v = np.array(cols["Scalars:scalars"])[order].reshape(N, T + 1, len(STRINGS))
+    np.testing.assert_allclose(v, traj.tension, rtol=2.0**-24, atol=0)
+
+
 def test_series_values(recorded, traj):
     _, chunks = recorded
     r_y = temporal(chunks, "/plots/rotation/batch_0/r_y")
