@@ -15,10 +15,22 @@ main sequence. Baselines, same run:
     ``eyesim/recording.py`` (e.g. ``git show <commit>:eyesim/recording.py > FILE``), timed
     interleaved with this one, so a change is measured under the same machine load.
 
-Figures are the best of ``--repeats`` timed runs after one warm-up.
+Figures are the best of ``--repeats`` timed runs after one warm-up. File sizes are also given
+in MB per 100 saccades (the unit of docs/recordings.md).
+
+``--sizes``: no timing; the size of ``saccades.rrd`` as the evaluation writes it (the task's
+own rollouts: seeded random actions from primary position, so real dynamics and pulses; the
+task's horizon, not ``--steps``) in MB per 100 saccades for ``record.every`` 1, 2, 4, 8, as
+written (Rerun's scalars are float64) and with the scalars rewritten as float32 (what a float32
+scalar column would store: chunks read back, cast, written again), the temporal resolution
+each ``every`` leaves (frame interval in plant time, the worst fraction of a saccade's peak
+speed that the logged steps keep, logged steps in the shortest phase above half the peak
+speed) and, at ``--every``, each entity's share of the file; with ``--baseline``, the size
+that version writes too.
 
     python -m bench.recording [--saccades 1000] [--steps 1000] [--naive 2] [--repeats 3]
                               [--every 1] [--baseline FILE]
+    python -m bench.recording --sizes [--saccades 100] [--every 2] [--baseline FILE]
 """
 
 from __future__ import annotations
@@ -100,6 +112,112 @@ def raw_save(folder: Path, traj: Trajectory, goals: np.ndarray, pulses: np.ndarr
              length=traj.length, tension=traj.tension, goals=goals, pulses=pulses)
 
 
+def rollouts(n: int, seed: int = 0):
+    """``n`` saccades of the task (its model, horizon and pulse shape): seeded random actions
+    from primary position to random goals within +-20 deg; (trajectory, goals, pulses rad)."""
+    from eyesim.env import SaccadeConfig, SaccadeTask
+
+    task = SaccadeTask(SaccadeConfig(nthread=1))
+    try:
+        rng = np.random.default_rng(seed)
+        params, _ = task.action_to_params(rng.uniform(-1.0, 1.0, (n, task.act_dim)))
+        goals = rng.uniform(-20.0, 20.0, (n, 2))
+        u0 = np.tile(task.primary_deg, (n, 1))
+        quat0 = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        res = task.run(params, quat0, np.zeros((n, 3)), u0, goals)
+        pulses = np.radians(task.pulses(u0, params["B"], params["D"], params["k"]))
+        return res.trajectory, goals, pulses, task.rollout.model
+    finally:
+        task.rollout.close()
+
+
+def _write_chunks(chunks, path: Path) -> float:
+    """MB of an ``.rrd`` file holding ``chunks`` (no blueprint)."""
+    rec = rr.RecordingStream("eyesim-bench-sizes", recording_id=uuid.uuid4())
+    rec.save(path)
+    rec.send_chunks(chunks)
+    rec.flush()
+    rec.disconnect()
+    return os.path.getsize(path) / 1e6
+
+
+def _scalars_float32(chunk):
+    """``chunk`` with its temporal ``Scalars:scalars`` column cast to float32 (else as is)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    from rerun.chunk import Chunk
+
+    name = rr.Scalars.descriptor_scalars().component
+    rb = chunk.to_record_batch()
+    if chunk.is_static or name not in rb.schema.names:
+        return chunk
+    i = rb.schema.get_field_index(name)
+    col = rb.column(i)
+    cast = pa.ListArray.from_arrays(col.offsets, pc.cast(col.values, pa.float32()))
+    rb = rb.set_column(i, rb.schema.field(i).with_type(cast.type), cast)
+    return Chunk.from_record_batch(rb)[0]
+
+
+def _entity_group(chunk) -> str:
+    entity = chunk.entity_path.lstrip("/")
+    if chunk.is_static:
+        return "static (scene, styles)"
+    if entity.startswith(recording.PLOTS + "/"):
+        return "plots/ (overlay)"
+    if entity.startswith((recording.GOAL, recording.MAIN_SEQUENCE, recording.CHAIN_GOAL)):
+        return "goals, main sequence"
+    return entity
+
+
+def sizes(folder: Path, n: int, every: int, everies=(1, 2, 4, 8), baseline=None) -> None:
+    """Print the ``--sizes`` tables (module doc) for ``n`` rollouts; with ``baseline`` (another
+    version of eyesim/recording.py) its size too."""
+    from rerun.chunk import RrdReader
+
+    traj, goals, pulses, model = rollouts(n)
+    per100 = 100.0 / n
+    speed = traj.speed_deg
+    peak = speed.max(axis=1)
+    fast = int((speed > 0.5 * peak[:, None]).sum(axis=1).min())  # steps above half the peak
+    dt_ms = 1e3 * traj.dt
+    print(f"rerun-sdk {rr.__version__}; {n} task rollouts x {len(traj.t)} samples "
+          f"(dt {dt_ms:g} ms), peak speed median {np.median(peak):.0f} deg/s, max "
+          f"{peak.max():.0f} deg/s, shortest phase above half the peak {fast * dt_ms:g} ms")
+    print("MB per 100 saccades of saccades.rrd (record_saccades with goals and pulses):")
+    print("  every  frame (ms plant time)  as written (float64 scalars)  float32 scalars"
+          "  peak speed kept (worst)  logged steps in the shortest fast phase"
+          + ("  baseline as written" if baseline is not None else ""))
+    shares = None
+    for k in everies:
+        path = folder / f"sizes_every{k}.rrd"
+        recording.record_saccades(path, traj, goals, pulses, model=model, every=k)
+        written = os.path.getsize(path) / 1e6
+        chunks = list(RrdReader(path).stream().to_chunks())
+        f64 = _write_chunks(chunks, folder / "rewritten.rrd")
+        f32 = _write_chunks([_scalars_float32(c) for c in chunks], folder / "rewritten.rrd")
+        kept = float(np.min(speed[:, ::k].max(axis=1) / peak))
+        base = ""
+        if baseline is not None:
+            baseline.record_saccades(folder / "baseline.rrd", traj, goals, pulses, model=model,
+                                     every=k)
+            base = f"{os.path.getsize(folder / 'baseline.rrd') / 1e6 * per100:21.2f}"
+        print(f"  {k:5d}  {k * dt_ms:21g}  {written * per100:28.2f}  "
+              f"{(written - f64 + f32) * per100:15.2f}  {kept:23.3f}  {fast / k:41.1f}{base}")
+        if k == every:
+            groups: dict[str, list] = {}
+            for c in chunks:
+                groups.setdefault(_entity_group(c), []).append(c)
+            empty = _write_chunks([], folder / "part.rrd")
+            shares = {g: _write_chunks(cs, folder / "part.rrd") - empty
+                      for g, cs in groups.items()}
+    if shares:
+        total = sum(shares.values())
+        print(f"  each entity's share at every {every} (its chunks alone in a file, LZ4 as "
+              f"written; sum {total * per100:.2f} MB per 100 saccades):")
+        for g, mb in sorted(shares.items(), key=lambda x: -x[1]):
+            print(f"    {g:26s} {mb * per100:6.2f} MB  {100 * mb / total:4.1f} %")
+
+
 def best_times(fns: dict, repeats: int) -> dict[str, tuple[float, float]]:
     """Best (wall, CPU) seconds of each ``fn()`` over ``repeats`` interleaved runs.
 
@@ -138,10 +256,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temp dir)")
     ap.add_argument("--baseline", type=Path, default=None,
                     help="another eyesim/recording.py to time against, interleaved")
+    ap.add_argument("--sizes", action="store_true",
+                    help="file sizes against record.every and the scalars' dtype (no timing)")
     args = ap.parse_args(argv)
     if args.baseline is not None and not args.baseline.is_file():
         ap.error(f"--baseline {args.baseline}: no such file")
     baseline = load_module(args.baseline) if args.baseline is not None else None
+    if args.sizes:
+        with tempfile.TemporaryDirectory(dir=args.dir) as tmp:
+            sizes(Path(tmp), args.saccades, args.every, baseline=baseline)
+        return
 
     model = load_model()
     traj, goals, pulses = synthetic(args.saccades, args.steps)
@@ -173,8 +297,8 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.saccades} saccades x {args.steps + 1} samples, every {args.every} "
           f"({args.saccades * logged:,} logged steps), best of {args.repeats}")
     print(f"  record_saccades (send_columns): {wall:7.2f} s wall, {cpu:.2f} s CPU   "
-          f"{size:7.1f} MB ({size / wall:.0f} MB/s)   target < {TARGET_S:.1f} s: "
-          f"{'met' if wall < TARGET_S else 'NOT met'}")
+          f"{size:7.1f} MB ({size / wall:.0f} MB/s, {100 * size / args.saccades:.2f} MB per 100 "
+          f"saccades)   target < {TARGET_S:.1f} s: {'met' if wall < TARGET_S else 'NOT met'}")
     print(f"  naive rr.log per step:          {naive_wall:7.2f} s wall   "
           f"(measured {best['naive'][0]:.2f} s on {args.naive} saccades, extrapolated)")
     print(f"  np.savez of the same arrays:    {raw_wall:7.2f} s wall   {raw:7.1f} MB")
@@ -183,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
     if baseline is not None:
         b_wall, b_cpu = best["baseline"]
         print(f"  baseline {args.baseline.name}:    {b_wall:7.2f} s wall, {b_cpu:.2f} s CPU   "
-              f"{base_size:7.1f} MB")
+              f"{base_size:7.1f} MB ({100 * base_size / args.saccades:.2f} MB per 100 saccades)")
         print(f"  this / baseline: {wall / b_wall:.3f} wall, {cpu / b_cpu:.3f} CPU, "
               f"{size / base_size:.3f} size")
 
