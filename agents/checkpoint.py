@@ -34,7 +34,8 @@ _ABSENT = object()
 ADDED_KEYS = {"train.explore_fraction": 0.0, "train.explore_std": 0.3,
               "train.explore_std_final": 0.3, "train.restart_fraction": 0.0,
               "train.restart_range_deg": 15.0, "agent.target_entropy_end": 1.0,
-              "agent.critic_activation": "relu", "agent.device": "cpu", "agent.actor_delay": 1}
+              "agent.critic_activation": "relu", "agent.device": "cpu", "agent.actor_delay": 1,
+              "train.restart_settle": "simulate"}
 
 
 class CheckpointError(ValueError):

@@ -29,7 +29,7 @@ from agents.checkpoint import (
     resume_changes,
 )
 from agents.sac import SACConfig
-from eyesim.env import SaccadeConfig
+from eyesim.env import RESTART_SETTLES, SaccadeConfig
 from eyesim.live import DEFAULT_PORT, DEFAULT_WEB_PORT
 from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward, RewardWeights
@@ -57,6 +57,8 @@ class TrainConfig:
     explore_std_final: float = 0.3  # ... and at the end (linear)
     restart_fraction: float = 0.25  # a chain restarts after a saccade with this probability,
     restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
+    restart_settle: str = "solve"  # the eye at rest there: "solve" its static equilibrium,
+    # or "simulate" holding the motors 2.4 s (the same starts to <= 0.012 deg, 16x the cost)
     learning_starts: int = 1024  # no updates before the buffer holds this many saccades
     buffer_size: int = 10000  # replay capacity, saccades
     reward_transform: str = "log"  # critic target: "log" = -log(cost + reward_eps), or "none"
@@ -325,6 +327,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
         raise ConfigError(f"train.restart_fraction must be in [0, 1], got {restart}")
     train["restart_fraction"] = restart
     train["restart_range_deg"] = _real(train["restart_range_deg"], "train.restart_range_deg", 0.0)
+    if train["restart_settle"] not in RESTART_SETTLES:
+        raise ConfigError(f"train.restart_settle must be one of {list(RESTART_SETTLES)}, got "
+                          f"{train['restart_settle']!r}")
     lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
     if not 0.0 < lr_final <= 1.0:
         raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")

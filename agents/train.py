@@ -146,7 +146,8 @@ def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final
 
     try:
         env = SaccadeVectorEnv(num_envs=int(tr["batch_envs"]), config=env_cfg,
-                               restarts=Restarts(tr["restart_fraction"], tr["restart_range_deg"]))
+                               restarts=Restarts(tr["restart_fraction"], tr["restart_range_deg"],
+                                                settle=tr["restart_settle"]))
     except ModelLoadError as exc:
         raise ConfigError(f"env.model_path: {exc}") from exc
     except ValueError as exc:  # what only the model knows (its time step)

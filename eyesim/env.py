@@ -381,21 +381,41 @@ def equilibrium_quat(
     return traj.quat[:, -1]
 
 
+def rest_quat(u_deg: np.ndarray, rollout: BatchRollout, fallback_s: float = 4.0) -> np.ndarray:
+    """The eye's static equilibria (N, 4) for motors held at ``u_deg`` (N, M) deg, without
+    simulating (:meth:`~eyesim.rollout.BatchRollout.rest_quat`, Newton on the strings' net
+    torque): the limit of :func:`equilibrium_quat` as the settling time grows. An eye the
+    solver does not bring to a stable rest is settled by :func:`equilibrium_quat` over
+    ``fallback_s`` instead."""
+    u_deg = np.atleast_2d(np.asarray(u_deg, dtype=float))
+    quat, ok = rollout.rest_quat(np.radians(u_deg))
+    if not ok.all():
+        quat[~ok] = equilibrium_quat(u_deg[~ok], rollout, fallback_s)
+    return quat
+
+
+#: How a restart settles the eye (``Restarts.settle``, ``train.restart_settle``).
+RESTART_SETTLES = ("solve", "simulate")
+
+
 @dataclass(frozen=True)
 class Restarts:
     """Random restarts of training chains (``train.restart_fraction``, ``restart_range_deg``).
 
     After each saccade a chain starts over, with probability ``fraction``, with its motors
-    uniform in primary +- ``range_deg`` deg and the eye settled there
-    (:func:`equilibrium_quat` over ``settle_s``; eye3's slow torsional mode leaves 0.012 deg
-    from the 8 s equilibrium after 2.4 s, 2 deg after 0.8 s): starts off the policy's own end
-    points (e.g. twisted ones), as :mod:`bench.learning`'s yardstick has. 0 (the default):
-    chains only return to primary.
+    uniform in primary +- ``range_deg`` deg and the eye at rest there: starts off the policy's
+    own end points (e.g. twisted ones), as :mod:`bench.learning`'s yardstick has. 0 (the
+    default): chains only return to primary. ``settle``: ``"solve"`` (the default) finds the
+    static equilibrium (:func:`rest_quat`, about 20x cheaper); ``"simulate"`` holds the motors
+    for ``settle_s`` of plant time (:func:`equilibrium_quat`; eye3's slow torsional mode leaves
+    up to 0.012 deg from the equilibrium after 2.4 s, 2 deg after 0.8 s). Both draw the same
+    motor angles from the chains' RNGs; their starts differ by that settling residue only.
     """
 
     fraction: float = 0.0
     range_deg: float = 15.0
     settle_s: float = 2.4
+    settle: str = "solve"
 
     def __post_init__(self):
         if not (math.isfinite(self.fraction) and 0.0 <= self.fraction <= 1.0):
@@ -405,6 +425,9 @@ class Restarts:
                              f"{self.range_deg!r}")
         if not (math.isfinite(self.settle_s) and self.settle_s > 0.0):
             raise ValueError(f"restart settle time must be > 0 s, got {self.settle_s!r}")
+        if self.settle not in RESTART_SETTLES:
+            raise ValueError(f"restart settle must be one of {RESTART_SETTLES}, got "
+                             f"{self.settle!r}")
 
 
 class SaccadeBatch:
@@ -529,7 +552,7 @@ class SaccadeBatch:
         return res
 
     def _restart(self) -> None:
-        """:class:`Restarts`: each chain, with its own RNG, restarts settled at random motor
+        """:class:`Restarts`: each chain, with its own RNG, restarts at rest at random motor
         angles with probability ``fraction`` (no draw at all when it is 0), or at primary
         when that equilibrium lies beyond ``reset_limit_deg``."""
         frac = self.restarts.fraction
@@ -541,7 +564,10 @@ class SaccadeBatch:
         lim = self.restarts.range_deg
         u = np.array([self.task.primary_deg + self.rngs[i].uniform(-lim, lim, self.task.n_motors)
                       for i in idx])
-        self.quat[idx] = equilibrium_quat(u, self.task.rollout, self.restarts.settle_s)
+        if self.restarts.settle == "solve":
+            self.quat[idx] = rest_quat(u, self.task.rollout, self.restarts.settle_s)
+        else:
+            self.quat[idx] = equilibrium_quat(u, self.task.rollout, self.restarts.settle_s)
         self.omega[idx] = 0.0
         self.u_deg[idx] = u
         gaze = np.degrees(rotations.quat_to_rotvec(self.quat[idx]))[:, 1:3]

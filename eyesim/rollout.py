@@ -44,6 +44,7 @@ class BatchRollout:
         # chunks on the same number of threads: numpy releases the GIL on large arrays
         self._workers = ThreadPoolExecutor(self.nthread) if self.nthread > 1 else None
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._rest_data = None  # rest_quat's own MjData, made on first use
         self._spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self._nstate = mujoco.mj_stateSize(self.model, self._spec)
         self.description = self.plant.description
@@ -89,6 +90,65 @@ class BatchRollout:
             self.close()
         except Exception:
             pass
+
+    def rest_quat(self, u: np.ndarray, iterations: int = 12, tol_rad: float = 1e-9,
+                  fd_rad: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """Static equilibria of the eye for motors held at ``u`` (N, M) rad: orientations
+        (N, 4) and whether each converged (N,) bool.
+
+        At rest the joint damping exerts nothing and the model has no constraints (no
+        contacts, no limits), so the eye is in equilibrium where the strings' net torque, the
+        ball joint's ``qfrc_passive`` after ``mj_forward``, vanishes. Newton's method on that
+        torque over the joint's own rotation parameter (body-local rotation vector, as
+        ``mju_quatIntegrate``), from primary, the 3 x 3 Jacobian by forward differences of
+        ``fd_rad``; each eye is solved alone (the result does not depend on the batch). An
+        eye converges when a Newton step is below ``tol_rad`` and the strings' stiffness there
+        is positive definite (a stable rest, not a saddle); one that does not within
+        ``iterations`` (a slack string's kink, a far equilibrium) is flagged for the caller.
+        """
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        n = len(u)
+        m, desc = self.model, self.description
+        if self._rest_data is None:
+            self._rest_data = mujoco.MjData(m)
+        d = self._rest_data
+        ctrl = desc.controls(u)
+        qa = self.plant.qpos_adr
+        da = self.plant.dof_adr
+        qpos = d.qpos[qa:qa + 4]  # views into the data
+        torque = d.qfrc_passive[da:da + 3]
+        out = np.empty((n, 4))
+        ok = np.zeros(n, bool)
+        jac = np.empty((3, 3))
+        probe = np.empty(4)
+        unit = np.eye(3) * fd_rad
+        for i in range(n):
+            mujoco.mj_resetData(m, d)
+            mujoco.mj_setState(m, d, ctrl[i], desc.control_spec)
+            q = np.array([1.0, 0.0, 0.0, 0.0])
+            for _ in range(iterations):
+                qpos[:] = q
+                mujoco.mj_forward(m, d)
+                f = torque.copy()
+                for j in range(3):
+                    probe[:] = q
+                    mujoco.mju_quatIntegrate(probe, unit[j], 1.0)
+                    qpos[:] = probe
+                    mujoco.mj_forward(m, d)
+                    jac[:, j] = (torque - f) / fd_rad
+                try:
+                    step = -np.linalg.solve(jac, f)
+                except np.linalg.LinAlgError:
+                    break
+                if not np.all(np.isfinite(step)):
+                    break
+                mujoco.mju_quatIntegrate(q, step, 1.0)
+                q /= np.linalg.norm(q)
+                if np.max(np.abs(step)) < tol_rad:  # converged; a stable rest: stiff
+                    ok[i] = bool(np.all(np.linalg.eigvalsh(-(jac + jac.T)) > 0.0))
+                    break
+            out[i] = q
+        return out, ok
 
     def initial_state(self, quat0: np.ndarray, omega0: np.ndarray | None = None) -> np.ndarray:
         """Full-physics start states (N, nstate): time 0, eye at ``quat0``, body-frame velocity."""
