@@ -23,8 +23,12 @@ time are both given: on a shared machine the CPU time is the less disturbed figu
 whole batches; 1 for the real run); the training then has the default's learning_starts,
 random_episodes and eval_every, so a small fraction overweights them.
 
+``--restarts``: only :func:`compare_restarts`, the two ways a restart settles the eye
+(``train.restart_settle``): CPU ms per restarted chain, the angle between the two starts, and
+the env step's saccades/s without restarts and with them each way.
+
     python -m bench.train_speed [--fraction 0.25] [--rounds 4] [--variant OVERRIDES]
-        [--no-train] [HYDRA OVERRIDES ...]
+        [--no-train] [--restarts] [HYDRA OVERRIDES ...]
 """
 
 from __future__ import annotations
@@ -86,7 +90,8 @@ def simulate_and_update(overrides: list[str], variants: dict[str, list[str]], n_
     seed = int(cfg.seed)
     n_env = int(tr["batch_envs"])
     envs = {name: SaccadeVectorEnv(num_envs=n_env, config=env_cfg,
-                                   restarts=Restarts(frac, tr["restart_range_deg"]))
+                                   restarts=Restarts(frac, tr["restart_range_deg"],
+                                                     settle=tr["restart_settle"]))
             for name, frac in (("floor", 0.0), ("restarts", tr["restart_fraction"]))}
     agents = {}
     for name, extra in variants.items():
@@ -134,6 +139,78 @@ def simulate_and_update(overrides: list[str], variants: dict[str, list[str]], n_
     return sims, ups, n_updates
 
 
+def compare_restarts(overrides: list[str], n_saccades: int, n_starts: int = 128,
+                     progress: bool = True) -> dict:
+    """The two ways a restart settles the eye (``train.restart_settle``), in one process.
+
+    1. **cost per restarted chain**: ``n_starts`` motor angles drawn as a restart draws them
+       (uniform in primary +- ``train.restart_range_deg``), settled by simulation
+       (:func:`eyesim.env.equilibrium_quat`, ``Restarts.settle_s``) and by the solver
+       (:func:`eyesim.env.rest_quat`); process CPU ms per chain, and the angle between the two
+       starts (max and mean, deg).
+    2. **the env's batched step** (one thread) for ``n_saccades`` random actions without
+       restarts (the floor) and with the config's restarts each way, batch by batch in turn:
+       saccades/s by CPU time.
+    """
+    from eyesim import rotations
+    from eyesim.env import equilibrium_quat, rest_quat
+
+    cfg = compose(overrides)
+    env_cfg, _, tr = build_configs(cfg)
+    seed, n_env = int(cfg.seed), int(tr["batch_envs"])
+    ways = {"floor": None, "simulate": "simulate", "solve": "solve"}
+    envs = {name: SaccadeVectorEnv(num_envs=n_env, config=env_cfg, restarts=Restarts(
+        0.0 if way is None else tr["restart_fraction"], tr["restart_range_deg"],
+        settle=way or "solve")) for name, way in ways.items()}
+    rollout = envs["floor"].task.rollout
+    settle_s = Restarts().settle_s
+    lim = tr["restart_range_deg"]
+    primary = envs["floor"].task.primary_deg
+    u = primary + np.random.default_rng(seed).uniform(-lim, lim, (n_starts, len(primary)))
+    rest_quat(u[:2], rollout)  # the solver's MjData made outside the clock
+    with Clock() as c_sim:
+        q_sim = equilibrium_quat(u, rollout, settle_s)
+    with Clock() as c_solve:
+        q_solve = rest_quat(u, rollout, settle_s)
+    rel = rotations.quat_mul(q_sim * np.array([1.0, -1.0, -1.0, -1.0]), q_solve)
+    diff = np.degrees(2 * np.arcsin(np.clip(np.linalg.norm(rel[:, 1:], axis=1), 0.0, 1.0)))
+    act_dim = envs["floor"].single_action_space.shape[0]
+    for env in envs.values():
+        env.reset(seed=seed)
+    clocks = {name: Clock() for name in envs}
+    rng = np.random.default_rng(seed)
+    n_batches = -(-n_saccades // n_env)
+    for _ in tqdm(range(n_batches), desc="env steps", disable=not progress):
+        action = rng.uniform(-1.0, 1.0, (n_env, act_dim))
+        for name, env in envs.items():
+            with clocks[name]:
+                env.step(action)
+    for env in envs.values():
+        env.close()
+    return {"n_starts": n_starts, "n_saccades": n_batches * n_env,
+            "fraction": tr["restart_fraction"], "settle_s": settle_s,
+            "ms_per_chain": {"simulate": 1e3 * c_sim.cpu / n_starts,
+                             "solve": 1e3 * c_solve.cpu / n_starts},
+            "diff_deg": {"max": float(diff.max()), "mean": float(diff.mean())},
+            "step_cpu_s": {name: c.cpu for name, c in clocks.items()},
+            "step_wall_s": {name: c.wall for name, c in clocks.items()}}
+
+
+def print_restarts(r: dict) -> None:
+    ms = r["ms_per_chain"]
+    print(f"restarts (train.restart_fraction {r['fraction']}): {r['n_starts']} starts, "
+          f"{r['n_saccades']} saccades a way; CPU times")
+    print(f"  cost per restarted chain: simulate {r['settle_s']} s {ms['simulate']:.2f} ms, "
+          f"solve {ms['solve']:.3f} ms, ratio {ms['simulate'] / ms['solve']:.1f}")
+    print(f"  solved start vs simulated: max {r['diff_deg']['max']:.4f} deg, mean "
+          f"{r['diff_deg']['mean']:.5f} deg")
+    cpu, floor = r["step_cpu_s"], r["step_cpu_s"]["floor"]
+    for name in ("floor", "simulate", "solve"):
+        print(f"  env step, {name:9s} {cpu[name]:7.2f} s CPU ({r['step_wall_s'][name]:6.2f} wall)"
+              f"  {r['n_saccades'] / cpu[name]:6.0f} saccades/s  x{cpu[name] / floor:.3f} floor")
+    print(f"  step with restarts, simulate / solve = {cpu['simulate'] / cpu['solve']:.2f}")
+
+
 def time_training(overrides: list[str], n_saccades: int) -> tuple[Clock, dict]:
     """Wall/CPU time of ``agents.train.train`` on ``n_saccades``, and its profile."""
     cfg = compose([*overrides, f"train.episodes={n_saccades}"])
@@ -153,6 +230,9 @@ def main(argv=None) -> None:
                     help="agent overrides timed beside the default, e.g. 'agent.actor_delay=2' "
                          "(space-separated overrides in one string; repeatable)")
     ap.add_argument("--no-train", action="store_true", help="skip the real training")
+    ap.add_argument("--restarts", action="store_true",
+                    help="only compare the restarts' settle ways (train.restart_settle): cost "
+                         "per restarted chain and the env step's saccades/s each way")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides for everything")
     args = ap.parse_args(argv)
     if not 0.0 < args.fraction <= 1.0:
@@ -168,6 +248,9 @@ def main(argv=None) -> None:
         ap.error(str(exc).splitlines()[0])
     n_env = int(tr["batch_envs"])
     n_sacc = -(-int(round(args.fraction * int(tr["episodes"]))) // n_env) * n_env
+    if args.restarts:
+        print_restarts(compare_restarts(args.overrides, n_sacc))
+        return
     variants = {"as configured": []} | {v: v.split() for v in args.variant}
     sims, ups, n_up = simulate_and_update(args.overrides, variants, n_sacc, args.rounds)
     floor = sims["floor"]
