@@ -140,14 +140,14 @@ def simulate_and_update(overrides: list[str], variants: dict[str, list[str]], n_
 
 
 def compare_restarts(overrides: list[str], n_saccades: int, n_starts: int = 128,
-                     progress: bool = True) -> dict:
+                     repeats: int = 3, progress: bool = True) -> dict:
     """The two ways a restart settles the eye (``train.restart_settle``), in one process.
 
     1. **cost per restarted chain**: ``n_starts`` motor angles drawn as a restart draws them
        (uniform in primary +- ``train.restart_range_deg``), settled by simulation
        (:func:`eyesim.env.equilibrium_quat`, ``Restarts.settle_s``) and by the solver
-       (:func:`eyesim.env.rest_quat`); process CPU ms per chain, and the angle between the two
-       starts (max and mean, deg).
+       (:func:`eyesim.env.rest_quat`); process CPU ms per chain (the least of ``repeats``
+       interleaved tries), and the angle between the two starts (max and mean, deg).
     2. **the env's batched step** (one thread) for ``n_saccades`` random actions without
        restarts (the floor) and with the config's restarts each way, batch by batch in turn:
        saccades/s by CPU time.
@@ -168,10 +168,14 @@ def compare_restarts(overrides: list[str], n_saccades: int, n_starts: int = 128,
     primary = envs["floor"].task.primary_deg
     u = primary + np.random.default_rng(seed).uniform(-lim, lim, (n_starts, len(primary)))
     rest_quat(u[:2], rollout)  # the solver's MjData made outside the clock
-    with Clock() as c_sim:
-        q_sim = equilibrium_quat(u, rollout, settle_s)
-    with Clock() as c_solve:
-        q_solve = rest_quat(u, rollout, settle_s)
+    best = {"simulate": np.inf, "solve": np.inf}
+    for _ in range(repeats):  # interleaved, the least CPU time of each (load hits both alike)
+        with Clock() as c_sim:
+            q_sim = equilibrium_quat(u, rollout, settle_s)
+        with Clock() as c_solve:
+            q_solve = rest_quat(u, rollout, settle_s)
+        best = {"simulate": min(best["simulate"], c_sim.cpu),
+                "solve": min(best["solve"], c_solve.cpu)}
     rel = rotations.quat_mul(q_sim * np.array([1.0, -1.0, -1.0, -1.0]), q_solve)
     diff = np.degrees(2 * np.arcsin(np.clip(np.linalg.norm(rel[:, 1:], axis=1), 0.0, 1.0)))
     act_dim = envs["floor"].single_action_space.shape[0]
@@ -189,8 +193,7 @@ def compare_restarts(overrides: list[str], n_saccades: int, n_starts: int = 128,
         env.close()
     return {"n_starts": n_starts, "n_saccades": n_batches * n_env,
             "fraction": tr["restart_fraction"], "settle_s": settle_s,
-            "ms_per_chain": {"simulate": 1e3 * c_sim.cpu / n_starts,
-                             "solve": 1e3 * c_solve.cpu / n_starts},
+            "ms_per_chain": {k: 1e3 * v / n_starts for k, v in best.items()},
             "diff_deg": {"max": float(diff.max()), "mean": float(diff.mean())},
             "step_cpu_s": {name: c.cpu for name, c in clocks.items()},
             "step_wall_s": {name: c.wall for name, c in clocks.items()}}
