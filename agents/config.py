@@ -58,7 +58,7 @@ class TrainConfig:
     restart_fraction: float = 0.25  # a chain restarts after a saccade with this probability,
     restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
     restart_settle: str = "solve"  # the eye at rest there: "solve" its static equilibrium,
-    # or "simulate" holding the motors 2.4 s (the same starts to <= 0.012 deg, 16x the cost)
+    # or "simulate" holding the motors 2.4 s (the same to 0.012 deg, 14-37 x the CPU)
     learning_starts: int = 1024  # no updates before the buffer holds this many saccades
     buffer_size: int = 10000  # replay capacity, saccades
     reward_transform: str = "log"  # critic target: "log" = -log(cost + reward_eps), or "none"

@@ -406,10 +406,11 @@ class Restarts:
     uniform in primary +- ``range_deg`` deg and the eye at rest there: starts off the policy's
     own end points (e.g. twisted ones), as :mod:`bench.learning`'s yardstick has. 0 (the
     default): chains only return to primary. ``settle``: ``"solve"`` (the default) finds the
-    static equilibrium (:func:`rest_quat`, about 20x cheaper); ``"simulate"`` holds the motors
-    for ``settle_s`` of plant time (:func:`equilibrium_quat`; eye3's slow torsional mode leaves
-    up to 0.012 deg from the equilibrium after 2.4 s, 2 deg after 0.8 s). Both draw the same
-    motor angles from the chains' RNGs; their starts differ by that settling residue only.
+    static equilibrium (:func:`rest_quat`, 14-37 x less CPU, docs/speed.md); ``"simulate"``
+    holds the motors for ``settle_s`` of plant time (:func:`equilibrium_quat`; eye3's slow
+    torsional mode leaves up to 0.012 deg from the equilibrium after 2.4 s, 2 deg after 0.8 s).
+    Both draw the same motor angles from the chains' RNGs; their starts differ by that
+    settling residue only.
     """
 
     fraction: float = 0.0
