@@ -29,7 +29,7 @@ from agents.checkpoint import (
     resume_changes,
 )
 from agents.sac import SACConfig
-from eyesim.env import SaccadeConfig
+from eyesim.env import RESTART_SETTLES, SaccadeConfig
 from eyesim.live import DEFAULT_PORT, DEFAULT_WEB_PORT
 from eyesim.plant import ModelLoadError
 from eyesim.reward import Reward, RewardWeights
@@ -59,6 +59,8 @@ class TrainConfig:
     restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
     small_goal_fraction: float = 0.0  # fraction of training goals with log-uniform amplitude
     small_goal_min_deg: float = 2.0  # ... from this amplitude (eyesim.goals.training_goals)
+    restart_settle: str = "solve"  # the eye at rest there: "solve" its static equilibrium,
+    # or "simulate" holding the motors 2.4 s (the same to 0.012 deg, 14-37 x the CPU)
     learning_starts: int = 1024  # no updates before the buffer holds this many saccades
     buffer_size: int = 10000  # replay capacity, saccades
     reward_transform: str = "log"  # critic target: "log" = -log(cost + reward_eps), or "none"
@@ -336,6 +338,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     if small > 0 and not train["small_goal_min_deg"] > 0:
         raise ConfigError("train.small_goal_min_deg must be > 0 deg when "
                           "train.small_goal_fraction > 0")
+    if train["restart_settle"] not in RESTART_SETTLES:
+        raise ConfigError(f"train.restart_settle must be one of {list(RESTART_SETTLES)}, got "
+                          f"{train['restart_settle']!r}")
     lr_final = _real(train["lr_final_fraction"], "train.lr_final_fraction")
     if not 0.0 < lr_final <= 1.0:
         raise ConfigError(f"train.lr_final_fraction must be in (0, 1], got {lr_final}")
