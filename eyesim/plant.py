@@ -486,11 +486,10 @@ class Plant:
     def spring_torque(self) -> np.ndarray:
         """Net torque of the strings on the eye in the head frame, N m (velocity ignored).
 
-        MuJoCo's passive force minus the joint damping term, mapped from the ball joint's
-        local generalised coordinates to a head-frame torque.
+        MuJoCo's passive spring force (``qfrc_spring``: the passive force without the joint's
+        and the strings' damping, eye3v's viscous strings included), mapped from the ball
+        joint's local generalised coordinates to a head-frame torque.
         """
         mujoco.mj_forward(self.model, self.data)
-        local = self.data.qfrc_passive[self.dof_adr : self.dof_adr + 3].copy()
-        damping = self.model.dof_damping[self.dof_adr : self.dof_adr + 3]
-        local += damping * self.data.qvel[self.dof_adr : self.dof_adr + 3]
+        local = self.data.qfrc_spring[self.dof_adr : self.dof_adr + 3].copy()
         return rotations.quat_rotate(self.quat, local)
