@@ -426,40 +426,177 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
 
 
 # ------------------------------------------------------------------------ a policy against it
+#: How far a policy's score term may lie from its optimum's and still show what the optimum
+#: shows (issue 24: "its S within 20 % of the optimum's, term by term").
+TERM_TOLERANCE = 0.2
+
+
+def terms_agree(policy: dict, optimum: dict, tol: float = TERM_TOLERANCE) -> dict[str, bool]:
+    """Per score term (``human_likeness`` of each): True when the policy's value is within
+    ``tol`` of the optimum's, relative to the optimum's, or both lie inside the human band (a
+    value near 0, as accuracy or overshoot, has no useful relative difference)."""
+    out = {}
+    for term, v_opt in optimum["values"].items():
+        v_pol = policy["values"].get(term)
+        if v_pol is None or v_opt is None:
+            out[term] = v_pol is None and v_opt is None
+        elif policy["terms"][term] == 0 and optimum["terms"][term] == 0:
+            out[term] = True
+        else:
+            out[term] = abs(v_pol - v_opt) <= tol * abs(v_opt)
+    return out
+
+
 def policy_against(run_dir: str | Path, optimum_dir: str | Path,
                    horizon_s: float = FitConfig.horizon_s) -> dict:
     """A trained run's policy on the figure set against a confirmed optimum of the same reward
-    (``<sweep>/confirm/fitted``: its ``optimum.npz``): the score S of both term by term, the
-    gap per saccade re-scored on the run's own task at ``horizon_s``, and the gap relative to
-    the optimum's reward per amplitude bin. Written to ``<run_dir>/fit_policy.json``."""
+    (``<sweep>/confirm/fitted``: its ``optimum.npz``): the score S of both term by term and
+    whether each term agrees (:func:`terms_agree`), the gap per saccade re-scored on the run's
+    own task at ``horizon_s``, the gap relative to the optimum's reward per amplitude bin, and
+    the policy's peak velocities on the held-out table (:data:`eyesim.fit.HOPF_2018`) beside
+    the optimum's (from its ``trial.json``). Written to ``<run_dir>/fit_policy.json``, with
+    ``fit_policy.md`` and ``fit_policy.png`` (:func:`policy_report`, :func:`policy_figure`)."""
     from agents.runs import load_run
     from eyesim.optimal import amplitude_bins
 
     run = load_run(run_dir)
+    optimum_dir = Path(optimum_dir)
     task = SaccadeTask(replace(run.env_config, horizon_s=horizon_s, nthread=None))
+    policy = run.policy()
     try:
         saccades = fit.figure_set(task)
-        actions = load_optima(Path(optimum_dir), saccades.names)
+        actions = load_optima(optimum_dir, saccades.names)
         if actions is None:
             raise ValueError(f"{optimum_dir} holds no optimum of this figure set")
         res_opt = saccades.step(task, actions)
-        res_pol = saccades.step(task, np.asarray(run.policy()(saccades.observation(task))))
+        res_pol = saccades.step(task, np.asarray(policy(saccades.observation(task))))
         scores = {who: fit.saccades_score(task, saccades, r.trajectory, r.metrics,
                                           r.costs["energy"])
                   for who, r in (("optimum", res_opt), ("policy", res_pol))}
+        held = fit.held_out_set(task)
+        res_held = held.step(task, np.asarray(policy(held.observation(task))))
     finally:
         task.rollout.close()
     gap = res_opt.reward - res_pol.reward
+    trial_file = optimum_dir / TRIAL_FILE
+    opt_trial = json.loads(trial_file.read_text()) if trial_file.is_file() else {}
     doc = {"run_dir": str(run_dir), "optimum_dir": str(optimum_dir), "horizon_s": horizon_s,
+           "commit": _commit(),
            "weights": asdict(run.env_config.weights), "pulse": run.env_config.pulse,
+           "plant": run.env_config.plant,
            "episodes": run.episodes, "names": saccades.names,
+           "amplitude_deg": saccades.amplitude_deg,
            "reward_policy": res_pol.reward, "reward_optimum": res_opt.reward, "gap": gap,
            "gap_mean": float(np.mean(gap)), "n_policy_better": int(np.sum(gap < 0)),
            "gap_by_amplitude": amplitude_bins(saccades.amplitude_deg, gap, res_opt.reward),
            "score": {who: sc["human_likeness"] for who, sc in scores.items()},
-           "straightness_max": {who: sc["straightness_max"] for who, sc in scores.items()}}
-    write_json(Path(run_dir) / "fit_policy.json", doc, indent=1)
-    return jsonable(doc)
+           "terms_agree": terms_agree(scores["policy"]["human_likeness"],
+                                      scores["optimum"]["human_likeness"]),
+           "straightness_max": {who: sc["straightness_max"] for who, sc in scores.items()},
+           "cross_coupling": {who: sc["cross_coupling"] for who, sc in scores.items()},
+           "main_sequence": {who: {"amplitude_deg": r.metrics["amplitude_deg"],
+                                   "peak_velocity_deg_s": r.metrics["peak_velocity_deg_s"]}
+                             for who, r in (("optimum", res_opt), ("policy", res_pol))},
+           "held_out": {"policy": fit.held_out(held, res_held.metrics["peak_velocity_deg_s"]),
+                        "optimum": opt_trial.get("held_out")}}
+    doc = jsonable(doc)
+    run_dir = Path(run_dir)
+    write_json(run_dir / "fit_policy.json", doc, indent=1)
+    write_atomic(run_dir / "fit_policy.md", policy_report(doc))
+    policy_figure(doc, run_dir / "fit_policy.png")
+    return doc
+
+
+def policy_report(doc: dict) -> str:
+    """fit_policy.md: the policy beside its reward's optimum, term by term, per amplitude bin
+    and on the held-out table."""
+    sp, so = doc["score"]["policy"], doc["score"]["optimum"]
+    agree = doc["terms_agree"]
+    lines = [f"# Policy against its reward's optimum (`{doc['run_dir']}`)", "",
+             f"Optimum: `{doc['optimum_dir']}`; figure set at {doc['horizon_s']:g} s, plant "
+             f"{doc['plant']}, pulse {doc['pulse']}, {doc['episodes']} training saccades "
+             f"(commit {doc['commit']}). A term agrees when the policy's value is within "
+             f"{100 * TERM_TOLERANCE:.0f} % of the optimum's or both are inside the human band.",
+             "", "## Score, term by term", "",
+             "| term | policy | optimum | band | agrees |", "|---|---|---|---|---|"]
+    for term, v_opt in so["values"].items():
+        lo, hi = so["bands"][term]
+        lines.append(f"| {term} | {_n(sp['values'][term])} ({sp['terms'][term]:.2f}) | "
+                     f"{_n(v_opt)} ({so['terms'][term]:.2f}) | {lo:g}-{hi:g} | "
+                     f"{'yes' if agree[term] else '**no**'} |")
+    lines.append(f"| **S** | **{sp['score']:.2f}** | **{so['score']:.2f}** | 0 | "
+                 f"{sum(agree.values())} of {len(agree)} |")
+    lines += ["", "## Gap to the optimum by amplitude", "",
+              f"Mean gap {doc['gap_mean']:.4f}; the policy is better on "
+              f"{doc['n_policy_better']} of {len(doc['names'])} saccades. Relative gap: "
+              "(optimum's reward - policy's) / |optimum's|; target <= 5 % in every bin.", "",
+              "| amplitude (deg) | saccades | gap | relative gap |", "|---|---|---|---|"]
+    for b in doc["gap_by_amplitude"]:
+        rel = "n/a" if b["relative_gap"] is None else f"{100 * b['relative_gap']:.1f} %"
+        gap = "n/a" if b["gap"] is None else f"{b['gap']:.4f}"
+        lines.append(f"| {b['bin_deg'][0]:g}-{b['bin_deg'][1]:g} | {b['n']} | {gap} | {rel} |")
+    lines += ["", "## Held out: peak velocity from primary (Hopf et al. 2018, PLoS ONE)", "",
+              "Not in the fit's score. Mean of the saccade to each side; z = (sim - mean) / SD.",
+              "", "| direction | target (deg) | human (deg/s) | policy | optimum |",
+              "|---|---|---|---|---|"]
+    opt_held = doc["held_out"]["optimum"] or [None] * len(doc["held_out"]["policy"])
+    for h, o in zip(doc["held_out"]["policy"], opt_held, strict=True):
+        o_cell = "n/a" if o is None else f"{o['sim_deg_s']:.0f} (z {o['z']:+.1f})"
+        lines.append(f"| {h['direction']} | {h['amplitude_deg']:g} | {h['human_mean_deg_s']:.0f}"
+                     f" +- {h['human_sd_deg_s']:.0f} | {h['sim_deg_s']:.0f} (z {h['z']:+.1f}) | "
+                     f"{o_cell} |")
+    n_pol = sum(h["within_2sd"] for h in doc["held_out"]["policy"])
+    n_opt = "n/a" if doc["held_out"]["optimum"] is None else \
+        str(sum(h["within_2sd"] for h in doc["held_out"]["optimum"]))
+    lines.append(f"| within 2 SD | | | {n_pol} of {len(doc['held_out']['policy'])} | {n_opt} |")
+    return "\n".join(lines) + "\n"
+
+
+def policy_figure(doc: dict, path: Path) -> Path:
+    """fit_policy.png: every score term of the policy and its optimum against the human band
+    (distance outside it, 0 = inside); the main sequence of both over the human band; the
+    Fig. 11 cross-coupling of both beside cos."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from eyesim.analysis import HUMAN_BAND, main_sequence
+
+    who = (("policy", "C0"), ("optimum", "C3"))
+    fig, ax = plt.subplots(1, 3, figsize=(16, 4.8), gridspec_kw={"width_ratios": [1.4, 1, 1]})
+    terms = list(doc["score"]["optimum"]["terms"])
+    y = np.arange(len(terms))
+    for k, (name, c) in enumerate(who):
+        sc = doc["score"][name]
+        ax[0].barh(y + (0.2 - 0.4 * k), [sc["terms"][t] for t in terms], height=0.4, color=c,
+                   label=f"{name} (S {sc['score']:.2f})")
+    ax[0].set_yticks(y, [t + ("" if doc["terms_agree"][t] else "  *") for t in terms])
+    ax[0].invert_yaxis()
+    ax[0].set(xlabel="distance outside the human band (band widths; 0 = inside)",
+              title="score terms (* : policy not within 20 % of the optimum)")
+    a = np.linspace(0.5, 60, 200)
+    (vlo, vhi), (clo, chi) = HUMAN_BAND["vmax_deg_s"], HUMAN_BAND["c_deg"]
+    ax[1].fill_between(a, main_sequence(a, vlo, chi), main_sequence(a, vhi, clo), color="0.85",
+                       label="human band (Vmax 450-750, C 6-15)")
+    for name, c in who:
+        ms = doc["main_sequence"][name]
+        ax[1].plot(ms["amplitude_deg"], ms["peak_velocity_deg_s"], "o", color=c, ms=4,
+                   label=name)
+        cc = doc["cross_coupling"][name]
+        ax[2].plot(cc["vertical_deg"], cc["relative"], "o-", color=c, label=name)
+    cc = doc["cross_coupling"]["optimum"]
+    ax[2].plot(cc["vertical_deg"], cc["cos_model"], "k--", label="cos(direction)")
+    ax[2].axhline(1.0, color="0.5", ls=":", label="independent (1)")
+    ax[1].set(xlabel="amplitude (deg)", ylabel="peak velocity (deg/s)", title="main sequence")
+    ax[2].set(xlabel="vertical component (deg), 20 deg horizontal",
+              ylabel="relative horizontal peak velocity", title="Fig. 11 cross-coupling")
+    for x_ in ax:
+        x_.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
@@ -502,6 +639,10 @@ def policy_main(argv: list[str]) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     s = doc["score"]
+    agree = doc["terms_agree"]
+    print(f"{args['policy']}: fit_policy.md, fit_policy.png, fit_policy.json; terms agreeing "
+          f"with the optimum (within {100 * TERM_TOLERANCE:.0f} %): {sum(agree.values())} of "
+          f"{len(agree)}")
     print(f"S policy {s['policy']['score']:.2f}, optimum {s['optimum']['score']:.2f}; gap "
           f"{doc['gap_mean']:.4f}; relative gap by amplitude: " + ", ".join(
               f"{b['bin_deg'][0]:g}-{b['bin_deg'][1]:g} deg {100 * b['relative_gap']:.1f} %"

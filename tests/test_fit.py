@@ -266,6 +266,26 @@ def test_policy_against_an_optimum(tmp_path):
     assert same["score"]["policy"]["score"] == pytest.approx(same["score"]["optimum"]["score"])
     assert all(b["n"] == 0 or b["relative_gap"] == pytest.approx(0.0, abs=1e-12)
                for b in same["gap_by_amplitude"])
+    assert all(same["terms_agree"].values())  # its own saccades: every term the same
+    assert same["held_out"]["optimum"] is None  # no trial.json beside these optima
     worse = policy_against(run, tmp_path / "worse", horizon_s=0.8)
     assert worse["n_policy_better"] == sum(g < 0 for g in worse["gap"]) > 0
-    assert (run / "fit_policy.json").is_file()
+    assert not all(worse["terms_agree"].values())
+    assert len(worse["held_out"]["policy"]) == len(fit.HOPF_2018)
+    for name in ("fit_policy.json", "fit_policy.png"):
+        assert (run / name).stat().st_size > 0
+    md = (run / "fit_policy.md").read_text()
+    assert "| c_deg |" in md and "| 2-5 |" in md and "within 2 SD" in md
+
+
+def test_terms_agree_by_relative_difference_or_both_in_band():
+    from agents.fit import terms_agree
+
+    optimum = {"values": {"c_deg": 20.0, "accuracy_error_deg": 0.1},
+               "terms": {"c_deg": 0.5, "accuracy_error_deg": 0.0}}
+    close = {"values": {"c_deg": 23.9, "accuracy_error_deg": 0.3},
+             "terms": {"c_deg": 0.9, "accuracy_error_deg": 0.0}}
+    far = {"values": {"c_deg": 24.1, "accuracy_error_deg": 0.7},
+           "terms": {"c_deg": 1.0, "accuracy_error_deg": 0.1}}
+    assert terms_agree(close, optimum) == {"c_deg": True, "accuracy_error_deg": True}
+    assert terms_agree(far, optimum) == {"c_deg": False, "accuracy_error_deg": False}
