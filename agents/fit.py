@@ -393,9 +393,20 @@ def figure(doc: dict, path: Path) -> Path:
     return path
 
 
+#: How ``make train`` learns a fitted reward (``train.*``, written into its preset): its optimum's
+#: small saccades are where the learner falls short (docs/fit.md, "Learning the fitted reward"),
+#: so 80 % of the training goals have a log-uniform amplitude from 2 deg (eyesim.goals), and the
+#: log transform's offset is below the 0.03-0.05 cost of a small optimal saccade.
+FITTED_LEARNER = {
+    "small_goal_fraction": (0.8, "training goals with log-uniform amplitude (eyesim.goals)"),
+    "reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
+}
+
+
 def write_preset(path: Path, row: dict, doc: dict) -> Path:
     """The fitted weights as a Hydra reward preset (``reward=human``), with provenance; the
-    pulse shape goes with them (a global package: it sets ``env.pulse`` too)."""
+    pulse shape goes with them (a global package: it sets ``env.pulse`` too), and so do the
+    learner settings it is trained with (:data:`FITTED_LEARNER`)."""
     w = row["weights"]
     full = row["full"]
     outside = [k for k, v in full["terms"].items() if v > 0]
@@ -421,6 +432,9 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
         lines.append("  extra:")
         lines += [f"    {k}: {float(f'{v:.4g}')}" for k, v in w["extra"].items()]
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
+    lines += ["train:   # how make train learns this reward "
+              "(agents.fit.FITTED_LEARNER, docs/fit.md)"]
+    lines += [f"  {k}: {v}   # {why}" for k, (v, why) in FITTED_LEARNER.items()]
     write_atomic(path, "\n".join(lines) + "\n")
     return path
 

@@ -209,6 +209,24 @@ def test_preset_round_trips(tmp_path):
     loaded = OmegaConf.to_container(OmegaConf.load(path))
     assert RewardWeights(**loaded["reward"]) == w
     assert loaded["env"]["pulse"] == "gamma4"
+    from agents.fit import FITTED_LEARNER
+    assert loaded["train"] == {k: v for k, (v, _) in FITTED_LEARNER.items()}
+
+
+def test_the_shipped_human_preset_trains_as_the_writer_says():
+    """conf/reward/human.yaml (written by hand after its confirmation) carries the learner
+    settings write_preset writes, and composes into a valid training config."""
+    from hydra import compose, initialize_config_dir
+
+    from agents.config import CONF_DIR, build_configs
+    from agents.fit import FITTED_LEARNER
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["reward=human"])
+    for key, (value, _) in FITTED_LEARNER.items():
+        assert cfg.train[key] == value
+    env_cfg, _, _ = build_configs(cfg)
+    assert env_cfg.pulse == "gamma3"
 
 
 def test_fit_section_is_checked():

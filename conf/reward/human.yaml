@@ -18,3 +18,6 @@ reward:
   duration_threshold_deg_s: 30.0   # movement-duration threshold, deg/s
 env:
   pulse: gamma3   # pulse shape (eq. 3) of the fitted optimum
+train:   # how make train learns this reward (agents.fit.FITTED_LEARNER, docs/fit.md)
+  small_goal_fraction: 0.8   # training goals with log-uniform amplitude (eyesim.goals)
+  reward_eps: 0.002   # offset of the critic's log target, cost units of eq. 7
