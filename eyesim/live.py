@@ -102,11 +102,17 @@ PROBE_APP_ID = "eyesim-live-check"
 #: and a throwaway recording stream stay out of the run's process.
 _PROBE = """
 import sys
+import time
 import rerun as rr
 rec = rr.RecordingStream(sys.argv[3], make_default=False, make_thread_default=False)
 rec.set_sinks(rr.GrpcSink(sys.argv[1]))
+timeout = float(sys.argv[2])
 try:
-    rec.flush(timeout_sec=float(sys.argv[2]))
+    t0 = time.monotonic()
+    rec.flush(timeout_sec=timeout)
+    if time.monotonic() - t0 >= timeout:  # flush gives up silently at its timeout
+        print(f"no answer to the Rerun SDK within {timeout:g} s", file=sys.stderr)
+        raise SystemExit(1)
     rec.disconnect()
 except Exception as exc:
     print(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, file=sys.stderr)
@@ -114,8 +120,44 @@ except Exception as exc:
 """
 
 
+#: The client's HTTP/2 connection preface (RFC 9113, section 3.4) and an empty SETTINGS frame.
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+
+
+def speaks_http2(url: str, timeout_s: float = 5.0) -> str | None:
+    """``None`` if the server of ``url`` answers the HTTP/2 connection preface with a SETTINGS
+    frame (as every gRPC server, Rerun's included, must), else why not. A plain HTTP/1.1
+    server answers with a page or an error status instead."""
+    host, port = _host_port(url)
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as conn:
+            conn.sendall(_H2_PREFACE)
+            head = b""
+            deadline = time.monotonic() + timeout_s
+            while len(head) < 9 and time.monotonic() < deadline:
+                conn.settimeout(max(deadline - time.monotonic(), 0.01))
+                chunk = conn.recv(9 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except TimeoutError:
+        return f"no answer to the HTTP/2 preface within {timeout_s:g} s"
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if len(head) == 9 and head[3] == 4:  # frame header: length (3), type (1): SETTINGS = 4
+        return None
+    first = head.split(b"\n", 1)[0].decode("latin-1", "replace").strip()
+    return f"answers, but not as a gRPC server (no HTTP/2 SETTINGS frame; got {first[:40]!r})"
+
+
 def handshake(url: str, timeout_s: float = 5.0) -> str | None:
-    """``None`` if a Rerun gRPC server at ``url`` accepts the SDK's first flush, else why not."""
+    """``None`` if a Rerun gRPC server at ``url`` accepts the SDK's first flush within
+    ``timeout_s``, else why not. First :func:`speaks_http2`: the SDK's flush alone can return
+    before a server that is no gRPC server has refused it (its error comes later), and returns
+    silently at its timeout, which counts as no answer here."""
+    why = speaks_http2(url, timeout_s)
+    if why is not None:
+        return why
     env = {**os.environ, "RUST_LOG": "off"}
     try:
         argv = [sys.executable, "-c", _PROBE, url, str(float(timeout_s)), PROBE_APP_ID]

@@ -221,3 +221,12 @@ def test_a_viewer_that_goes_away_during_training_does_not_fail_the_run(tmp_path,
     verify = subprocess.run([rerun_binary(), "rrd", "verify", str(run_dir / "training.rrd")],
                             capture_output=True, text=True, timeout=60)
     assert verify.returncode == 0, verify.stderr[-500:]
+
+
+def test_the_http2_check_tells_a_grpc_server_from_a_web_server(sink, http_port):
+    """The part of the handshake that does not race the SDK: a gRPC server answers the HTTP/2
+    preface with a SETTINGS frame, a plain HTTP server with a page."""
+    url, _, _ = sink
+    assert live.speaks_http2(url) is None
+    why = live.speaks_http2(live.grpc_url("127.0.0.1", http_port))
+    assert why is not None and "SETTINGS" in why
