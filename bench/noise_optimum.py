@@ -2,8 +2,8 @@
 
 ``estimate``: the ``endpoint_variance`` estimators on random pulse-steps from primary
 (uniform actions, the kind CMA-ES and early training try): time per saccade of the plain
-task, of ``noise_method=linear`` and of ``mc`` with K copies (interleaved in one process),
-and each estimate's relative error against K = ``--ref-copies`` noisy copies.
+task, of ``noise_method=linear``, of ``static`` and of ``mc`` with K copies (interleaved in
+one process), and each estimate's relative error against K = ``--ref-copies`` noisy copies.
 
 ``optimum``: the CMA-ES optimum (eyesim/optimal.py) of the Fig. 11 saccades (20 deg
 horizontal, vertical -20..20 deg) and 5/10/20/40 deg horizontal and vertical saccades from
@@ -15,6 +15,16 @@ weight (docs/noise.md).
     python -m bench.noise_optimum estimate [--saccades 24] [--ref-copies 1024]
     python -m bench.noise_optimum optimum [--weights 0 0.0305 0.3 3] [--budget 800]
         [--amplitudes 5 10 20 40] [--save opt.npz] [--x0 opt.npz]
+    python -m bench.noise_optimum fitted [--preset human] [--weights 0 0.0305 0.3 3]
+        [--budget 1500] [--refine 600] [--method static] [--save DIR] [HYDRA OVERRIDES ...]
+
+``fitted``: the cost added to a fitted reward (``conf/reward/<preset>.yaml``, the winner of
+``make fit``), scored as the fit scores a weighting (``agents.fit``): the CMA-ES optimum of
+the fit's figure set (``eyesim.fit.figure_set``, 30 saccades, 1.6 s) and its human-likeness
+score S term by term, plus the held-out peak velocities (``eyesim.fit.HOPF_2018``). The
+preset's own optimum first (cold, ``--budget``), then every weight (0 included) refined from
+it with ``--refine`` evaluations a saccade and the fit's warm step size, so that the rows
+differ by their reward, not by where the search began.
 """
 
 from __future__ import annotations
@@ -51,7 +61,8 @@ def estimate(args) -> None:
         res = task.step(actions, q0, om, u0, goals)
         return res, time.perf_counter() - t0
 
-    kinds = [("plain", None, {}), ("linear", 1.0, {"noise_method": "linear"})]
+    kinds = [("plain", None, {}), ("linear", 1.0, {"noise_method": "linear"}),
+             ("static", 1.0, {"noise_method": "static"})]
     kinds += [(f"mc K={k}", 1.0, {"noise_method": "mc", "noise_copies": k})
               for k in args.copies]
     tasks = {name: _task(args.horizon, args.nthread, w, **kw) for name, w, kw in kinds}
@@ -76,14 +87,14 @@ def estimate(args) -> None:
         if w is None:
             print(f"| plain task (no noise term) | {1000 * per:.1f} | 1.0 | | | |")
             continue
-        seeds = [0] if kw["noise_method"] == "linear" else range(args.seeds)
+        deterministic = kw["noise_method"] in ("linear", "static")
+        seeds = [0] if deterministic else range(args.seeds)
         errs = []
         for s in seeds:
             est, _ = run(_task(args.horizon, args.nthread, 1.0, **kw, noise_seed=s))
             errs.append(np.abs(est.costs[noise.NAME][ok] / ref[ok] - 1))
         e = np.concatenate(errs)
-        label = name if w is None or kw["noise_method"] == "linear" else \
-            f"{name} ({args.seeds} seeds)"
+        label = name if deterministic else f"{name} ({args.seeds} seeds)"
         print(f"| {label} | {1000 * per:.1f} | {per / plain:.1f} | {np.median(e):.3f} | "
               f"{np.quantile(e, 0.9):.3f} | {e.max():.3f} |")
 
@@ -169,6 +180,102 @@ def optimum(args) -> None:
         judge.rollout.close()
 
 
+def fitted(args) -> None:
+    from dataclasses import replace as dc_replace
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from agents.fit import check_config
+    from eyesim import fit
+
+    def config(weight: float):
+        over = [f"reward={args.preset}", f"++reward.noise_method={args.method}",
+                *args.overrides]
+        if weight > 0:
+            over.append(f"++reward.extra.{noise.NAME}={weight}")
+        with initialize_config_dir(config_dir=str(Path(__file__).parents[1] / "conf"),
+                                   version_base="1.3"):
+            cfg = compose("fit", overrides=over)
+        env_cfg, fc = check_config(cfg)
+        return dc_replace(env_cfg, nthread=args.nthread), fc
+
+    def solve(weight, budget, x0, seed):
+        env_cfg, fc = config(weight)
+        task = SaccadeTask(env_cfg)
+        try:
+            figs = fit.figure_set(task)
+            search = fit.FitSearch(cma=optimal.CMAConfig(budget=budget, popsize=fc.popsize,
+                                                         sigma0=fc.sigma0,
+                                                         restarts=fc.restarts, seed=seed),
+                                   warm_sigma0=fc.warm_sigma0)
+            opts = fit.optimum(task, figs, search, x0=x0, seed=seed)
+            score = fit.optimum_score(task, figs, opts)
+            held = fit.held_out_set(task)
+            hx0 = None if x0 is None or held_x0.get("x") is None else held_x0["x"]
+            hopt = fit.optimum(task, held, search, x0=hx0, seed=seed + 1)
+            score["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
+                                                    for o in hopt])
+            judge = SaccadeTask(dc_replace(config(1.0)[0], nthread=args.nthread))
+            act = np.array([o.action for o in opts])
+            res = judge.step(act, figs.quat0, figs.omega0, figs.u0_deg, figs.goal_deg)
+            judge.rollout.close()
+            score["endpoint_sd"] = np.sqrt(res.costs[noise.NAME])
+            score["names"] = list(figs.names)
+            return np.array([o.action for o in opts]), np.array([o.action for o in hopt]), score
+        finally:
+            task.rollout.close()
+
+    held_x0: dict = {}
+    t0 = time.perf_counter()
+    base, base_held, s0 = solve(0.0, args.budget, None, args.seed)
+    held_x0["x"] = base_held
+    print(f"reward={args.preset} {' '.join(args.overrides)}: its own optimum, cold, budget "
+          f"{args.budget}: S {s0['human_likeness']['score']:.2f}, mean reward "
+          f"{s0['reward_mean']:.4f} ({time.perf_counter() - t0:.0f} s); each row below refined "
+          f"from it, budget {args.refine}; noise_method={args.method}, "
+          f"{noise.MotorNoise(method=args.method)}", flush=True)
+    def num(x, fmt):
+        return "n/a" if x is None else format(x, fmt)
+
+    print("| endpoint_variance weight | S | terms outside the band | Vmax (deg/s) | C (deg) | "
+          "d (ms/deg) | skewness small | cross-coupling RMS to cos / to 1 | Listing SD (deg) | "
+          "transient torsion p95 (deg) | held out within 2 SD (z: h5, h15, h30, v5, v10, v20) "
+          "| endpoint SD median, max (deg) | mean reward |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    rows = {}
+    for wgt in args.weights:
+        t1 = time.perf_counter()
+        act, _, sc = solve(wgt, args.refine, base, args.seed + 10)
+        hl = sc["human_likeness"]
+        v = hl["values"]
+        outside = [k for k in hl["terms"] if hl["terms"][k] > 0]
+        cc = sc["cross_coupling"]
+        held = sc["held_out"]
+        z = ", ".join(f"{h['z']:+.1f}" for h in held)
+        sd = sc["endpoint_sd"]
+        print(f"| {wgt:g} | {hl['score']:.2f} | {len(outside)}: {', '.join(outside)} | "
+              f"{num(v['vmax_deg_s'], '.0f')} | {num(v['c_deg'], '.1f')} | "
+              f"{num(v['d_ms_per_deg'], '.2f')} | {num(v['skewness_small'], '.2f')} | "
+              f"{cc['rms_to_cos']:.3f} / {cc['rms_to_one']:.3f} | "
+              f"{num(v['listing_thickness_deg'], '.2f')} | "
+              f"{num(v['transient_torsion_deg'], '.1f')} | "
+              f"{sum(h['within_2sd'] for h in held)} of {len(held)} ({z}) | "
+              f"{np.median(sd):.2f}, {sd.max():.2f} | {sc['reward_mean']:.4f} |", flush=True)
+        print(f"  (weight {wgt:g}: {time.perf_counter() - t1:.0f} s)", file=sys.stderr,
+              flush=True)
+        rows[wgt] = {"score": hl["score"], "terms": hl["terms"], "values": v,
+                     "held_out": held, "cross_coupling": cc, "endpoint_sd": sd.tolist()}
+        if args.save:
+            out = Path(args.save)
+            out.mkdir(parents=True, exist_ok=True)
+            np.savez(out / f"optimum_w{wgt:g}.npz", names=np.array(sc["names"]), actions=act)
+    if args.save:
+        from eyesim.jsonio import write_json
+        write_json(Path(args.save) / "fitted.json", {"preset": args.preset, "rows": {
+            f"{k:g}": r for k, r in rows.items()}, "base_score": s0["human_likeness"]}, indent=1)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -191,7 +298,15 @@ def main(argv=None) -> int:
                    help="horizontal and vertical saccades from primary, deg")
     o.add_argument("--save", default="", help="write the optimum actions to this .npz")
     o.add_argument("--x0", default="", help="start CMA-ES at the first row of a --save file")
-    for p in (e, o):
+    f = sub.add_parser("fitted", help="the cost added to a fitted reward, scored as the fit does")
+    f.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
+    f.add_argument("--weights", type=float, nargs="+", default=[0.0, 0.0305, 0.3, 3.0])
+    f.add_argument("--budget", type=int, default=1500, help="the preset's own optimum, cold")
+    f.add_argument("--refine", type=int, default=600, help="each weight, from that optimum")
+    f.add_argument("--method", default="static", choices=list(noise.METHODS))
+    f.add_argument("--save", default="", help="folder for fitted.json and the optima")
+    f.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. plant=eye3v")
+    for p in (e, o, f):
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--nthread", type=int, default=None)
         p.add_argument("--no-progress", dest="progress", action="store_false")
@@ -205,7 +320,7 @@ def main(argv=None) -> int:
     if args.cmd == "estimate" and min(args.copies) < 2:
         print("error: --copies must be >= 2", file=sys.stderr)
         return 2
-    estimate(args) if args.cmd == "estimate" else optimum(args)
+    {"estimate": estimate, "optimum": optimum, "fitted": fitted}[args.cmd](args)
     return 0
 
 

@@ -31,12 +31,15 @@ eq. 8, deg^2: the trace of its covariance) about the mean of the ``K`` noisy cop
 ``E[|x - goal|^2] = |mean - goal|^2 + variance``, so ``lambda_a (pi/180)^2`` on this cost
 makes the pair eq. 8's expectation under the noise.
 
-**Two estimators** (``noise_method``). "mc": the sample variance of ``K`` noisy copies, K
+**Three estimators** (``noise_method``). "mc": the sample variance of ``K`` noisy copies, K
 simulations a saccade, relative SD about ``sqrt(2/(K-1))``. "linear" (the default): the
 integrated offset of each motor is Gaussian with a variance known in closed form
 (:func:`final_offset_variance`), and the plant turns it into gaze through its gain, measured
 by one simulation per motor (:func:`linear_variance`): M simulations a saccade, no sampling
-error, within a few percent of K = 256 copies where measured (docs/noise.md).
+error, within a few percent of K = 256 copies where measured (docs/noise.md). "static": the
+same closed-form variance through the plant's *static* gain at the final command, from M + 1
+static equilibria (:func:`static_variance`, no simulation): right where the eye has settled
+by the end of the horizon, as the fit's 1.6 s saccades have.
 
 **Common random numbers.** The draws depend only on ``noise_seed``, the copy and the time bin,
 never on the batch: every saccade and every candidate of a CMA-ES generation sees the same
@@ -57,7 +60,7 @@ NAME = "endpoint_variance"
 #: noisy copies simulated per rollout call, at most (memory: the rollout stores every state)
 MAX_ROWS = 512
 #: the estimators of the variance (``noise_method``)
-METHODS = ("linear", "mc")
+METHODS = ("linear", "static", "mc")
 
 
 @dataclass(frozen=True)
@@ -69,8 +72,9 @@ class MotorNoise:
     bin_s: float = 0.005  # each draw is held this long (the noise's correlation time), s
     copies: int = 16  # K, noisy copies of each saccade (method "mc")
     seed: int = 0  # seed of the draws (common to every saccade)
-    #: "linear": :func:`linear_variance` (M simulations a saccade, deterministic); "mc": the
-    #: sample variance of K noisy copies (:func:`noisy_endpoints`, K simulations a saccade)
+    #: "linear": :func:`linear_variance` (M simulations a saccade, deterministic); "static":
+    #: :func:`static_variance` (M + 1 static equilibria, no simulation); "mc": the sample
+    #: variance of K noisy copies (:func:`noisy_endpoints`, K simulations a saccade)
     method: str = "linear"
 
     def __post_init__(self) -> None:
@@ -229,6 +233,37 @@ def linear_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise
     return np.sum(np.sum(gain ** 2, axis=-1) * var_m, axis=-1)
 
 
+def static_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise | None = None,
+                    delta_deg: float = 0.5) -> np.ndarray:
+    """:func:`linear_variance` with the plant's static gain instead of a simulated one, (N,)
+    deg^2: the final offsets (:func:`final_offset_variance`) are held motor angles, so where the
+    eye has come to rest by the end of the horizon their effect on the final gaze is the
+    change of the static equilibrium (:meth:`eyesim.rollout.BatchRollout.rest_quat`) at the
+    final command ``u(T)`` for a step of ``delta_deg`` on each motor: M + 1 solves a saccade
+    instead of M simulations. It also neglects an offset's unfinished settling (its share
+    ``exp(-(T - t) / tau)`` of the plant's time constant tau) and falls back to
+    :func:`linear_variance` for a saccade whose equilibria the solver does not find."""
+    w = task.config.weights
+    noise = noise or MotorNoise.from_weights(w)
+    B, D, k = params["B"], params["D"], params["k"]
+    t_gate = burst_end(traj, w.duration, w.duration_threshold_deg_s)
+    n, m = B.shape
+    p = task.pulses(np.asarray(u0_deg, dtype=float), B, D, k)
+    var_m, _ = final_offset_variance(task.t, p, k, t_gate, noise)
+    u = np.repeat(np.asarray(traj.u[:, -1], dtype=float)[:, None], m + 1, axis=1)  # (N, M+1, M)
+    u[:, 1 + np.arange(m), np.arange(m)] += np.radians(delta_deg)
+    quat, ok = task.rollout.rest_quat(u.reshape(n * (m + 1), m))
+    gaze = np.degrees(rotations.quat_to_rotvec(quat)[:, 1:3]).reshape(n, m + 1, 2)
+    gain = (gaze[:, 1:] - gaze[:, :1]) / delta_deg  # (N, M, 2) deg of gaze per deg of motor
+    var = np.sum(np.sum(gain ** 2, axis=-1) * var_m, axis=-1)
+    bad = ~ok.reshape(n, m + 1).all(axis=1)
+    if bad.any():
+        sub = {key: v[bad] for key, v in params.items()}
+        var[bad] = linear_variance(task, traj[bad], sub, np.asarray(quat0)[bad],
+                                   np.asarray(omega0)[bad], np.asarray(u0_deg)[bad], noise)
+    return var
+
+
 def saccade_variance(task, traj, params, quat0, omega0, u0_deg,
                      noise: MotorNoise | None = None) -> np.ndarray:
     """The ``endpoint_variance`` cost (N,) deg^2 of the batch ``traj`` that ``task`` simulated
@@ -236,4 +271,6 @@ def saccade_variance(task, traj, params, quat0, omega0, u0_deg,
     noise = noise or MotorNoise.from_weights(task.config.weights)
     if noise.method == "linear":
         return linear_variance(task, traj, params, quat0, omega0, u0_deg, noise)
+    if noise.method == "static":
+        return static_variance(task, traj, params, quat0, omega0, u0_deg, noise)
     return endpoint_variance(noisy_endpoints(task, traj, params, quat0, omega0, u0_deg, noise))

@@ -63,7 +63,8 @@ class RewardWeights:
     noise_bin_s: float = noise.MotorNoise.bin_s  # correlation time of the noise draws, s
     noise_copies: int = noise.MotorNoise.copies  # K, noisy copies per saccade
     noise_seed: int = noise.MotorNoise.seed  # seed of the draws, common to every saccade
-    noise_method: str = noise.MotorNoise.method  # "linear" (M simulations) or "mc" (K copies)
+    noise_method: str = noise.MotorNoise.method  # "linear" (M simulations), "static" (M + 1
+    # equilibria, no simulation) or "mc" (K copies)
 
     def __post_init__(self) -> None:
         if not isinstance(self.duration, str) or self.duration not in DURATIONS:

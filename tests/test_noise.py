@@ -16,10 +16,10 @@ PARAMS = {
 GOALS = np.array([[0.0, 20.0], [0.0, 10.0], [10.0, 0.0]])
 
 
-def _task(**noise_keys) -> SaccadeTask:
+def _task(horizon_s: float = SaccadeConfig.horizon_s, **noise_keys) -> SaccadeTask:
     noise_keys.setdefault("noise_method", "mc")
     w = reward.RewardWeights(extra={noise.NAME: 1.0}, **noise_keys)
-    return SaccadeTask(SaccadeConfig(weights=w, nthread=1))
+    return SaccadeTask(SaccadeConfig(weights=w, nthread=1, horizon_s=horizon_s))
 
 
 def _cost(task: SaccadeTask, rows=slice(None)) -> np.ndarray:
@@ -57,7 +57,7 @@ def test_same_seed_same_cost_other_seed_other_cost():
     assert np.all(a != c)
 
 
-@pytest.mark.parametrize("method", ["linear", "mc"])
+@pytest.mark.parametrize("method", ["linear", "static", "mc"])
 def test_batched_equals_one_at_a_time(method):
     task = _task(noise_copies=6, noise_method=method)
     batch = _cost(task)
@@ -84,7 +84,7 @@ def test_estimate_converges_to_large_k_within_its_stated_error():
     assert err[64] < err[8]
 
 
-@pytest.mark.parametrize("method", ["linear", "mc"])
+@pytest.mark.parametrize("method", ["linear", "static", "mc"])
 def test_zero_noise_gives_zero_cost_either_way(method):
     task = _task(noise_signal_fraction=0.0, noise_constant_deg=0.0, noise_copies=2,
                  noise_method=method)
@@ -104,6 +104,22 @@ def test_linear_estimate_matches_monte_carlo():
         lin = _cost(_task(noise_method="linear", **keys))
         ref = _cost(_task(noise_method="mc", noise_copies=256, noise_seed=7, **keys))
         np.testing.assert_allclose(lin, ref, rtol=3 * np.sqrt(2 / 255) + 0.05)
+
+
+@pytest.mark.parametrize("horizon_s", [0.8, 1.6])
+def test_static_estimate_matches_monte_carlo_and_the_simulated_gain(horizon_s):
+    """The static gain (M + 1 equilibria, no simulation) against K = 256 noisy copies, within
+    the reference's 3-sigma error plus 10 % for the unfinished settling the static gain
+    neglects (the 10 deg vertical saccade settles with eye3's 198 ms vertical time constant,
+    so at 0.8 s a few percent of a late offset is still to come); at 1.6 s every offset has
+    settled, and the static gain is the simulated one's (:func:`noise.linear_variance`) to
+    1 %, what the linearisation itself leaves (a 0.5 deg step at another time)."""
+    ref = _cost(_task(noise_method="mc", noise_copies=256, noise_seed=7, horizon_s=horizon_s))
+    static = _cost(_task(noise_method="static", horizon_s=horizon_s))
+    np.testing.assert_allclose(static, ref, rtol=3 * np.sqrt(2 / 255) + 0.10)
+    if horizon_s == 1.6:
+        linear = _cost(_task(noise_method="linear", horizon_s=horizon_s))
+        np.testing.assert_allclose(static, linear, rtol=0.01)
 
 
 def test_context_without_copies_is_a_clear_error():

@@ -19,7 +19,9 @@ noise_signal_fraction: 0.075  # signal-dependent SD per unit |pulse|, dimensionl
 noise_constant_deg: 0.6       # constant SD on the pulse, deg (motor angle)
 noise_bin_s: 0.005            # each draw is held this long (correlation time), s
 noise_method: linear          # "linear": closed-form variance x the plant's gain (3 extra
-                              # simulations a saccade, deterministic); "mc": K noisy copies
+                              # simulations a saccade, deterministic); "static": the same x the
+                              # static gain at the final command (4 equilibria, no simulation;
+                              # right once the eye has settled); "mc": K noisy copies
 noise_copies: 16              # K, noisy copies per saccade for noise_method=mc (K simulations)
 noise_seed: 0                 # seed of the mc draws, common to all saccades (common random numbers)
 # The two levels are hand-calibrated (docs/noise.md): on the paper optimum's 20 deg horizontal
