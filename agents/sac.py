@@ -123,6 +123,9 @@ class SACConfig:
     actor_delay: the actor and the temperature step on every ``actor_delay``-th update only
         (TD3's delayed policy update, Fujimoto et al. 2018); the critics step on every one.
         1: every update (SAC's usual schedule). An actor step costs about half an update.
+        The default, 2 with ``batch_size`` 128, learns as the former 1 with 256 did (gap to
+        the optimum 0.023 against 0.024 over seeds 0-2) in 0.57x the update time
+        (docs/speed.md).
     """
 
     gamma: float = 0.0
@@ -130,7 +133,7 @@ class SACConfig:
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     alpha_lr: float = 1e-3
-    batch_size: int = 256
+    batch_size: int = 128  # half the paper-era 256: as good on 3 seeds, 0.57x the update
     init_alpha: float = 0.01
     autotune: bool = True
     target_entropy: float | None = 0.0
@@ -152,7 +155,7 @@ class SACConfig:
     critic_activation: str = "silu"
     seed: int = 0
     device: str = "cpu"
-    actor_delay: int = 1
+    actor_delay: int = 2  # the actor steps on every other update (docs/speed.md: 3 seeds)
 
     def __post_init__(self):
         def fail(name: str, why: str):
@@ -792,6 +795,9 @@ class SAC:
             "alpha_opt": self.alpha_opt.state_dict(),
             "generator": self.generator.get_state(), "n_updates": self.n_updates,
             "target_entropy": self.target_entropy,
+            # what a delayed update reports (its last actor step), so a resumed run's infos
+            # match an uninterrupted one's
+            "last_actor": self._last_actor,
         }
         if self.targets is not None:
             state["target1"] = self.targets[0].state_dict()
@@ -817,6 +823,8 @@ class SAC:
         self.generator.set_state(state["generator"])
         self.n_updates = int(state["n_updates"])
         self.target_entropy = float(state.get("target_entropy", self.target_entropy_start))
+        last = state.get("last_actor")  # absent from checkpoints before actor_delay
+        self._last_actor = None if last is None else tuple(t.to(self.device) for t in last)
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> SAC:

@@ -84,6 +84,7 @@ def test_the_paper_preset_is_still_the_papers_learner():
     assert sac_cfg.target_entropy is None and sac_cfg.target_entropy_final is None  # -act_dim
     assert not sac_cfg.critic_layernorm and sac_cfg.critic_activation == "relu"
     assert sac_cfg.actor_hidden == (32, 32, 32) and sac_cfg.actor_q == "min"
+    assert (sac_cfg.batch_size, sac_cfg.actor_delay) == (256, 1)
     assert (train["buffer_size"], train["updates_per_saccade"], train["overlap"],
             train["restart_fraction"]) == (300000, 0.5, False, 0.0)
 

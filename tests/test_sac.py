@@ -100,8 +100,10 @@ def test_fixed_alpha_stays_and_autotune_moves_towards_target_entropy():
     fixed = SAC(OBS, ACT, SACConfig(autotune=False, init_alpha=0.05))
     train(fixed, buf, 20)
     assert fixed.alpha == pytest.approx(0.05, rel=1e-6)
-    # Initial policy entropy is far above -act_dim, so alpha must fall monotonically.
-    tuned = SAC(OBS, ACT, SACConfig(alpha_lr=1e-2))
+    # Initial policy entropy is far above -act_dim, so alpha must fall monotonically (on every
+    # update with SAC's schedule; the default delays the actor and alpha to every other one,
+    # which tests/test_sac_fast.py checks)
+    tuned = SAC(OBS, ACT, SACConfig(alpha_lr=1e-2, actor_delay=1))
     infos = train(tuned, buf, 30)
     assert infos[0]["entropy"] > tuned.target_entropy
     alphas = [i["alpha"] for i in infos]
@@ -281,20 +283,24 @@ def test_checkpoint_round_trip_is_exact(gamma):
     # exact: the restored agent repeats the same computation (same shapes, same threads, same
     # process), and torch's CPU kernels are deterministic run to run on one machine; this is the
     # within-one-machine reproducibility that resuming promises (other CPUs differ)
+    # (assert_equal: exact, and NaN equal to NaN, the report of an update with no actor step)
     for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
-        assert a == b
+        np.testing.assert_equal(a, b)
     obs = np.zeros((3, OBS), np.float32)
     np.testing.assert_array_equal(agent.act(obs), restored.act(obs))
     rebuilt = SAC.from_state_dict(agent.state_dict())
-    assert train(rebuilt, buf, 1) == train(agent, buf, 1)
+    np.testing.assert_equal(train(rebuilt, buf, 1), train(agent, buf, 1))
 
 
 def test_same_seed_same_losses_other_seed_differs():
     buf = random_buffer()
     runs = [train(SAC(OBS, ACT, SACConfig(seed=s)), buf, 15) for s in (4, 4, 5)]
-    assert runs[0] == runs[1]  # exact: the same computation twice in one process
+    np.testing.assert_equal(runs[0], runs[1])  # exact: the same computation twice in one process
     assert runs[0][0]["critic_loss"] != runs[2][0]["critic_loss"]
-    assert all(a["actor_loss"] != c["actor_loss"] for a, c in zip(runs[0], runs[2], strict=True))
+    # the default's actor steps on every other update (the first on the second): from there on
+    # every report differs with the seed
+    assert all(a["actor_loss"] != c["actor_loss"]
+               for a, c in zip(runs[0][1:], runs[2][1:], strict=True))
 
 
 def test_init_does_not_touch_global_rng():
@@ -442,7 +448,7 @@ def test_update_accepts_flat_reward_and_done():
     batch = buf.sample(64, torch.Generator().manual_seed(0))
     flat = batch._replace(rew=batch.rew[:, 0].clone(), done=batch.done[:, 0].clone())
     a, b = SAC(OBS, ACT), SAC(OBS, ACT)
-    assert a.update(batch) == b.update(flat)
+    np.testing.assert_equal(a.update(batch), b.update(flat))
 
 
 def test_scale_learning_rates_scales_every_optimiser_step():
@@ -576,7 +582,8 @@ def test_actor_q_mean_ascends_the_average_of_the_twin_critics():
     obs = torch.rand(64, 2)
     losses = {}
     for mode in ("min", "mean"):
-        agent = SAC(2, 3, SACConfig(seed=5, actor_q=mode, autotune=False, init_alpha=0.0))
+        agent = SAC(2, 3, SACConfig(seed=5, actor_q=mode, autotune=False, init_alpha=0.0,
+                                    actor_delay=1))  # the actor steps on this first update
         gen_state = agent.generator.get_state()
         with torch.no_grad():
             a, _ = agent.actor.sample(obs, agent.generator)
@@ -688,8 +695,9 @@ def test_cost_heads_and_layernorm_checkpoint_round_trip_is_exact(heads, layernor
     assert torch.equal(buf2.data, buf.data)  # a copy: no arithmetic
     # exact: the same computation repeated in one process (test_checkpoint_round_trip_is_exact)
     for a, b in zip(train(agent, buf, 10), train(restored, buf2, 10), strict=True):
-        assert a == b
-    assert train(SAC.from_state_dict(agent.state_dict()), buf, 1) == train(agent, buf, 1)
+        np.testing.assert_equal(a, b)  # exact, NaN (no actor step yet) equal to NaN
+    np.testing.assert_equal(train(SAC.from_state_dict(agent.state_dict()), buf, 1),
+                            train(agent, buf, 1))
 
 
 def test_buffer_saved_without_costs_loads_as_before_and_refuses_a_cost_buffer():

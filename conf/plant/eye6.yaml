@@ -1,7 +1,7 @@
 # @package _global_
 # The six-cable eye of the paper's future work (models/eye6/, docs/reference/eye6.md): one
 # motor per cable, IR MR SR LR IO SO; no antagonist pairs built in. `make train ARGS="plant=eye6"`.
-# Only env keys (and the train keys below) differ from eye3 (the reward presets,
+# Only env keys (and the train and agent keys below) differ from eye3 (the reward presets,
 # conf/reward, stay the paper's weights):
 env:
   plant: eye6                 # models/eye6/eye6.xml: straight cable paths (the wrapped variant:
@@ -38,3 +38,8 @@ train:
   episodes: 60000
   updates_per_saccade: 1.0
   buffer_size: 30000
+agent:
+  # the update of docs/eye6.md's runs, kept: eye3's cheaper update (batch 128, the actor on every
+  # other update; docs/speed.md) was not measured on eye6
+  batch_size: 256
+  actor_delay: 1

@@ -3,13 +3,15 @@
 # SAC's usual fixed target entropy (-act_dim), 0.5 updates per saccade on 30,000 saccades, no
 # overlap of simulation and learning (so the simulation gets every core), plain ReLU critics, a
 # replay buffer of 300,000 saccades and no random restarts of the chains.
-# Same networks, reward and batch as the default.
+# Same networks and reward as the default; its batch of 256 and an actor step on every update.
 # `make train ARGS="preset=paper"`.
 env:
   B_scale: linear
   k_scale: linear
   nthread: null
 agent:
+  batch_size: 256     # eyesim's first landing (the default is 128 since docs/speed.md)
+  actor_delay: 1      # SAC's schedule: the actor steps on every update
   target_entropy: null
   target_entropy_final: null
   actor_q: min
