@@ -122,6 +122,26 @@ def test_static_estimate_matches_monte_carlo_and_the_simulated_gain(horizon_s):
         np.testing.assert_allclose(static, linear, rtol=0.01)
 
 
+def test_static_estimate_falls_back_to_the_simulated_gain_where_the_solver_fails(monkeypatch):
+    task = _task(noise_method="static")
+    solve = task.rollout.rest_quat
+
+    def failing_first_saccade(u, *args, **kw):  # 4 equilibria a saccade; the first 4 fail
+        quat, ok = solve(u, *args, **kw)
+        ok[:4] = False
+        return quat, ok
+
+    monkeypatch.setattr(task.rollout, "rest_quat", failing_first_saccade)
+    mixed = _cost(task)
+    linear = _cost(_task(noise_method="linear"))
+    static = _cost(_task(noise_method="static"))
+    # the failed saccade gets the simulated gain, the others keep the static one; computed in
+    # batches of other sizes, so to rounding (as test_batched_equals_one_at_a_time)
+    np.testing.assert_allclose(mixed[0], linear[0], rtol=1e-9, atol=0.0)
+    np.testing.assert_allclose(mixed[1:], static[1:], rtol=1e-9, atol=0.0)
+    assert abs(static[0] / linear[0] - 1) > 1e-6  # the two gains differ, so the check can fail
+
+
 def test_context_without_copies_is_a_clear_error():
     ctx = reward.SaccadeContext(trajectory=None, goal=None, u0_deg=None, B=None, D_deg=None,
                                 k=None, t_d=None, t_energy=None)
