@@ -35,7 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from agents import cli
 from agents.config import CONF_DIR, ConfigError, build_configs
-from eyesim import fit
+from eyesim import fit, noise
 from eyesim.analysis import SCORE_TERMS
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeConfig, SaccadeTask
@@ -403,6 +403,12 @@ FITTED_LEARNER = {
 }
 
 
+#: the reward keys of the motor-noise cost (eyesim/noise.py), written with a fitted weight of it
+NOISE_COST = noise.NAME
+NOISE_KEYS = ("noise_signal_fraction", "noise_constant_deg", "noise_bin_s", "noise_method",
+              "noise_copies", "noise_seed")
+
+
 def write_preset(path: Path, row: dict, doc: dict) -> Path:
     """The fitted weights as a Hydra reward preset (``reward=human``), with provenance; the
     pulse shape goes with them (a global package: it sets ``env.pulse`` too), and so do the
@@ -431,6 +437,11 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
     if w.get("extra"):
         lines.append("  extra:")
         lines += [f"    {k}: {float(f'{v:.4g}')}" for k, v in w["extra"].items()]
+    if NOISE_COST in (w.get("extra") or {}):  # the noise the fitted optimum was found under
+        for key in NOISE_KEYS:
+            v = w[key]
+            lines.append(f"  {key}: {v if isinstance(v, str) else float(f'{v:.4g}')}"
+                         f"   # docs/noise.md")
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
     lines += ["train:   # how make train learns this reward "
               "(agents.fit.FITTED_LEARNER, docs/fit.md)"]

@@ -213,6 +213,23 @@ def test_preset_round_trips(tmp_path):
     assert loaded["train"] == {k: v for k, (v, _) in FITTED_LEARNER.items()}
 
 
+def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path):
+    """A fitted weight of endpoint_variance is written with the noise it was fitted under
+    (levels, estimator), so the preset's optimum is the fit's."""
+    from dataclasses import asdict
+
+    from agents.fit import write_preset
+    from eyesim.reward import RewardWeights
+
+    w = RewardWeights(lambda_d=0.4, extra={"endpoint_variance": 0.0585}, noise_method="static",
+                      noise_constant_deg=0.5)
+    row = {"trial": 3, "weights": asdict(w), "pulse": "gamma4",
+           "full": {"score": 2.0, "terms": {}}, "search": {"score": 1.9}}
+    doc = {"n_trials": 40, "sweep_dir": "multirun/fit/y", "commit": "abc1234", "budget": 1500}
+    loaded = OmegaConf.to_container(OmegaConf.load(write_preset(tmp_path / "n.yaml", row, doc)))
+    assert RewardWeights(**loaded["reward"]) == w
+
+
 def test_the_shipped_human_preset_trains_as_the_writer_says():
     """conf/reward/human.yaml (written by hand after its confirmation) carries the learner
     settings write_preset writes, and composes into a valid training config."""
