@@ -192,8 +192,9 @@ def fitted(args) -> None:
     def config(weight: float):
         over = [f"reward={args.preset}", f"++reward.noise_method={args.method}",
                 *args.overrides]
-        if weight > 0:
-            over.append(f"++reward.extra.{noise.NAME}={weight}")
+        # always set, 0 included: a preset fitted with the cost has its own weight of it (a
+        # zero weight adds exactly 0 to the reward, so the optimum is the one without it)
+        over.append(f"++reward.extra.{noise.NAME}={weight}")
         with initialize_config_dir(config_dir=str(Path(__file__).parents[1] / "conf"),
                                    version_base="1.3"):
             cfg = compose("fit", overrides=over)
