@@ -158,6 +158,9 @@ def test_nonfinite_critic_loss_steps_nothing():
 
 def test_nonfinite_actor_loss_says_the_critic_has_stepped(monkeypatch):
     agent, batch = _agent_and_batch()
+    for _ in range(agent.config.actor_delay - 1):  # the updates before the actor's turn
+        agent.update(batch)
+    done = agent.n_updates
     critic, actor = _params(agent.critic1), _params(agent.actor)
     log_alpha = agent.log_alpha
     sample = agent.actor.sample
@@ -172,7 +175,7 @@ def test_nonfinite_actor_loss_says_the_critic_has_stepped(monkeypatch):
     assert info.value.loss == "actor_loss" and info.value.stepped == ("critic",)
     assert not all(torch.equal(v, critic[k]) for k, v in agent.critic1.state_dict().items())
     assert all(torch.equal(v, actor[k]) for k, v in agent.actor.state_dict().items())
-    assert agent.log_alpha == log_alpha and agent.n_updates == 0
+    assert agent.log_alpha == log_alpha and agent.n_updates == done
 
 
 def test_readme_cites_the_paper_by_its_title():
