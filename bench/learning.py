@@ -164,18 +164,32 @@ def reward_gradient(task: SaccadeTask, stick: optimal.SaccadeSet, action: np.nda
     return (y[..., 0] - y[..., 1]) / np.maximum(width, 1e-12)
 
 
-def base_config(reward: str | None) -> SaccadeConfig:
+def task_overrides(overrides) -> list[str]:
+    """The overrides that change the task itself (``plant=...``, ``env.*``), which the
+    optimum must share with the runs it is the yardstick of."""
+    out = []
+    for o in overrides:
+        key = o.split("=", 1)[0].lstrip("+~")
+        if key == "plant" or key.startswith("env."):
+            out.append(o)
+    return out
+
+
+def base_config(reward: str | None, overrides=()) -> SaccadeConfig:
     """The task the optimum is searched on: the paper's (``SaccadeConfig()``), or with the
     reward preset ``reward`` (``conf/reward/<reward>.yaml``: its weights, and the pulse shape
-    a fitted preset sets), composed as ``make train ARGS="reward=<reward>"`` composes it."""
-    if reward is None:
+    a fitted preset sets) and the task's overrides (:func:`task_overrides`: another plant,
+    ``env.*``), composed as ``make train ARGS="reward=<reward> ..."`` composes them."""
+    task_over = task_overrides(overrides)
+    if reward is None and not task_over:
         return SaccadeConfig()
     from hydra import compose, initialize_config_dir
 
     from agents.config import CONF_DIR, build_configs
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=[f"reward={reward}"])
+        cfg = compose("config", overrides=[*([f"reward={reward}"] if reward else []),
+                                           *task_over])
     return build_configs(cfg)[0]
 
 
@@ -199,13 +213,15 @@ def search(stick: optimal.SaccadeSet, budget: int, i: int,
 
 
 def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget: int,
-                 searches: int, reward: str | None = None):
+                 searches: int, reward: str | None = None, task_over=()):
     """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
     number of saccades no search settled)."""
     rewards, params = [], []
     h = task.config.horizon_s
     tag = ("" if h == SaccadeConfig.horizon_s else f"_h{h:g}") + (f"_{reward}" if reward else "")
+    tag += "".join("_" + "".join(c if c.isalnum() or c in ".-" else "-" for c in o)
+                   for o in task_over)  # another plant or env: another optimum
     for i in range(searches):
         cache = out / f"optimum_{len(stick)}_{budget}_settled{tag}_search{i}.npz"
         if cache.is_file():
@@ -343,11 +359,13 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.label}" if args.label else "learning"
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
-    task = SaccadeTask(replace(base_config(args.reward), horizon_s=args.horizon))
+    task = SaccadeTask(replace(base_config(args.reward, args.overrides),
+                               horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
-    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(task, stick, out, args.budget,
-                                                              args.searches, args.reward)
+    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(
+        task, stick, out, args.budget, args.searches, args.reward,
+        task_overrides(args.overrides))
     if args.reward:
         args.overrides = [f"reward={args.reward}", *args.overrides]
     each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"

@@ -69,3 +69,16 @@ def test_q_gradient_is_the_gradient_of_the_min_of_the_twin_critics():
         diff = (np.minimum(*agent.q_values(obs, act + e))
                 - np.minimum(*agent.q_values(obs, act - e))) / (2 * h)
         np.testing.assert_allclose(g[:, j], diff, rtol=2e-2, atol=2e-3)
+
+
+def test_the_yardstick_optimum_is_searched_on_the_runs_plant():
+    """A plant (or env.*) override reaches the optimum's task, not only the training runs, and
+    names its cache apart; learner overrides do not change the task."""
+    from bench.learning import base_config, task_overrides
+
+    over = ["plant=eye3v", "agent.actor_delay=1", "env.pulse=gamma4", "+train.x=1"]
+    assert task_overrides(over) == ["plant=eye3v", "env.pulse=gamma4"]
+    eye3v = base_config("human_eye3v", over)
+    assert eye3v.plant == "eye3v" and eye3v.pulse == "gamma4"
+    assert base_config(None, ["agent.actor_delay=2"]) == base_config(None)
+    assert base_config("human_eye3v").plant != "eye3v"
