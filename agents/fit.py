@@ -41,6 +41,7 @@ from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.jsonio import jsonable, write_json
 from eyesim.optimal import CMAConfig
+from eyesim.reward import RewardWeights
 
 log = logging.getLogger(__name__)
 
@@ -239,7 +240,8 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
     base = next(((n, t) for n, t in trials if n == 0), None)
     rows = {}
     for label, (num, trial) in [("fitted", (best_num, best))] + (
-            [("paper", base)] if base is not None and base[0] != best_num else []):
+            [(baseline_label(base[1]), base)] if base is not None and base[0] != best_num
+            else []):
         cfg = _trial_cfg(sweep_dir, num)
         env_cfg, fc = check_config(cfg)
         full = _confirm_one(cfg, sweep_dir / str(num), sweep_dir / "confirm" / label, budget)
@@ -259,6 +261,14 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
     if preset:
         write_preset(Path(preset), rows["fitted"], doc)
     return doc
+
+
+def baseline_label(trial: dict) -> str:
+    """The name of trial 0 in fit.md, fit.png and ``confirm/``: "paper" when it holds the
+    paper's weights and pulse (make fit's baseline), else "trial 0" (another study's, e.g.
+    conf/fit_noise.yaml's fitted reward)."""
+    paper = trial.get("weights") == asdict(RewardWeights()) and trial.get("pulse") == "paper"
+    return "paper" if paper else "trial 0"
 
 
 def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int) -> dict:

@@ -324,3 +324,16 @@ def test_terms_agree_by_relative_difference_or_both_in_band():
            "terms": {"c_deg": 1.0, "accuracy_error_deg": 0.1}}
     assert terms_agree(close, optimum) == {"c_deg": True, "accuracy_error_deg": True}
     assert terms_agree(far, optimum) == {"c_deg": False, "accuracy_error_deg": False}
+
+
+def test_the_baseline_is_called_paper_only_when_it_is_the_papers():
+    from dataclasses import asdict
+
+    from agents.fit import baseline_label
+    from eyesim.reward import RewardWeights
+
+    paper = {"weights": asdict(RewardWeights()), "pulse": "paper"}
+    assert baseline_label(paper) == "paper"
+    assert baseline_label({**paper, "pulse": "gamma3"}) == "trial 0"
+    noisy = asdict(RewardWeights(extra={"endpoint_variance": 0.01}))
+    assert baseline_label({"weights": noisy, "pulse": "paper"}) == "trial 0"
