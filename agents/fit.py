@@ -414,9 +414,12 @@ FITTED_LEARNER = {
 
 
 #: the reward keys of the motor-noise cost (eyesim/noise.py), written with a fitted weight of it
-NOISE_COST = noise.NAME
-NOISE_KEYS = ("noise_signal_fraction", "noise_constant_deg", "noise_bin_s", "noise_method",
-              "noise_copies", "noise_seed")
+NOISE_KEYS = tuple(f.name for f in fields(RewardWeights) if f.name.startswith("noise_"))
+
+
+def _yaml_value(v):
+    """A preset's value: a word as it is, a number to 4 significant digits."""
+    return v if isinstance(v, str) else float(f"{v:.4g}")
 
 
 def write_preset(path: Path, row: dict, doc: dict) -> Path:
@@ -441,17 +444,12 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
              "lambda_o": "overshoot, dimensionless", "beta": "duration discount, 1/s",
              "duration": "t_d of eqs. 9-10",
              "duration_threshold_deg_s": "movement-duration threshold, deg/s"}
-    for key, unit in units.items():
-        v = w[key]
-        lines.append(f"  {key}: {v if isinstance(v, str) else float(f'{v:.4g}')}   # {unit}")
+    lines += [f"  {key}: {_yaml_value(w[key])}   # {unit}" for key, unit in units.items()]
     if w.get("extra"):
         lines.append("  extra:")
-        lines += [f"    {k}: {float(f'{v:.4g}')}" for k, v in w["extra"].items()]
-    if NOISE_COST in (w.get("extra") or {}):  # the noise the fitted optimum was found under
-        for key in NOISE_KEYS:
-            v = w[key]
-            lines.append(f"  {key}: {v if isinstance(v, str) else float(f'{v:.4g}')}"
-                         f"   # docs/noise.md")
+        lines += [f"    {k}: {_yaml_value(v)}" for k, v in w["extra"].items()]
+    if noise.NAME in (w.get("extra") or {}):  # the noise the fitted optimum was found under
+        lines += [f"  {key}: {_yaml_value(w[key])}   # docs/noise.md" for key in NOISE_KEYS]
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
     lines += ["train:   # how make train learns this reward "
               "(agents.fit.FITTED_LEARNER, docs/fit.md)"]

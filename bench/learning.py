@@ -359,13 +359,12 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.label}" if args.label else "learning"
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
-    task = SaccadeTask(replace(base_config(args.reward, args.overrides),
-                               horizon_s=args.horizon))
+    task_over = task_overrides(args.overrides)
+    task = SaccadeTask(replace(base_config(args.reward, task_over), horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
     r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(
-        task, stick, out, args.budget, args.searches, args.reward,
-        task_overrides(args.overrides))
+        task, stick, out, args.budget, args.searches, args.reward, task_over)
     if args.reward:
         args.overrides = [f"reward={args.reward}", *args.overrides]
     each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"

@@ -186,6 +186,7 @@ def fitted(args) -> None:
 
     from hydra import compose, initialize_config_dir
 
+    from agents.config import CONF_DIR
     from agents.fit import check_config
     from eyesim import fit
 
@@ -195,13 +196,14 @@ def fitted(args) -> None:
         # always set, 0 included: a preset fitted with the cost has its own weight of it (a
         # zero weight adds exactly 0 to the reward, so the optimum is the one without it)
         over.append(f"++reward.extra.{noise.NAME}={weight}")
-        with initialize_config_dir(config_dir=str(Path(__file__).parents[1] / "conf"),
-                                   version_base="1.3"):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose("fit", overrides=over)
         env_cfg, fc = check_config(cfg)
         return dc_replace(env_cfg, nthread=args.nthread), fc
 
-    def solve(weight, budget, x0, seed):
+    def solve(weight, budget, x0, held_x0, seed):
+        """The figure set's and the held-out set's optima under ``weight``, from ``x0`` and
+        ``held_x0`` (None: cold), and the figure set's score."""
         env_cfg, fc = config(weight)
         task = SaccadeTask(env_cfg)
         try:
@@ -213,24 +215,21 @@ def fitted(args) -> None:
             opts = fit.optimum(task, figs, search, x0=x0, seed=seed)
             score = fit.optimum_score(task, figs, opts)
             held = fit.held_out_set(task)
-            hx0 = None if x0 is None or held_x0.get("x") is None else held_x0["x"]
-            hopt = fit.optimum(task, held, search, x0=hx0, seed=seed + 1)
+            hopt = fit.optimum(task, held, search, x0=held_x0, seed=seed + 1)
             score["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
                                                     for o in hopt])
-            judge = SaccadeTask(dc_replace(config(1.0)[0], nthread=args.nthread))
+            judge = SaccadeTask(config(1.0)[0])
             act = np.array([o.action for o in opts])
             res = judge.step(act, figs.quat0, figs.omega0, figs.u0_deg, figs.goal_deg)
             judge.rollout.close()
             score["endpoint_sd"] = np.sqrt(res.costs[noise.NAME])
             score["names"] = list(figs.names)
-            return np.array([o.action for o in opts]), np.array([o.action for o in hopt]), score
+            return act, np.array([o.action for o in hopt]), score
         finally:
             task.rollout.close()
 
-    held_x0: dict = {}
     t0 = time.perf_counter()
-    base, base_held, s0 = solve(0.0, args.budget, None, args.seed)
-    held_x0["x"] = base_held
+    base, base_held, s0 = solve(0.0, args.budget, None, None, args.seed)
     print(f"reward={args.preset} {' '.join(args.overrides)}: its own optimum, cold, budget "
           f"{args.budget}: S {s0['human_likeness']['score']:.2f}, mean reward "
           f"{s0['reward_mean']:.4f} ({time.perf_counter() - t0:.0f} s); each row below refined "
@@ -247,7 +246,7 @@ def fitted(args) -> None:
     rows = {}
     for wgt in args.weights:
         t1 = time.perf_counter()
-        act, _, sc = solve(wgt, args.refine, base, args.seed + 10)
+        act, _, sc = solve(wgt, args.refine, base, base_held, args.seed + 10)
         hl = sc["human_likeness"]
         v = hl["values"]
         outside = [k for k in hl["terms"] if hl["terms"][k] > 0]

@@ -205,6 +205,18 @@ def final_offset_variance(t, p_deg, k, t_gate, noise: MotorNoise):
     return var, np.minimum(t_mean, t_gate)
 
 
+def _final_offsets(task, traj, params, u0_deg, noise: MotorNoise | None):
+    """:func:`final_offset_variance` of the batch ``traj`` that ``task`` simulated: each motor's
+    final offset variance (N, M) deg^2 and the mean time (N,) s it accumulates, under
+    ``noise`` (None: the task's reward keys)."""
+    w = task.config.weights
+    noise = noise or MotorNoise.from_weights(w)
+    B, D, k = params["B"], params["D"], params["k"]
+    t_gate = burst_end(traj, w.duration, w.duration_threshold_deg_s)
+    p = task.pulses(np.asarray(u0_deg, dtype=float), B, D, k)
+    return final_offset_variance(task.t, p, k, t_gate, noise)
+
+
 def linear_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise | None = None,
                     delta_deg: float = 0.5) -> np.ndarray:
     """A linearised estimate of :func:`endpoint_variance` (N,) deg^2 from M simulations a
@@ -213,14 +225,8 @@ def linear_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise
     that motor's final offset (:func:`final_offset_variance`), ``sum_m |G_m|^2 var_m``. It
     neglects the noise's direct, transient part and the plant's nonlinearity over the noise's
     range."""
-    w = task.config.weights
-    noise = noise or MotorNoise.from_weights(w)
-    B, D, k = params["B"], params["D"], params["k"]
-    u0_deg = np.asarray(u0_deg, dtype=float)
-    t_gate = burst_end(traj, w.duration, w.duration_threshold_deg_s)
-    n, m = B.shape
-    p = task.pulses(u0_deg, B, D, k)
-    var_m, t_on = final_offset_variance(task.t, p, k, t_gate, noise)
+    var_m, t_on = _final_offsets(task, traj, params, u0_deg, noise)
+    n, m = var_m.shape
     step = np.radians(delta_deg) * (task.t[None, :] >= t_on[:, None])  # (N, T+1)
     u = np.repeat(traj.u[:, None], m, axis=1)  # (N, M copies, T+1, M motors)
     u[:, np.arange(m), :, np.arange(m)] += step[None]
@@ -243,13 +249,8 @@ def static_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise
     instead of M simulations. It also neglects an offset's unfinished settling (its share
     ``exp(-(T - t) / tau)`` of the plant's time constant tau) and falls back to
     :func:`linear_variance` for a saccade whose equilibria the solver does not find."""
-    w = task.config.weights
-    noise = noise or MotorNoise.from_weights(w)
-    B, D, k = params["B"], params["D"], params["k"]
-    t_gate = burst_end(traj, w.duration, w.duration_threshold_deg_s)
-    n, m = B.shape
-    p = task.pulses(np.asarray(u0_deg, dtype=float), B, D, k)
-    var_m, _ = final_offset_variance(task.t, p, k, t_gate, noise)
+    var_m, _ = _final_offsets(task, traj, params, u0_deg, noise)
+    n, m = var_m.shape
     u = np.repeat(np.asarray(traj.u[:, -1], dtype=float)[:, None], m + 1, axis=1)  # (N, M+1, M)
     u[:, 1 + np.arange(m), np.arange(m)] += np.radians(delta_deg)
     quat, ok = task.rollout.rest_quat(u.reshape(n * (m + 1), m))
@@ -260,7 +261,8 @@ def static_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise
     if bad.any():
         sub = {key: v[bad] for key, v in params.items()}
         var[bad] = linear_variance(task, traj[bad], sub, np.asarray(quat0)[bad],
-                                   np.asarray(omega0)[bad], np.asarray(u0_deg)[bad], noise)
+                                   np.asarray(omega0)[bad], np.asarray(u0_deg)[bad], noise,
+                                   delta_deg)
     return var
 
 
