@@ -48,7 +48,8 @@ class TrainConfig:
 
     episodes: int = 30000  # training budget, saccades (whole batches)
     batch_envs: int = 128  # saccades simulated per batch (vector env size)
-    updates_per_saccade: float = 2.0  # gradient updates per collected saccade
+    updates_per_saccade: float = 2.0  # gradient updates per collected saccade at the start ...
+    updates_per_saccade_final: float | None = None  # ... and at the end (linear; None: constant)
     lr_final_fraction: float = 0.1  # learning rates decay linearly to this fraction at the end
     overlap: bool = True  # simulate the next batch while the last one's updates run
     random_episodes: int = 2048  # first saccades act uniformly at random (exploration)
@@ -320,6 +321,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
             train.setdefault(key.removeprefix("train."), value)
     for key in ("updates_per_saccade", "reward_eps", "explore_std", "explore_std_final"):
         train[key] = _real(train[key], f"train.{key}", 0.0)
+    if train["updates_per_saccade_final"] is not None:
+        train["updates_per_saccade_final"] = _real(train["updates_per_saccade_final"],
+                                                   "train.updates_per_saccade_final", 0.0)
     frac = _real(train["explore_fraction"], "train.explore_fraction")
     if not 0.0 <= frac <= 1.0:
         raise ConfigError(f"train.explore_fraction must be in [0, 1], got {frac}")

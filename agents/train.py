@@ -75,6 +75,17 @@ def critic_target(reward: np.ndarray, train: dict) -> np.ndarray:
     return reward
 
 
+def updates_per_saccade(train: dict, progress: float) -> float:
+    """Gradient updates owed per collected saccade at ``progress`` in [0, 1] of training:
+    ``train.updates_per_saccade`` moving linearly to ``train.updates_per_saccade_final``
+    (constant when that is None). Fewer updates late, when the learning rates have decayed,
+    is the cheap end of the schedule (docs/speed.md)."""
+    start, final = float(train["updates_per_saccade"]), train.get("updates_per_saccade_final")
+    if final is None:
+        return start
+    return start + (float(final) - start) * min(max(float(progress), 0.0), 1.0)
+
+
 def weighted_costs(info: dict, reward: np.ndarray, reward_fn: Reward) -> np.ndarray:
     """(n, K) w_i C_i of eq. 7 per saccade, one column per reward term (the paper's five, then
     ``reward.extra``'s; ``agent.critic_heads=costs``), summing to -R.
@@ -288,10 +299,10 @@ def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final
         state["episodes"] += env.num_envs
         t = timed("buffer", t)
         if len(buffer) >= int(tr["learning_starts"]):
-            debt += env.num_envs * float(tr["updates_per_saccade"])
+            progress = min(state["episodes"] / total, 1.0)
+            debt += env.num_envs * updates_per_saccade(tr, progress)
             n_up = int(debt)
             debt -= n_up
-            progress = min(state["episodes"] / total, 1.0)
             agent.set_progress(progress, float(tr["lr_final_fraction"]))
             if pool is not None:
                 pending = n_up
