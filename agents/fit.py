@@ -4,7 +4,7 @@ Each trial is one weighting of eq. 7 (and pulse shape, eq. 3): the CMA-ES optimu
 saccade of :func:`eyesim.fit.figure_set` under it, scored by the human-likeness score of those
 optimal saccades (:func:`eyesim.fit.optimum_score`). No policy is trained or read: the score is
 the reward's, not a learner's. The search is ``make tune``'s (the Optuna sweeper of
-``hydra_plugins/eyesim_tune``: checked bounds, the paper's weights as trial 0, resume after a
+``hydra_plugins/eyesim_tune``: checked bounds, the config's reward as trial 0, resume after a
 kill from the study's SQLite storage, a failed trial recorded and the search going on, the
 table ``tune.md``), with this objective (conf/fit.yaml). Trials run through Hydra's launchers
 (joblib here, ``hydra/launcher=slurm`` on a cluster).
@@ -229,7 +229,8 @@ def _commit() -> str:
 
 def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
             progress: bool = True) -> dict:
-    """Re-optimise the best trial and the paper's (trial 0) at ``budget``, warm-started from
+    """Re-optimise the best trial and trial 0 (the study's baseline: the paper's weights for
+    ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
     their own search optima (so the full budget can only raise each saccade's reward); the
     held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset."""
     sweep_dir = Path(sweep_dir)
@@ -324,6 +325,10 @@ def report(doc: dict) -> str:
     for key in ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta", "duration"):
         lines.append(f"| {key} | " + " | ".join(_n(r["weights"][key]) for r in rows.values())
                      + " |")
+    extra = sorted({k for r in rows.values() for k in (r["weights"].get("extra") or {})})
+    for key in extra:  # registered costs beside the five (e.g. endpoint_variance)
+        lines.append(f"| extra.{key} | " + " | ".join(
+            _n((r["weights"].get("extra") or {}).get(key, 0.0)) for r in rows.values()) + " |")
     lines.append("| pulse | " + " | ".join(str(r["pulse"]) for r in rows.values()) + " |")
     lines += ["", "## Held out: peak velocity from primary (Hopf et al. 2018, PLoS ONE)", "",
               "Not in the score: the fit never saw it. Mean of the saccade to each side; "
@@ -338,13 +343,18 @@ def report(doc: dict) -> str:
                                   for k in rows) + " |")
     lines.append("| within 2 SD | | | " + " | ".join(
         f"{sum(h['within_2sd'] for h in ho[k])} of {len(ho[k])}" for k in rows) + " |")
-    lines += ["", "## Every trial (search budget)", "", "| trial | S | pulse | lambda_e | "
-              "lambda_d | lambda_f | lambda_o | beta |", "|---|---|---|---|---|---|---|---|"]
+    keys = ["lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta"]
+    extra = sorted({k for t in doc["trials"] for k in ((t.get("weights") or {}).get("extra")
+                                                        or {})})
+    lines += ["", "## Every trial (search budget)", "",
+              "| trial | S | pulse | " + " | ".join(keys + [f"extra.{k}" for k in extra]) + " |",
+              "|---|---|---|" + "---|" * (len(keys) + len(extra))]
     for t in doc["trials"]:
         w = t.get("weights") or {}
         lines.append(f"| {t['trial']} | {t['score']:.2f} | {t.get('pulse')} | "
-                     + " | ".join(_n(w.get(k)) for k in ("lambda_e", "lambda_d", "lambda_f",
-                                                          "lambda_o", "beta")) + " |")
+                     + " | ".join([_n(w.get(k)) for k in keys]
+                                  + [_n((w.get("extra") or {}).get(k, 0.0)) for k in extra])
+                     + " |")
     return "\n".join(lines) + "\n"
 
 

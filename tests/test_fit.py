@@ -337,3 +337,31 @@ def test_the_baseline_is_called_paper_only_when_it_is_the_papers():
     assert baseline_label({**paper, "pulse": "gamma3"}) == "trial 0"
     noisy = asdict(RewardWeights(extra={"endpoint_variance": 0.01}))
     assert baseline_label({"weights": noisy, "pulse": "paper"}) == "trial 0"
+
+
+def test_report_lists_the_extra_weights():
+    """fit.md shows a registered cost's weight (e.g. fit_noise's endpoint_variance) in the
+    winner's weight table and in every trial's row, beside the five."""
+    from dataclasses import asdict
+
+    from agents.fit import report
+    from eyesim.reward import RewardWeights
+
+    def row(w):
+        part = {"score": 1.0, "values": {"c_deg": 12.0}, "terms": {"c_deg": 0.0}}
+        held = [{"direction": "horizontal", "amplitude_deg": 5.0, "human_mean_deg_s": 213.0,
+                 "human_sd_deg_s": 29.0, "sim_deg_s": 200.0, "z": -0.4, "within_2sd": True}]
+        return {"weights": asdict(w), "pulse": "gamma4", "search": part, "full": part,
+                "held_out": held}
+
+    noisy = RewardWeights(lambda_d=0.4, extra={"endpoint_variance": 0.0333})
+    doc = {"sweep_dir": "multirun/fit/z", "n_trials": 2, "budget": 1500, "commit": "abc1234",
+           "rows": {"fitted": row(noisy), "trial 0": row(RewardWeights())},
+           "trials": [{"trial": 0, "score": 3.0, "pulse": "paper",
+                       "weights": asdict(RewardWeights())},
+                      {"trial": 1, "score": 2.0, "pulse": "gamma4", "weights": asdict(noisy)}]}
+    text = report(doc)
+    assert "| extra.endpoint_variance | 0.0333 | 0 |" in text
+    assert "| 1 | 2.00 | gamma4 | " in text and text.rstrip().endswith("| 0.0333 |")
+    plain = dict(doc, rows={"fitted": row(RewardWeights())}, trials=doc["trials"][:1])
+    assert "extra." not in report(plain)
