@@ -428,8 +428,9 @@ NOISE_KEYS = tuple(f.name for f in fields(RewardWeights) if f.name.startswith("n
 
 
 def _yaml_value(v):
-    """A preset's value: a word as it is, a number to 4 significant digits."""
-    return v if isinstance(v, str) else float(f"{v:.4g}")
+    """A preset's value: a word or an integer as it is, a real number to 4 significant
+    digits (so ``noise_copies: 16`` stays an integer)."""
+    return v if isinstance(v, (str, int)) else float(f"{v:.4g}")
 
 
 def write_preset(path: Path, row: dict, doc: dict) -> Path:

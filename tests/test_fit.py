@@ -228,6 +228,7 @@ def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path):
     doc = {"n_trials": 40, "sweep_dir": "multirun/fit/y", "commit": "abc1234", "budget": 1500}
     loaded = OmegaConf.to_container(OmegaConf.load(write_preset(tmp_path / "n.yaml", row, doc)))
     assert RewardWeights(**loaded["reward"]) == w
+    assert type(loaded["reward"]["noise_copies"]) is int  # not 16.0
 
 
 def test_the_shipped_human_preset_trains_as_the_writer_says():
