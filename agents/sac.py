@@ -438,7 +438,8 @@ class Actor(nn.Module):
         margin m > 0 (``SACConfig.action_margin``)."""
         if self.action_margin == 0.0:
             return torch.tanh(x)
-        return torch.tanh(x).mul_(1.0 + self.action_margin).clamp_(-1.0, 1.0)
+        # out of place: tanh's backward reads its own output
+        return torch.tanh(x).mul(1.0 + self.action_margin).clamp(-1.0, 1.0)
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         """The squashed Gaussian's mean: the noise-free action (used for evaluation)."""

@@ -790,6 +790,10 @@ def test_action_margin_reaches_the_box_faces_at_a_finite_pre_squash_value():
         a_w, logp_w = wide.sample(obs, torch.Generator().manual_seed(9))
         a_p, logp_p = plain.sample(obs, torch.Generator().manual_seed(9))
     assert torch.equal(logp_w, logp_p)  # one computation, one process: bit for bit
+    x = torch.tensor([0.0, 0.5, 3.0], requires_grad=True)  # inside, inside, beyond the face
+    wide.squash(x).sum().backward()
+    np.testing.assert_allclose(x.grad.numpy(), [1.25, 1.25 * (1 - math.tanh(0.5) ** 2), 0.0],
+                               rtol=1e-6)
     assert (a_w.abs() <= 1).all() and (a_w.abs() == 1).any() and not (a_p.abs() == 1).any()
     with pytest.raises(ValueError, match="action_margin"):
         SACConfig(action_margin=-0.1)
