@@ -328,9 +328,6 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     if not 0.0 <= frac <= 1.0:
         raise ConfigError(f"train.explore_fraction must be in [0, 1], got {frac}")
     train["explore_fraction"] = frac
-    if frac > 0 and sac_cfg.action_margin > 0:  # its noise is added to atanh of the action
-        raise ConfigError("train.explore_fraction > 0 needs agent.action_margin = 0 (the wide "
-                          "exploration perturbs atanh of the plain tanh action)")
     restart = _real(train["restart_fraction"], "train.restart_fraction")
     if not 0.0 <= restart <= 1.0:
         raise ConfigError(f"train.restart_fraction must be in [0, 1], got {restart}")

@@ -70,7 +70,7 @@ def load_snapshots(run_dir: str | Path, agent_config: SACConfig,
     for path in sorted(Path(run_dir).glob("snapshots/actor_*.pt")):
         snap = torch.load(path, map_location="cpu", weights_only=True)
         actor = Actor(obs_dim, act_dim, agent_config.actor_hidden, agent_config.log_std_min,
-                      agent_config.log_std_max, action_margin=agent_config.action_margin)
+                      agent_config.log_std_max)
         actor.load_state_dict(snap["actor"])
         actor.eval()
         found.append((int(snap["episodes"]), actor))

@@ -126,12 +126,6 @@ class SACConfig:
         The default, 2 with ``batch_size`` 128, learns as the former 1 with 256 did (gap to
         the optimum 0.023 against 0.024 over seeds 0-2) in 0.57x the update time
         (docs/speed.md).
-    action_margin: m >= 0; the action is clip((1 + m) tanh(x), -1, 1), so the box's faces
-        are reached at a finite pre-squash x (|tanh x| = 1 / (1 + m)) and every x beyond
-        lands on them: an optimum on a face of the box (the small saccades' largest pulse
-        rate, docs/fit.md) is then an action the policy can take and the critic sees often.
-        log pi is the tanh-Gaussian's (the clip and the scale are deterministic after it;
-        the scale shifts the entropy by act_dim log(1 + m)). 0: plain tanh, as the paper.
     """
 
     gamma: float = 0.0
@@ -162,7 +156,6 @@ class SACConfig:
     seed: int = 0
     device: str = "cpu"
     actor_delay: int = 2  # the actor steps on every other update (docs/speed.md: 3 seeds)
-    action_margin: float = 0.0
 
     def __post_init__(self):
         def fail(name: str, why: str):
@@ -212,9 +205,6 @@ class SACConfig:
                 fail(name, "must be a positive finite number")
         if not (math.isfinite(self.critic_cost_weight) and self.critic_cost_weight >= 0):
             fail("critic_cost_weight", "must be a finite number >= 0")
-        if not (math.isfinite(self.action_margin) and self.action_margin >= 0):
-            fail("action_margin", "must be a finite number >= 0")
-        self.action_margin = float(self.action_margin)
         if isinstance(self.actor_delay, bool) or int(self.actor_delay) != self.actor_delay \
                 or self.actor_delay < 1:
             fail("actor_delay", "must be a positive integer")
@@ -409,12 +399,10 @@ class Actor(nn.Module):
         log_std_min: float = -5.0,
         log_std_max: float = 2.0,
         generator: torch.Generator | None = None,
-        action_margin: float = 0.0,
     ):
         super().__init__()
         generator = generator if generator is not None else torch.Generator().manual_seed(0)
         self.act_dim = act_dim
-        self.action_margin = float(action_margin)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
         # One output layer for mean and log_std together: one matmul instead of two.
         self.net = MLP([obs_dim, *hidden, 2 * act_dim], generator)
@@ -431,19 +419,11 @@ class Actor(nn.Module):
         mean, log_std = self(obs)
         eps = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
         x = torch.addcmul(mean, log_std.exp(), eps)  # mean + std * eps
-        return self.squash(x), squashed_gaussian_log_prob(x, eps, log_std)
-
-    def squash(self, x: torch.Tensor) -> torch.Tensor:
-        """The action of pre-squash x: tanh(x), or clip((1 + m) tanh(x), -1, 1) with a
-        margin m > 0 (``SACConfig.action_margin``)."""
-        if self.action_margin == 0.0:
-            return torch.tanh(x)
-        # out of place: tanh's backward reads its own output
-        return torch.tanh(x).mul(1.0 + self.action_margin).clamp(-1.0, 1.0)
+        return torch.tanh(x), squashed_gaussian_log_prob(x, eps, log_std)
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
-        """The squashed Gaussian's mean: the noise-free action (used for evaluation)."""
-        return self.squash(self(obs)[0])
+        """tanh of the Gaussian's mean: the noise-free action (used for evaluation)."""
+        return torch.tanh(self(obs)[0])
 
 
 class Critic(nn.Module):
@@ -596,7 +576,7 @@ class SAC:
         init_gen = torch.Generator().manual_seed(cfg.seed)  # CPU; nets are built on CPU
 
         self.actor = Actor(obs_dim, act_dim, cfg.actor_hidden, cfg.log_std_min,
-                           cfg.log_std_max, init_gen, cfg.action_margin).to(self.device)
+                           cfg.log_std_max, init_gen).to(self.device)
         n_out = cfg.n_costs if cfg.critic_heads == "costs" else 1
         self.critic1 = Critic(obs_dim, act_dim, cfg.critic1_hidden, init_gen, n_out,
                               cfg.critic_layernorm, cfg.critic_activation).to(self.device)

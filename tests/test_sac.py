@@ -770,30 +770,3 @@ def test_bad_cost_head_config_raises_naming_field(field, value):
     with pytest.raises(ValueError, match=field):
         SACConfig(**{field: value})
 
-
-def test_action_margin_reaches_the_box_faces_at_a_finite_pre_squash_value():
-    """action_margin m: a = clip((1 + m) tanh(x), -1, 1). A mean beyond atanh(1 / (1 + m))
-    acts exactly on the face, log pi is the tanh-Gaussian's (the same draws give the same
-    log pi as without a margin)."""
-    gen = torch.Generator().manual_seed(5)
-    plain = Actor(OBS, ACT, generator=torch.Generator().manual_seed(1))
-    wide = Actor(OBS, ACT, generator=torch.Generator().manual_seed(1), action_margin=0.25)
-    obs = torch.rand(64, OBS, generator=gen) * 2 - 1
-    with torch.no_grad():
-        for p in (plain.net.biases[-1], wide.net.biases[-1]):
-            p[:ACT] = torch.linspace(-3.0, 3.0, ACT)  # means from deep inside to beyond a face
-        a_det, mean = wide.deterministic(obs), wide(obs)[0]
-        np.testing.assert_allclose(a_det.numpy(), np.clip(1.25 * np.tanh(mean.numpy()), -1, 1),
-                                   rtol=0, atol=1e-6)  # float32 tanh vs numpy's
-        beyond = mean.abs() > math.atanh(1 / 1.25) + 1e-3
-        assert beyond.any() and (a_det[beyond].abs() == 1.0).all()
-        a_w, logp_w = wide.sample(obs, torch.Generator().manual_seed(9))
-        a_p, logp_p = plain.sample(obs, torch.Generator().manual_seed(9))
-    assert torch.equal(logp_w, logp_p)  # one computation, one process: bit for bit
-    x = torch.tensor([0.0, 0.5, 3.0], requires_grad=True)  # inside, inside, beyond the face
-    wide.squash(x).sum().backward()
-    np.testing.assert_allclose(x.grad.numpy(), [1.25, 1.25 * (1 - math.tanh(0.5) ** 2), 0.0],
-                               rtol=1e-6)
-    assert (a_w.abs() <= 1).all() and (a_w.abs() == 1).any() and not (a_p.abs() == 1).any()
-    with pytest.raises(ValueError, match="action_margin"):
-        SACConfig(action_margin=-0.1)

@@ -245,20 +245,16 @@ def test_run_stored_before_the_presets_is_read_with_the_paper_learner():
     assert train_mod.load_run_config(new).env.k_scale == new["env"]["k_scale"]
 
 
-def test_update_schedule_and_action_margin_train(tmp_path):
+def test_update_schedule_counts_the_updates(tmp_path):
     """train.updates_per_saccade_final: the updates owed fall linearly with progress (the
     count is the sum of the schedule over the batches after learning_starts, to the integer
-    debt's remainder); agent.action_margin trains (its clipped actions backpropagate) and its
-    actions touch the box's faces."""
+    debt's remainder)."""
     base = train_mod.updates_per_saccade
     assert base({"updates_per_saccade": 2.0}, 0.7) == 2.0
     tr = {"updates_per_saccade": 2.0, "updates_per_saccade_final": 0.5}
     assert [base(tr, p) for p in (0.0, 0.5, 1.0, 2.0)] == [2.0, 1.25, 0.5, 0.5]
-    cfg = make_cfg([*TINY, "train.updates_per_saccade_final=0.5", "agent.action_margin=0.2"])
+    cfg = make_cfg([*TINY, "train.updates_per_saccade_final=0.5"])
     train_mod.train(cfg, tmp_path / "run")
     ck = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     owed = sum(64 * base(tr, e / 512) for e in range(128, 513, 64))  # batches of 64 from 128
     assert ck["state"]["updates"] == int(owed)
-    agent = SAC.from_state_dict(ck["agent"])
-    a = agent.act(np.random.default_rng(0).uniform(-1, 1, (256, agent.obs_dim)))
-    assert np.all(np.abs(a) <= 1.0) and np.any(np.abs(a) == 1.0)
