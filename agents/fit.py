@@ -413,13 +413,18 @@ def figure(doc: dict, path: Path) -> Path:
     return path
 
 
-#: How ``make train`` learns a fitted reward (``train.*``, written into its preset): its optimum's
-#: small saccades are where the learner falls short (docs/fit.md, "Learning the fitted reward"),
-#: so 80 % of the training goals have a log-uniform amplitude from 2 deg (eyesim.goals), and the
-#: log transform's offset is below the 0.03-0.05 cost of a small optimal saccade.
+#: How ``make train`` learns a fitted reward (``train.*`` and ``agent.*``, written into its
+#: preset): its optimum's small saccades are where the learner falls short (docs/fit.md,
+#: "Learning the fitted reward"), so 80 % of the training goals have a log-uniform amplitude
+#: from 2 deg (eyesim.goals), the log transform's offset is below the 0.03-0.05 cost of a small
+#: optimal saccade, and the update is SAC's plain one (batch 256, the actor on every update):
+#: the default's cheaper update loses 5 points more of the 5-10 deg saccades' reward (3 seeds).
 FITTED_LEARNER = {
-    "small_goal_fraction": (0.8, "training goals with log-uniform amplitude (eyesim.goals)"),
-    "reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
+    "train.small_goal_fraction": (0.8, "training goals with log-uniform amplitude "
+                                       "(eyesim.goals)"),
+    "train.reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
+    "agent.batch_size": (256, "minibatch (the default's 128 learns small saccades worse)"),
+    "agent.actor_delay": (1, "the actor steps on every update (docs/fit.md)"),
 }
 
 
@@ -462,9 +467,11 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
     if noise.NAME in (w.get("extra") or {}):  # the noise the fitted optimum was found under
         lines += [f"  {key}: {_yaml_value(w[key])}   # docs/noise.md" for key in NOISE_KEYS]
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
-    lines += ["train:   # how make train learns this reward "
-              "(agents.fit.FITTED_LEARNER, docs/fit.md)"]
-    lines += [f"  {k}: {v}   # {why}" for k, (v, why) in FITTED_LEARNER.items()]
+    for section in dict.fromkeys(k.split(".")[0] for k in FITTED_LEARNER):
+        lines += [f"{section}:   # how make train learns this reward "
+                  "(agents.fit.FITTED_LEARNER, docs/fit.md)"]
+        lines += [f"  {k.split('.', 1)[1]}: {v}   # {why}"
+                  for k, (v, why) in FITTED_LEARNER.items() if k.startswith(section + ".")]
     write_atomic(path, "\n".join(lines) + "\n")
     return path
 

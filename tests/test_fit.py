@@ -210,7 +210,9 @@ def test_preset_round_trips(tmp_path):
     assert RewardWeights(**loaded["reward"]) == w
     assert loaded["env"]["pulse"] == "gamma4"
     from agents.fit import FITTED_LEARNER
-    assert loaded["train"] == {k: v for k, (v, _) in FITTED_LEARNER.items()}
+    for section in ("train", "agent"):
+        assert loaded[section] == {k.split(".")[1]: v for k, (v, _) in FITTED_LEARNER.items()
+                                   if k.startswith(section + ".")}
 
 
 def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path):
@@ -242,7 +244,7 @@ def test_the_shipped_human_preset_trains_as_the_writer_says():
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=["reward=human"])
     for key, (value, _) in FITTED_LEARNER.items():
-        assert cfg.train[key] == value
+        assert OmegaConf.select(cfg, key) == value, key
     env_cfg, _, _ = build_configs(cfg)
     assert env_cfg.pulse == "gamma3"
 
