@@ -417,9 +417,11 @@ def figure(doc: dict, path: Path) -> Path:
 #: preset): its optimum's small saccades are where the learner falls short (docs/fit.md,
 #: "Learning the fitted reward"), so 80 % of the training goals have a log-uniform amplitude
 #: from 2 deg (eyesim.goals), the log transform's offset is below the 0.03-0.05 cost of a small
-#: optimal saccade, and the update is SAC's plain one (batch 256, the actor on every update):
-#: the default's cheaper update loses 5 points more of the 5-10 deg saccades' reward (3 seeds).
+#: optimal saccade, the update is SAC's plain one (batch 256, the actor on every update: the
+#: default's cheaper update loses 5 points more of the 5-10 deg saccades' reward, 3 seeds), and
+#: the run is twice the default's 30,000 saccades: the small saccades need the data (docs/fit.md).
 FITTED_LEARNER = {
+    "train.episodes": (60000, "saccades: twice the default (the small saccades need them)"),
     "train.small_goal_fraction": (0.8, "training goals with log-uniform amplitude "
                                        "(eyesim.goals)"),
     "train.reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
