@@ -243,8 +243,10 @@ def test_the_shipped_human_preset_trains_as_the_writer_says():
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=["reward=human"])
+        eye3v = compose("config", overrides=["reward=human_eye3v", "plant=eye3v"])
     for key, (value, _) in FITTED_LEARNER.items():
         assert OmegaConf.select(cfg, key) == value, key
+        assert OmegaConf.select(eye3v, key) == value, key
     env_cfg, _, _ = build_configs(cfg)
     assert env_cfg.pulse == "gamma3"
 
