@@ -325,10 +325,9 @@ def report(doc: dict) -> str:
     for key in ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta", "duration"):
         lines.append(f"| {key} | " + " | ".join(_n(r["weights"][key]) for r in rows.values())
                      + " |")
-    extra = sorted({k for r in rows.values() for k in (r["weights"].get("extra") or {})})
-    for key in extra:  # registered costs beside the five (e.g. endpoint_variance)
+    for key in _extra_keys(r["weights"] for r in rows.values()):  # costs beside the five
         lines.append(f"| extra.{key} | " + " | ".join(
-            _n((r["weights"].get("extra") or {}).get(key, 0.0)) for r in rows.values()) + " |")
+            _n(_extra(r["weights"]).get(key, 0.0)) for r in rows.values()) + " |")
     lines.append("| pulse | " + " | ".join(str(r["pulse"]) for r in rows.values()) + " |")
     lines += ["", "## Held out: peak velocity from primary (Hopf et al. 2018, PLoS ONE)", "",
               "Not in the score: the fit never saw it. Mean of the saccade to each side; "
@@ -344,8 +343,7 @@ def report(doc: dict) -> str:
     lines.append("| within 2 SD | | | " + " | ".join(
         f"{sum(h['within_2sd'] for h in ho[k])} of {len(ho[k])}" for k in rows) + " |")
     keys = ["lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta"]
-    extra = sorted({k for t in doc["trials"] for k in ((t.get("weights") or {}).get("extra")
-                                                        or {})})
+    extra = _extra_keys(t.get("weights") for t in doc["trials"])
     lines += ["", "## Every trial (search budget)", "",
               "| trial | S | pulse | " + " | ".join(keys + [f"extra.{k}" for k in extra]) + " |",
               "|---|---|---|" + "---|" * (len(keys) + len(extra))]
@@ -353,9 +351,19 @@ def report(doc: dict) -> str:
         w = t.get("weights") or {}
         lines.append(f"| {t['trial']} | {t['score']:.2f} | {t.get('pulse')} | "
                      + " | ".join([_n(w.get(k)) for k in keys]
-                                  + [_n((w.get("extra") or {}).get(k, 0.0)) for k in extra])
+                                  + [_n(_extra(w).get(k, 0.0)) for k in extra])
                      + " |")
     return "\n".join(lines) + "\n"
+
+
+def _extra(weights: dict | None) -> dict:
+    """The registered costs' weights (``reward.extra``) of a trial's weights, {} if none."""
+    return (weights or {}).get("extra") or {}
+
+
+def _extra_keys(weights) -> list[str]:
+    """The registered costs that any of ``weights`` has, sorted: the report's extra columns."""
+    return sorted({k for w in weights for k in _extra(w)})
 
 
 def _n(x) -> str:
@@ -463,10 +471,11 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
              "duration": "t_d of eqs. 9-10",
              "duration_threshold_deg_s": "movement-duration threshold, deg/s"}
     lines += [f"  {key}: {_yaml_value(w[key])}   # {unit}" for key, unit in units.items()]
-    if w.get("extra"):
+    extra = _extra(w)
+    if extra:
         lines.append("  extra:")
-        lines += [f"    {k}: {_yaml_value(v)}" for k, v in w["extra"].items()]
-    if noise.NAME in (w.get("extra") or {}):  # the noise the fitted optimum was found under
+        lines += [f"    {k}: {_yaml_value(v)}" for k, v in extra.items()]
+    if noise.NAME in extra:  # the noise the fitted optimum was found under
         lines += [f"  {key}: {_yaml_value(w[key])}   # docs/noise.md" for key in NOISE_KEYS]
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
     for section in dict.fromkeys(k.split(".")[0] for k in FITTED_LEARNER):

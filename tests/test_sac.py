@@ -769,4 +769,3 @@ def test_critic_silu_matches_the_formula_and_has_a_smooth_action_gradient(layern
 def test_bad_cost_head_config_raises_naming_field(field, value):
     with pytest.raises(ValueError, match=field):
         SACConfig(**{field: value})
-

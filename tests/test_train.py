@@ -256,5 +256,6 @@ def test_update_schedule_counts_the_updates(tmp_path):
     cfg = make_cfg([*TINY, "train.updates_per_saccade_final=0.5"])
     train_mod.train(cfg, tmp_path / "run")
     ck = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
-    owed = sum(64 * base(tr, e / 512) for e in range(128, 513, 64))  # batches of 64 from 128
+    # batches of 64 from learning_starts (128) to 512: 2 updates a saccade falling to 0.5
+    owed = sum(64 * (2.0 - 1.5 * e / 512) for e in range(128, 513, 64))
     assert ck["state"]["updates"] == int(owed)
