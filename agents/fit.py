@@ -228,11 +228,15 @@ def _commit() -> str:
 
 
 def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
-            progress: bool = True) -> dict:
+            progress: bool = True, searches: int = 1) -> dict:
     """Re-optimise the best trial and trial 0 (the study's baseline: the paper's weights for
     ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
-    their own search optima (so the full budget can only raise each saccade's reward); the
-    held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset."""
+    their own search optima (so the full budget can only raise each saccade's reward); with
+    ``searches`` > 1, as many more cold searches (other seeds), the optimum being the
+    per-saccade best of them all (:func:`eyesim.fit.best_of`) and each search's own S kept;
+    the held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset."""
+    if isinstance(searches, bool) or not isinstance(searches, int) or searches < 1:
+        raise ValueError(f"searches must be an integer >= 1, got {searches!r}")
     sweep_dir = Path(sweep_dir)
     trials = [(n, t) for n, t in _trials(sweep_dir) if t.get("score") is not None]
     if not trials:
@@ -245,14 +249,17 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
             else []):
         cfg = _trial_cfg(sweep_dir, num)
         env_cfg, fc = check_config(cfg)
-        full = _confirm_one(cfg, sweep_dir / str(num), sweep_dir / "confirm" / label, budget)
+        full = _confirm_one(cfg, sweep_dir / str(num), sweep_dir / "confirm" / label, budget,
+                            searches)
         rows[label] = {"trial": num, "search": trial, "full": full["trial"],
+                       "searches": full["searches"],
                        "held_out": full["held_out"], "figures": full["figures"],
                        "cross_coupling": full["cross_coupling"],
                        "peak_velocity_deg_s": full["peak_velocity_deg_s"],
                        "amplitude_deg": full["amplitude_deg"], "weights": asdict(env_cfg.weights),
                        "pulse": env_cfg.pulse}
-    doc = {"sweep_dir": str(sweep_dir), "budget": budget, "commit": _commit(),
+    doc = {"sweep_dir": str(sweep_dir), "budget": budget, "searches": searches,
+           "commit": _commit(),
            "n_trials": len(trials), "rows": rows,
            "trials": [{"trial": n, "score": t["score"], "terms": t["terms"],
                        "weights": t.get("weights"), "pulse": t.get("pulse")} for n, t in trials]}
@@ -272,15 +279,22 @@ def baseline_label(trial: dict) -> str:
     return "paper" if paper else "trial 0"
 
 
-def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int) -> dict:
+def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
+                 searches: int = 1) -> dict:
     env_cfg, fc = check_config(cfg)
     task = SaccadeTask(replace(env_cfg, nthread=None))  # one confirmation: every core
     try:
         saccades = fit.figure_set(task)
         own = load_optima(trial_dir, saccades.names)
         x0 = fit.warm_start(task, saccades, None if own is None else own[None])
-        optima = fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed + 1)
+        each = [fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed + 1)]
+        for j in range(1, searches):  # cold, each with its own seed
+            each.append(fit.optimum(task, saccades, fc.search(budget), seed=fc.seed + 1 + 1000 * j))
+        alone = [fit.optimum_score(task, saccades, o) for o in each] if searches > 1 else []
+        optima = fit.best_of(each)
         result = fit.optimum_score(task, saccades, optima)
+        result["searches"] = [{"score": a["human_likeness"]["score"],
+                               "reward_mean": a["reward_mean"]} for a in alone]
         held = fit.held_out_set(task)
         hopt = fit.optimum(task, held, fc.search(budget), seed=fc.seed + 2)
         result["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
@@ -320,6 +334,15 @@ def report(doc: dict) -> str:
     lines.append("| **S** | " + " | ".join(
         f"{r['search']['score']:.2f} / **{r['full']['score']:.2f}**" for r in rows.values())
         + " | 0 |")
+    if any(r.get("searches") for r in rows.values()):
+        lines += ["", f"Full budget: the per-saccade best of {doc.get('searches')} searches "
+                  "(the first warm-started from the trial's optima, the others cold, each its "
+                  "own seed). S of each search alone:", ""]
+        for k, r in rows.items():
+            ss = [a["score"] for a in r.get("searches", [])]
+            if ss:
+                lines.append(f"* {k}: " + " / ".join(f"{x:.2f}" for x in ss)
+                             + f" (mean {np.mean(ss):.2f} +- {np.std(ss, ddof=1):.2f} SD)")
     lines += ["", "## Weights", "", "| | " + " | ".join(rows) + " |",
               "|---|" + "---|" * len(rows)]
     for key in ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta", "duration"):
@@ -459,10 +482,12 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
         "# @package _global_",
         "# The reward fitted through its optimum (`make fit`, agents/fit.py; docs/fit.md):",
         f"# trial {row['trial']} of {doc['n_trials']} in {doc['sweep_dir']}, commit "
-        f"{doc['commit']}; confirmed at {doc['budget']} CMA-ES evaluations per saccade:",
+        f"{doc['commit']}; confirmed at {doc['budget']} CMA-ES evaluations per saccade"
+        + (f", best of {doc['searches']} searches" if doc.get("searches", 1) > 1 else "") + ":",
         f"# S of the optimum {full['score']:.2f} (search budget {row['search']['score']:.2f});"
         f" terms outside their bands: {', '.join(outside) or 'none'}.",
-        "# Reproduce: make fit && python -m agents.fit confirm=" + doc["sweep_dir"],
+        "# Reproduce: make fit && python -m agents.fit confirm=" + doc["sweep_dir"]
+        + (f" searches={doc['searches']}" if doc.get("searches", 1) > 1 else ""),
         "reward:",
     ]
     units = {"lambda_a": "accuracy, per rad^2", "lambda_e": "energy, per deg^2/s",
@@ -662,14 +687,15 @@ def policy_figure(doc: dict, path: Path) -> Path:
 
 
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
-         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [preset=PATH|none]\n"
+         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=1] "
+         "[preset=PATH|none]\n"
          "       python -m agents.fit policy=RUN_DIR against=SWEEP_DIR/confirm/fitted")
 
 
 def confirm_main(argv: list[str]) -> int:
     try:
-        args = cli.parse(argv, {"confirm": str, "budget": int, "preset": str},
-                         required=("confirm",))
+        args = cli.parse(argv, {"confirm": str, "budget": int, "preset": str,
+                                "searches": int}, required=("confirm",))
     except cli.UsageError as exc:
         print(f"error: {exc}\n{USAGE}", file=sys.stderr)
         return 2
@@ -680,7 +706,8 @@ def confirm_main(argv: list[str]) -> int:
     preset = args.get("preset", str(PRESET))
     try:
         doc = confirm(sweep, int(args.get("budget", 1500)),
-                      None if preset == "none" else Path(preset))
+                      None if preset == "none" else Path(preset),
+                      searches=int(args.get("searches", 1)))
     except (ValueError, FileNotFoundError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -15,6 +15,8 @@ saccades (:func:`optimum_score`). No policy enters anywhere. ``python -m agents.
   each search (with a smaller step size): a fit's trials are neighbours, so most of the CMA-ES
   budget of a cold start is not needed. :data:`FitSearch` sets the search budget, and the
   confirmation of the winner runs the full one.
+* :func:`best_of`: the per-saccade best of several searches (``confirm=... searches=N``), nearer
+  the reward's optimum than any one search.
 * :func:`held_out`: peak velocities from primary against a normative table the score never
   reads (:data:`HOPF_2018`), the check on data the fit did not see.
 
@@ -228,6 +230,21 @@ def optimum(task: SaccadeTask, saccades: SaccadeSet, search: FitSearch | None = 
                       strict=True))
     x0s = [None] * len(starts) if x0 is None else list(np.asarray(x0, dtype=float))
     return optimise_many(task, starts, cfg, x0=x0s, seeds=[[seed, i] for i in range(len(starts))])
+
+
+def best_of(searches: list[list[Optimum]]) -> list[Optimum]:
+    """Per saccade, the best of several searches' optima of the same saccade set: a settled
+    command first (as each search ranks its candidates, :class:`eyesim.optimal.CMAConfig`),
+    then the higher reward (eq. 7). One CMA-ES search's S moves with its seed by more than
+    the differences a fit ranks by (docs/fit.md); the per-saccade best is nearer the reward's
+    own optimum."""
+    if not searches:
+        raise ValueError("best_of needs at least one search")
+    n = len(searches[0])
+    if any(len(s) != n for s in searches):
+        raise ValueError(f"searches hold {[len(s) for s in searches]} saccades, not one set")
+    return [max((s[i] for s in searches), key=lambda o: (o.settled, o.reward))
+            for i in range(n)]
 
 
 def saccades_score(task: SaccadeTask, saccades: SaccadeSet, traj: Trajectory,

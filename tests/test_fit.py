@@ -88,6 +88,19 @@ def test_warm_started_optimum_is_never_below_its_start(task, tiny):
     assert np.all(np.array([o.reward for o in warm]) >= r_start - 1e-9)
 
 
+def test_best_of_searches_takes_each_saccades_best(task, tiny):
+    search = fit.FitSearch(cma=CMAConfig(budget=24, popsize=12, restarts=0))
+    a, b = (fit.optimum(task, tiny, search, seed=s) for s in (5, 6))
+    best = fit.best_of([a, b])
+    for i, o in enumerate(best):
+        assert o is max(a[i], b[i], key=lambda x: (x.settled, x.reward))
+    # a settled command wins over a higher reward without one (as the search ranks)
+    unsettled = [replace(o, settled=False, reward=o.reward + 1.0) for o in a]
+    assert all(o is b[i] for i, o in enumerate(fit.best_of([unsettled, b])) if b[i].settled)
+    with pytest.raises(ValueError, match="one set"):
+        fit.best_of([a, b[:1]])
+
+
 def test_held_out_table_is_not_a_score_term():
     # the normative table is split by direction; the score's bands pool all directions
     assert not any("hopf" in k.lower() for k in analysis.SCORE_TERMS)
@@ -190,6 +203,16 @@ def test_killed_fit_resumes_without_losing_finished_trials(tmp_path):
     assert "CMA-ES optimum" in table and "| 0 (paper) | COMPLETE |" in table
     done = [json.loads(f.read_text()) for f in sweep.glob("*/trial.json")]
     assert len(done) >= 2 and any(d["warm_started"] for d in done)
+    # the confirmation, with a second (cold) search per weighting: each search's own S kept
+    p = subprocess.run([sys.executable, "-m", "agents.fit", f"confirm={sweep}", "budget=12",
+                        "searches=2", "preset=none"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=400)
+    assert p.returncode == 0, p.stderr[-3000:]
+    doc = json.loads((sweep / "fit.json").read_text())
+    assert doc["searches"] == 2
+    for row in doc["rows"].values():
+        assert len(row["searches"]) == 2 and all(np.isfinite(x["score"]) for x in row["searches"])
+    assert "S of each search alone" in (sweep / "fit.md").read_text()
 
 
 def test_preset_round_trips(tmp_path):
