@@ -228,7 +228,7 @@ def _commit() -> str:
 
 
 def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
-            progress: bool = True, searches: int = 1) -> dict:
+            progress: bool = True, searches: int = 3) -> dict:
     """Re-optimise the best trial and trial 0 (the study's baseline: the paper's weights for
     ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
     their own search optima (so the full budget can only raise each saccade's reward); with
@@ -452,7 +452,7 @@ def figure(doc: dict, path: Path) -> Path:
 #: default's cheaper update loses 5 points more of the 5-10 deg saccades' reward, 3 seeds), and
 #: the run is twice the default's 30,000 saccades: the small saccades need the data (docs/fit.md).
 FITTED_LEARNER = {
-    "train.episodes": (60000, "saccades: twice the default (the small saccades need them)"),
+    "train.episodes": (90000, "saccades: three times the default (the small saccades need them)"),
     "train.small_goal_fraction": (0.8, "training goals with log-uniform amplitude "
                                        "(eyesim.goals)"),
     "train.reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
@@ -687,7 +687,7 @@ def policy_figure(doc: dict, path: Path) -> Path:
 
 
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
-         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=1] "
+         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=3] "
          "[preset=PATH|none]\n"
          "       python -m agents.fit policy=RUN_DIR against=SWEEP_DIR/confirm/fitted")
 
@@ -707,7 +707,7 @@ def confirm_main(argv: list[str]) -> int:
     try:
         doc = confirm(sweep, int(args.get("budget", 1500)),
                       None if preset == "none" else Path(preset),
-                      searches=int(args.get("searches", 1)))
+                      searches=int(args.get("searches", 3)))
     except (ValueError, FileNotFoundError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

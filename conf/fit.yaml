@@ -4,7 +4,7 @@
 # CMA-ES under its weights and scores those optimal saccades. The search is make tune's
 # (Optuna TPE, resume, the paper's weights as trial 0, failed trials recorded); a trial takes
 # about 1-2 min on this project's 2-core machine, so the default 48 trials about 1.5 h.
-# Then: python -m agents.fit confirm=multirun/fit/eyesim-fit  (the winner at the full budget,
+# Then: python -m agents.fit confirm=multirun/fit/eyesim-fit  (the winner at the full budget, best of 3 searches,
 # held-out check, fit.md / fit.png, conf/reward/human.yaml).
 defaults:
   - config

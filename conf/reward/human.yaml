@@ -19,7 +19,7 @@ reward:
 env:
   pulse: gamma3   # pulse shape (eq. 3) of the fitted optimum
 train:   # how make train learns this reward (agents.fit.FITTED_LEARNER, docs/fit.md)
-  episodes: 60000   # saccades: twice the default (the small saccades need them)
+  episodes: 90000   # saccades: three times the default (the small saccades need them)
   small_goal_fraction: 0.8   # training goals with log-uniform amplitude (eyesim.goals)
   reward_eps: 0.002   # offset of the critic's log target, cost units of eq. 7
 agent:   # how make train learns this reward (agents.fit.FITTED_LEARNER, docs/fit.md)
