@@ -25,6 +25,15 @@ score S term by term, plus the held-out peak velocities (``eyesim.fit.HOPF_2018`
 preset's own optimum first (cold, ``--budget``), then every weight (0 included) refined from
 it with ``--refine`` evaluations a saccade and the fit's warm step size, so that the rows
 differ by their reward, not by where the search began.
+
+``best``: the per-saccade best (a settled command first, then the higher reward: as
+``eyesim.fit.warm_start`` and ``eyesim.fit.best_of`` rank) of the optima that several
+``fitted --save DIR`` runs (other ``--seed``) wrote for one weight, each search's S and the S of
+their best, as ``agents.fit confirm=... searches=N`` scores it (docs/fit.md, "How firm is one
+search's S"); ``--out`` writes it as ``optimum.npz``, the reference of ``agents.fit policy=RUN
+against=OUT``.
+
+    python -m bench.noise_optimum best --preset human DIR [DIR ...] [--weight 0] [--out OUT]
 """
 
 from __future__ import annotations
@@ -276,6 +285,61 @@ def fitted(args) -> None:
             f"{k:g}": r for k, r in rows.items()}, "base_score": s0["human_likeness"]}, indent=1)
 
 
+def best(args) -> None:
+    from dataclasses import replace as dc_replace
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from agents.config import CONF_DIR
+    from agents.fit import check_config
+    from eyesim import fit
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("fit", overrides=[f"reward={args.preset}", *args.overrides])
+    env_cfg, _ = check_config(cfg)
+    task = SaccadeTask(dc_replace(env_cfg, nthread=args.nthread))
+    try:
+        figs = fit.figure_set(task)
+        cands = []
+        for d in args.dirs:
+            path = Path(d) / f"optimum_w{args.weight:g}.npz"
+            if not path.is_file():
+                raise SystemExit(f"error: {path}: no such file (written by fitted --save {d})")
+            with np.load(path) as z:
+                names = [str(n) for n in z["names"]]
+                if sorted(names) != sorted(figs.names):
+                    raise SystemExit(f"error: {path} holds another saccade set than the "
+                                     "figure set")
+                cands.append(z["actions"][[names.index(n) for n in figs.names]])
+
+        def score(actions):
+            res = figs.step(task, actions)
+            sc = fit.saccades_score(task, figs, res.trajectory, res.metrics,
+                                    res.costs["energy"])
+            return res, sc["human_likeness"]
+
+        for d, a in zip(args.dirs, cands, strict=True):
+            res, hl = score(a)
+            print(f"{d}: S {hl['score']:.2f}, mean reward {res.reward.mean():.4f}")
+        act = fit.warm_start(task, figs, np.stack(cands))
+        res, hl = score(act)
+    finally:
+        task.rollout.close()
+    outside = ", ".join(f"{k} {v:.2f}" for k, v in hl["terms"].items() if v > 0)
+    print(f"per-saccade best of {len(cands)}: S {hl['score']:.2f}, mean reward "
+          f"{res.reward.mean():.4f}; outside the band: {outside or 'none'}")
+    if args.out:
+        from agents.fit import OPTIMA_FILE
+        from eyesim.atomic import write_atomic
+
+        def save(tmp) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, names=np.array(figs.names), actions=act, reward=res.reward)
+
+        print(f"wrote {write_atomic(Path(args.out) / OPTIMA_FILE, save, mkdir=True)}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -306,6 +370,14 @@ def main(argv=None) -> int:
     f.add_argument("--method", default="static", choices=list(noise.METHODS))
     f.add_argument("--save", default="", help="folder for fitted.json and the optima")
     f.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. plant=eye3v")
+    b = sub.add_parser("best", help="the per-saccade best of several fitted --save folders")
+    b.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
+    b.add_argument("--weight", type=float, default=0.0, help="whose optimum_w<weight>.npz")
+    b.add_argument("--out", default="", help="folder for the best as optimum.npz")
+    b.add_argument("dirs", nargs="+", help="fitted --save folders (one per seed)")
+    b.add_argument("--override", dest="overrides", action="append", default=[],
+                   help="a Hydra override, e.g. plant=eye3v (repeatable)")
+    b.add_argument("--nthread", type=int, default=None)
     for p in (e, o, f):
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--nthread", type=int, default=None)
@@ -320,7 +392,7 @@ def main(argv=None) -> int:
     if args.cmd == "estimate" and min(args.copies) < 2:
         print("error: --copies must be >= 2", file=sys.stderr)
         return 2
-    {"estimate": estimate, "optimum": optimum, "fitted": fitted}[args.cmd](args)
+    {"estimate": estimate, "optimum": optimum, "fitted": fitted, "best": best}[args.cmd](args)
     return 0
 
 
