@@ -172,12 +172,19 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None) -> 
 
 
 def write_optima(out_dir: Path, names: list[str], optima) -> Path:
+    """``optimum.npz`` of the :class:`eyesim.optimal.Optimum` list ``optima``
+    (:func:`write_actions`)."""
+    return write_actions(out_dir, names, np.stack([o.action for o in optima]),
+                         np.array([o.reward for o in optima]))
+
+
+def write_actions(out_dir: Path, names: list[str], actions, reward) -> Path:
     """``optimum.npz`` (the saccades' names, optimal actions and rewards), written atomically:
     the warm starts of later trials and the reference of ``policy=``."""
     def save(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez(fh, names=np.array(names), actions=np.stack([o.action for o in optima]),
-                     reward=np.array([o.reward for o in optima]))
+            np.savez(fh, names=np.array(names), actions=np.asarray(actions),
+                     reward=np.asarray(reward))
 
     return write_atomic(out_dir / OPTIMA_FILE, save, mkdir=True)
 
@@ -280,7 +287,7 @@ def baseline_label(trial: dict) -> str:
 
 
 def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
-                 searches: int = 1) -> dict:
+                 searches: int) -> dict:
     env_cfg, fc = check_config(cfg)
     task = SaccadeTask(replace(env_cfg, nthread=None))  # one confirmation: every core
     try:
@@ -450,7 +457,8 @@ def figure(doc: dict, path: Path) -> Path:
 #: from 2 deg (eyesim.goals), the log transform's offset is below the 0.03-0.05 cost of a small
 #: optimal saccade, the update is SAC's plain one (batch 256, the actor on every update: the
 #: default's cheaper update loses 5 points more of the 5-10 deg saccades' reward, 3 seeds), and
-#: the run is twice the default's 30,000 saccades: the small saccades need the data (docs/fit.md).
+#: the run is three times the default's 30,000 saccades: the small saccades need the data
+#: (docs/fit.md).
 FITTED_LEARNER = {
     "train.episodes": (90000, "saccades: three times the default (the small saccades need them)"),
     "train.small_goal_fraction": (0.8, "training goals with log-uniform amplitude "

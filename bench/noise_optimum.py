@@ -330,14 +330,9 @@ def best(args) -> None:
     print(f"per-saccade best of {len(cands)}: S {hl['score']:.2f}, mean reward "
           f"{res.reward.mean():.4f}; outside the band: {outside or 'none'}")
     if args.out:
-        from agents.fit import OPTIMA_FILE
-        from eyesim.atomic import write_atomic
+        from agents.fit import write_actions
 
-        def save(tmp) -> None:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, names=np.array(figs.names), actions=act, reward=res.reward)
-
-        print(f"wrote {write_atomic(Path(args.out) / OPTIMA_FILE, save, mkdir=True)}")
+        print(f"wrote {write_actions(Path(args.out), figs.names, act, res.reward)}")
 
 
 def main(argv=None) -> int:
