@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.rollout
 	$(BIN)/python -m bench.sac
 	$(BIN)/python -m bench.train_speed
+	$(BIN)/python -m bench.update_floor
 	$(BIN)/python -m bench.recording
 	$(BIN)/python -m bench.optimal
 	$(BIN)/python -m bench.learning_curve
