@@ -36,7 +36,8 @@ ADDED_KEYS = {"train.explore_fraction": 0.0, "train.explore_std": 0.3,
               "train.restart_range_deg": 15.0, "agent.target_entropy_end": 1.0,
               "agent.critic_activation": "relu", "agent.device": "cpu", "agent.actor_delay": 1,
               "train.small_goal_fraction": 0.0, "train.small_goal_min_deg": 2.0,
-              "train.restart_settle": "simulate", "train.updates_per_saccade_final": None}
+              "train.restart_settle": "simulate", "train.updates_per_saccade_final": None,
+              "train.explore_pulse_only": False}
 
 
 class CheckpointError(ValueError):

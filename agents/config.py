@@ -56,6 +56,7 @@ class TrainConfig:
     explore_fraction: float = 0.0  # fraction of each batch acting with wide Gaussian noise
     explore_std: float = 0.3  # its std in the pre-tanh action at the start ...
     explore_std_final: float = 0.3  # ... and at the end (linear)
+    explore_pulse_only: bool = False  # the wide noise moves each motor's pulse (B, k), not D
     restart_fraction: float = 0.25  # a chain restarts after a saccade with this probability,
     restart_range_deg: float = 15.0  # settled at motor angles uniform in primary +- this
     small_goal_fraction: float = 0.0  # fraction of training goals with log-uniform amplitude
@@ -328,6 +329,9 @@ def build_configs(cfg: DictConfig) -> tuple[SaccadeConfig, SACConfig, dict]:
     if not 0.0 <= frac <= 1.0:
         raise ConfigError(f"train.explore_fraction must be in [0, 1], got {frac}")
     train["explore_fraction"] = frac
+    if not isinstance(train["explore_pulse_only"], bool):
+        raise ConfigError(f"train.explore_pulse_only must be true or false, got "
+                          f"{train['explore_pulse_only']!r}")
     restart = _real(train["restart_fraction"], "train.restart_fraction")
     if not 0.0 <= restart <= 1.0:
         raise ConfigError(f"train.restart_fraction must be in [0, 1], got {restart}")

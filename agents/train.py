@@ -133,6 +133,21 @@ def _settling_eval(agent: SAC, env: SaccadeVectorEnv) -> float:
 
 
 # -------------------------------------------------------------------------------- training
+
+
+def wide_actions(agent, obs: np.ndarray, std: float, rng: np.random.Generator,
+                 pulse_only: bool = False) -> np.ndarray:
+    """Wide exploration (``train.explore_fraction``): tanh(mean + std * N(0, I)) about the
+    policy's pre-tanh mean. ``pulse_only``: the noise leaves each motor's step D (the middle
+    of its (B, D, k), eq. 6) as the policy sets it and moves only the pulse's shape (B, k),
+    the directions along which the reward is nearly flat. The same draws either way."""
+    mean = np.arctanh(np.clip(agent.act(obs, deterministic=True), -0.999999, 0.999999))
+    noise = std * rng.standard_normal(mean.shape)
+    if pulse_only:
+        noise[:, 1::3] = 0.0
+    return np.tanh(mean + noise)
+
+
 def train(cfg: DictConfig, run_dir: str | Path, final=None, on_eval=None) -> dict:
     """Train in ``run_dir``; return the last metrics row. Everything is validated first.
 
@@ -279,9 +294,8 @@ def _train(cfg: DictConfig, run_dir: Path, env_cfg, sac_cfg, tr: dict, ck, final
             if n_wide > 0:  # wide Gaussian exploration about the policy's mean (pre-tanh)
                 p = min(state["episodes"] / total, 1.0)
                 std = tr["explore_std"] + (tr["explore_std_final"] - tr["explore_std"]) * p
-                mean = np.arctanh(np.clip(agent.act(obs[:n_wide], deterministic=True),
-                                          -0.999999, 0.999999))
-                action[:n_wide] = np.tanh(mean + std * explore.standard_normal(mean.shape))
+                action[:n_wide] = wide_actions(agent, obs[:n_wide], std, explore,
+                                               tr["explore_pulse_only"])
         t = timed("act", t)
         if pool is not None:
             future = pool.submit(env.step, action)

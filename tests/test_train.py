@@ -45,6 +45,7 @@ def make_cfg(overrides=()):
         ("+env.horizon=1", "horizon"),
         ("train.episodes=0", "episodes"),
         ("train.explore_fraction=1.5", "explore_fraction"),
+        ("train.explore_pulse_only=2", "explore_pulse_only"),
         ("train.explore_std=-0.1", "explore_std"),
         ("train.restart_fraction=-0.1", "restart_fraction"),
         ("train.restart_range_deg=nan", "restart_range_deg"),
@@ -259,3 +260,24 @@ def test_update_schedule_counts_the_updates(tmp_path):
     # batches of 64 from learning_starts (128) to 512: 2 updates a saccade falling to 0.5
     owed = sum(64 * (2.0 - 1.5 * e / 512) for e in range(128, 513, 64))
     assert ck["state"]["updates"] == int(owed)
+
+
+def test_wide_actions_pulse_only_keep_each_step():
+    """train.explore_pulse_only: the wide noise moves B and k of every motor, never D, and
+    draws the same numbers as the noise in every direction (a resumed RNG stays in step)."""
+    from agents.sac import SAC
+    from agents.train import wide_actions
+
+    agent = SAC(8, 9)
+    obs = np.random.default_rng(0).standard_normal((16, 8)).astype(np.float32)
+    det = agent.act(obs, deterministic=True)
+    rng_all, rng_pulse = np.random.default_rng(5), np.random.default_rng(5)
+    everywhere = wide_actions(agent, obs, 0.5, rng_all)
+    pulse = wide_actions(agent, obs, 0.5, rng_pulse, pulse_only=True)
+    # D (columns 1, 4, 7): tanh(arctanh(a)) is a at float32 rounding of the policy's action
+    np.testing.assert_allclose(pulse[:, 1::3], det[:, 1::3], rtol=0, atol=1e-6)
+    assert np.all(np.abs(everywhere[:, 1::3] - det[:, 1::3]) > 0)
+    # B and k: the very same noisy values either way
+    np.testing.assert_array_equal(np.delete(pulse, np.s_[1::3], axis=1),
+                                  np.delete(everywhere, np.s_[1::3], axis=1))
+    assert rng_all.bit_generator.state == rng_pulse.bit_generator.state
