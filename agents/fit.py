@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import shutil
 import subprocess
 import sys
 import time
@@ -235,29 +236,41 @@ def _commit() -> str:
 
 
 def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
-            progress: bool = True, searches: int = 3) -> dict:
-    """Re-optimise the best trial and trial 0 (the study's baseline: the paper's weights for
-    ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
+            progress: bool = True, searches: int = 3, top: int = 1) -> dict:
+    """Re-optimise the ``top`` best trials and trial 0 (the study's baseline: the paper's
+    weights for ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
     their own search optima (so the full budget can only raise each saccade's reward); with
     ``searches`` > 1, as many more cold searches (other seeds), the optimum being the
     per-saccade best of them all (:func:`eyesim.fit.best_of`) and each search's own S kept;
-    the held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset."""
-    if isinstance(searches, bool) or not isinstance(searches, int) or searches < 1:
-        raise ValueError(f"searches must be an integer >= 1, got {searches!r}")
+    the held-out check; ``fit.md``, ``fit.json``, ``fit.png``; the winner as a preset.
+
+    With ``top`` > 1 the search's ranking is not trusted alone (one search's S moves by up to
+    2 between seeds, docs/fit.md): each of the best ``top`` trials is confirmed into
+    ``confirm/trial_N``, and the one with the lowest confirmed S is the winner, copied to
+    ``confirm/fitted``. A row already confirmed at this budget and number of searches (its
+    ``trial.json``) is read back, not redone, so a killed confirmation resumes."""
+    for name, v in (("searches", searches), ("top", top)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
     sweep_dir = Path(sweep_dir)
     trials = [(n, t) for n, t in _trials(sweep_dir) if t.get("score") is not None]
     if not trials:
         raise ValueError(f"no finished fit trial in {sweep_dir}")
-    best_num, best = min(trials, key=lambda x: x[1]["score"])
+    ranked = sorted(trials, key=lambda x: x[1]["score"])[:top]
     base = next(((n, t) for n, t in trials if n == 0), None)
+    confirm_dir = sweep_dir / "confirm"
+    todo = ([("fitted", ranked[0])] if top == 1
+            else [(f"trial {n}", (n, t)) for n, t in ranked])
+    if base is not None and base[0] not in [n for n, _ in ranked]:
+        todo.append((baseline_label(base[1]), base))
     rows = {}
-    for label, (num, trial) in [("fitted", (best_num, best))] + (
-            [(baseline_label(base[1]), base)] if base is not None and base[0] != best_num
-            else []):
+    for label, (num, trial) in todo:
         cfg = _trial_cfg(sweep_dir, num)
         env_cfg, fc = check_config(cfg)
-        full = _confirm_one(cfg, sweep_dir / str(num), sweep_dir / "confirm" / label, budget,
-                            searches)
+        out = confirm_dir / label.replace(" ", "_")
+        full = _confirmed(out, budget, searches)
+        if full is None:
+            full = _confirm_one(cfg, sweep_dir / str(num), out, budget, searches)
         rows[label] = {"trial": num, "search": trial, "full": full["trial"],
                        "searches": full["searches"],
                        "held_out": full["held_out"], "figures": full["figures"],
@@ -265,7 +278,18 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
                        "peak_velocity_deg_s": full["peak_velocity_deg_s"],
                        "amplitude_deg": full["amplitude_deg"], "weights": asdict(env_cfg.weights),
                        "pulse": env_cfg.pulse}
-    doc = {"sweep_dir": str(sweep_dir), "budget": budget, "searches": searches,
+    if top > 1:  # the winner by its confirmed S, first in every table, in confirm/fitted
+        cand = [f"trial {n}" for n, _ in ranked]
+        win = min(cand, key=lambda k: rows[k]["full"]["score"])
+        others = [k for k in rows if k not in cand] + [k for k in cand if k != win]
+        rows = {"fitted": rows[win] | {"candidates": [
+            {"trial": rows[k]["trial"], "search_score": rows[k]["search"]["score"],
+             "score": rows[k]["full"]["score"]} for k in cand]}} | {k: rows[k] for k in others}
+        fitted = confirm_dir / "fitted"
+        if fitted.exists():
+            shutil.rmtree(fitted)
+        shutil.copytree(confirm_dir / win.replace(" ", "_"), fitted)
+    doc = {"sweep_dir": str(sweep_dir), "budget": budget, "searches": searches, "top": top,
            "commit": _commit(),
            "n_trials": len(trials), "rows": rows,
            "trials": [{"trial": n, "score": t["score"], "terms": t["terms"],
@@ -276,6 +300,21 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
     if preset:
         write_preset(Path(preset), rows["fitted"], doc)
     return doc
+
+
+def _confirmed(out_dir: Path, budget: int, searches: int) -> dict | None:
+    """A confirmation already in ``out_dir`` at this budget and number of searches (with its
+    optima), or None."""
+    path = out_dir / TRIAL_FILE
+    if not (path.is_file() and (out_dir / OPTIMA_FILE).is_file()):
+        return None
+    try:
+        done = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    same = (done.get("trial", {}).get("budget") == budget
+            and done.get("n_searches") == searches)
+    return done if same else None
 
 
 def baseline_label(trial: dict) -> str:
@@ -302,6 +341,7 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
         result = fit.optimum_score(task, saccades, optima)
         result["searches"] = [{"score": a["human_likeness"]["score"],
                                "reward_mean": a["reward_mean"]} for a in alone]
+        result["n_searches"] = searches
         held = fit.held_out_set(task)
         hopt = fit.optimum(task, held, fc.search(budget), seed=fc.seed + 2)
         result["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
@@ -341,6 +381,12 @@ def report(doc: dict) -> str:
     lines.append("| **S** | " + " | ".join(
         f"{r['search']['score']:.2f} / **{r['full']['score']:.2f}**" for r in rows.values())
         + " | 0 |")
+    cand = rows.get("fitted", {}).get("candidates")
+    if cand:
+        lines += ["", f"The winner is the lowest confirmed S of the search's best {len(cand)} "
+                  "trials (search S / confirmed S): " + "; ".join(
+                      f"trial {c['trial']} {c['search_score']:.2f} / {c['score']:.2f}"
+                      for c in cand) + "."]
     if any(r.get("searches") for r in rows.values()):
         lines += ["", f"Full budget: the per-saccade best of {doc.get('searches')} searches "
                   "(the first warm-started from the trial's optima, the others cold, each its "
@@ -420,7 +466,7 @@ def figure(doc: dict, path: Path) -> Path:
     (vlo, vhi), (clo, chi) = HUMAN_BAND["vmax_deg_s"], HUMAN_BAND["c_deg"]
     ax[0].fill_between(a, main_sequence(a, vlo, chi), main_sequence(a, vhi, clo), color="0.85",
                        label="human band (Vmax 450-750, C 6-15)")
-    for (label, r), c in zip(rows.items(), ("C0", "C3"), strict=False):
+    for (label, r), c in zip(rows.items(), ("C0", "C3", "C2", "C1", "C4", "C5"), strict=False):
         ax[0].plot(r["amplitude_deg"], r["peak_velocity_deg_s"], "o", color=c,
                    label=f"{label} optimum (S {r['full']['score']:.1f})")
         cc = r["cross_coupling"]
@@ -491,11 +537,14 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
         "# The reward fitted through its optimum (`make fit`, agents/fit.py; docs/fit.md):",
         f"# trial {row['trial']} of {doc['n_trials']} in {doc['sweep_dir']}, commit "
         f"{doc['commit']}; confirmed at {doc['budget']} CMA-ES evaluations per saccade"
-        + (f", best of {doc['searches']} searches" if doc.get("searches", 1) > 1 else "") + ":",
+        + (f", best of {doc['searches']} searches" if doc.get("searches", 1) > 1 else "")
+        + (f"; the lowest confirmed S of the search's best {doc['top']} trials"
+           if doc.get("top", 1) > 1 else "") + ":",
         f"# S of the optimum {full['score']:.2f} (search budget {row['search']['score']:.2f});"
         f" terms outside their bands: {', '.join(outside) or 'none'}.",
         "# Reproduce: make fit && python -m agents.fit confirm=" + doc["sweep_dir"]
-        + (f" searches={doc['searches']}" if doc.get("searches", 1) > 1 else ""),
+        + (f" searches={doc['searches']}" if doc.get("searches", 1) > 1 else "")
+        + (f" top={doc['top']}" if doc.get("top", 1) > 1 else ""),
         "reward:",
     ]
     units = {"lambda_a": "accuracy, per rad^2", "lambda_e": "energy, per deg^2/s",
@@ -695,7 +744,7 @@ def policy_figure(doc: dict, path: Path) -> Path:
 
 
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
-         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=3] "
+         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=3] [top=1] "
          "[preset=PATH|none]\n"
          "       python -m agents.fit policy=RUN_DIR against=SWEEP_DIR/confirm/fitted")
 
@@ -703,7 +752,7 @@ USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make
 def confirm_main(argv: list[str]) -> int:
     try:
         args = cli.parse(argv, {"confirm": str, "budget": int, "preset": str,
-                                "searches": int}, required=("confirm",))
+                                "searches": int, "top": int}, required=("confirm",))
     except cli.UsageError as exc:
         print(f"error: {exc}\n{USAGE}", file=sys.stderr)
         return 2
@@ -715,7 +764,7 @@ def confirm_main(argv: list[str]) -> int:
     try:
         doc = confirm(sweep, int(args.get("budget", 1500)),
                       None if preset == "none" else Path(preset),
-                      searches=int(args.get("searches", 3)))
+                      searches=int(args.get("searches", 3)), top=int(args.get("top", 1)))
     except (ValueError, FileNotFoundError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

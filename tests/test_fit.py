@@ -213,6 +213,28 @@ def test_killed_fit_resumes_without_losing_finished_trials(tmp_path):
     for row in doc["rows"].values():
         assert len(row["searches"]) == 2 and all(np.isfinite(x["score"]) for x in row["searches"])
     assert "S of each search alone" in (sweep / "fit.md").read_text()
+    # the search's best two trials confirmed, the winner by its confirmed S; rows already
+    # confirmed at this budget and these searches are read back (a killed confirm resumes)
+    ranked = sorted(done, key=lambda d: d["score"])[:2]
+    p = subprocess.run([sys.executable, "-m", "agents.fit", f"confirm={sweep}", "budget=12",
+                        "searches=2", "top=2", "preset=none"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=400)
+    assert p.returncode == 0, p.stderr[-3000:]
+    doc2 = json.loads((sweep / "fit.json").read_text())
+    cand = doc2["rows"]["fitted"]["candidates"]
+    assert len(cand) == 2 and [c["search_score"] for c in cand] == [d["score"] for d in ranked]
+    assert doc2["rows"]["fitted"]["full"]["score"] == min(c["score"] for c in cand)
+    win = doc2["rows"]["fitted"]["trial"]
+    assert (sweep / "confirm" / "fitted" / "optimum.npz").read_bytes() == (
+        sweep / "confirm" / f"trial_{win}" / "optimum.npz").read_bytes()
+    assert "lowest confirmed S of the search's best 2 trials" in (sweep / "fit.md").read_text()
+    stamp = {f: f.stat().st_mtime_ns for f in (sweep / "confirm").glob("trial_*/trial.json")}
+    p = subprocess.run([sys.executable, "-m", "agents.fit", f"confirm={sweep}", "budget=12",
+                        "searches=2", "top=2", "preset=none"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=400)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert {f: f.stat().st_mtime_ns for f in stamp} == stamp  # read back, not redone
+    assert json.loads((sweep / "fit.json").read_text())["rows"] == doc2["rows"]
 
 
 def test_preset_round_trips(tmp_path):
