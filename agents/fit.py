@@ -268,9 +268,10 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
         cfg = _trial_cfg(sweep_dir, num)
         env_cfg, fc = check_config(cfg)
         out = confirm_dir / label.replace(" ", "_")
-        full = _confirmed(out, budget, searches)
+        source = {"trial": num, "search_score": trial["score"]}
+        full = _confirmed(out, budget, searches, source)
         if full is None:
-            full = _confirm_one(cfg, sweep_dir / str(num), out, budget, searches)
+            full = _confirm_one(cfg, sweep_dir / str(num), out, budget, searches, source)
         rows[label] = {"trial": num, "search": trial, "full": full["trial"],
                        "searches": full["searches"],
                        "held_out": full["held_out"], "figures": full["figures"],
@@ -302,9 +303,9 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
     return doc
 
 
-def _confirmed(out_dir: Path, budget: int, searches: int) -> dict | None:
-    """A confirmation already in ``out_dir`` at this budget and number of searches (with its
-    optima), or None."""
+def _confirmed(out_dir: Path, budget: int, searches: int, source: dict) -> dict | None:
+    """A confirmation already in ``out_dir`` of the same trial (``source``: its number and
+    search score) at this budget and number of searches, with its optima; else None."""
     path = out_dir / TRIAL_FILE
     if not (path.is_file() and (out_dir / OPTIMA_FILE).is_file()):
         return None
@@ -313,7 +314,7 @@ def _confirmed(out_dir: Path, budget: int, searches: int) -> dict | None:
     except (OSError, ValueError):
         return None
     same = (done.get("trial", {}).get("budget") == budget
-            and done.get("n_searches") == searches)
+            and done.get("n_searches") == searches and done.get("source") == source)
     return done if same else None
 
 
@@ -326,7 +327,7 @@ def baseline_label(trial: dict) -> str:
 
 
 def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
-                 searches: int) -> dict:
+                 searches: int, source: dict) -> dict:
     env_cfg, fc = check_config(cfg)
     task = SaccadeTask(replace(env_cfg, nthread=None))  # one confirmation: every core
     try:
@@ -342,6 +343,7 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
         result["searches"] = [{"score": a["human_likeness"]["score"],
                                "reward_mean": a["reward_mean"]} for a in alone]
         result["n_searches"] = searches
+        result["source"] = source  # which trial this confirms (a resumed confirm checks it)
         held = fit.held_out_set(task)
         hopt = fit.optimum(task, held, fc.search(budget), seed=fc.seed + 2)
         result["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
