@@ -247,8 +247,9 @@ def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None
     With ``top`` > 1 the search's ranking is not trusted alone (one search's S moves by up to
     2 between seeds, docs/fit.md): each of the best ``top`` trials is confirmed into
     ``confirm/trial_N``, and the one with the lowest confirmed S is the winner, copied to
-    ``confirm/fitted``. A row already confirmed at this budget and number of searches (its
-    ``trial.json``) is read back, not redone, so a killed confirmation resumes."""
+    ``confirm/fitted``. A row already confirmed for the same trial at this budget and number
+    of searches (its ``trial.json``) is read back, not redone, so a killed confirmation
+    resumes."""
     for name, v in (("searches", searches), ("top", top)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
