@@ -100,7 +100,9 @@ def simulate_and_update(overrides: list[str], variants: dict[str, list[str]], n_
                            envs["floor"].single_action_space.shape[0], sac_cfg)
     obs_dim = envs["floor"].single_observation_space.shape[0]
     act_dim = envs["floor"].single_action_space.shape[0]
-    buffers = {name: ReplayBuffer(int(tr["buffer_size"]), obs_dim, act_dim) for name in agents}
+    buffers = {name: ReplayBuffer(int(tr["buffer_size"]), obs_dim, act_dim,
+                                  device=agent.config.device)  # where its updates run
+               for name, agent in agents.items()}
     rng = np.random.default_rng(seed)
     obs = {name: env.reset(seed=seed)[0] for name, env in envs.items()}
     clocks = {name: Clock() for name in [*envs, *agents]}

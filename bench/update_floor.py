@@ -124,6 +124,9 @@ def main(argv=None) -> None:
         _, sac_cfg, _ = build_configs(compose(args.overrides))
     except (HydraException, ConfigError) as exc:
         ap.error(str(exc).splitlines()[0])
+    if sac_cfg.device != "cpu":
+        ap.error("bench.update_floor times the update on the CPU (agent.device=cpu); a GPU's "
+                 "updates are timed by bench.train_speed --variant agent.device=cuda")
     torch.set_num_threads(1)
     gen = torch.Generator().manual_seed(0)
     b = sac_cfg.batch_size
