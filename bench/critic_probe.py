@@ -32,21 +32,13 @@ from agents.runs import load_run
 from agents.sac import _frozen
 from eyesim import fit
 from eyesim.env import SaccadeTask
-from eyesim.optimal import AMPLITUDE_BINS_DEG, amplitude_bins
-
-
-def _masks(amp: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
-    """(lo, hi, mask) of each amplitude bin, as :func:`eyesim.optimal.amplitude_bins` cuts
-    them (the last bin closed)."""
-    edges = AMPLITUDE_BINS_DEG
-    last = len(edges) - 2
-    return [(lo, hi, (amp >= lo) & ((amp < hi) if i < last else (amp <= hi)))
-            for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True))]
+from eyesim.optimal import amplitude_bins, amplitude_masks
 
 
 def _bins(amp: np.ndarray, values: np.ndarray) -> list[float]:
     """Mean of ``values`` over the saccades in each amplitude bin (NaN where none is)."""
-    return [float(np.mean(values[m])) if m.any() else float("nan") for _, _, m in _masks(amp)]
+    return [float(np.mean(values[m])) if m.any() else float("nan")
+            for _, _, m in amplitude_masks(amp)]
 
 
 def probe(run_dir, optimum_dir, horizon_s: float = FitConfig.horizon_s, points: int = 6,
@@ -99,8 +91,9 @@ def probe(run_dir, optimum_dir, horizon_s: float = FitConfig.horizon_s, points: 
             opt.step()
     finally:
         task.rollout.close()
-    return {"bins_deg": [[lo, hi] for lo, hi, _ in _masks(amp)],
-            "n_per_bin": [int(np.count_nonzero(m)) for _, _, m in _masks(amp)],
+    masks = amplitude_masks(amp)
+    return {"bins_deg": [[lo, hi] for lo, hi, _ in masks],
+            "n_per_bin": [int(np.count_nonzero(m)) for _, _, m in masks],
             "line": line_rows, "ascent": ascent}
 
 

@@ -489,17 +489,25 @@ class Comparison:
 AMPLITUDE_BINS_DEG = (2.0, 5.0, 10.0, 20.0, 40.0, 60.0)
 
 
+def amplitude_masks(amplitude_deg, edges=AMPLITUDE_BINS_DEG
+                    ) -> list[tuple[float, float, np.ndarray]]:
+    """(lo, hi, mask) of each amplitude bin: the saccades with ``lo <= A < hi``, the last bin
+    closed (``lo <= A <= hi``)."""
+    a = np.asarray(amplitude_deg, float)
+    last = len(edges) - 2
+    return [(lo, hi, (a >= lo) & ((a < hi) if i < last else (a <= hi)))
+            for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True))]
+
+
 def amplitude_bins(amplitude_deg, gap, optimum_reward,
                    edges=AMPLITUDE_BINS_DEG) -> list[dict]:
     """Gap to the optimum relative to the optimum's reward per amplitude bin: ``mean(gap) /
-    mean(|R_optimum|)`` of the saccades with ``lo <= A < hi`` (the last bin closed): small
+    mean(|R_optimum|)`` of the saccades in each bin (:func:`amplitude_masks`): small
     saccades have small rewards, so their absolute gap hides in any mean over all amplitudes."""
-    a = np.asarray(amplitude_deg, float)
     g = np.asarray(gap, float)
     r = np.abs(np.asarray(optimum_reward, float))
     out = []
-    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        sel = (a >= lo) & ((a < hi) if i < len(edges) - 2 else (a <= hi))
+    for lo, hi, sel in amplitude_masks(amplitude_deg, edges):
         n = int(np.count_nonzero(sel))
         rel = float(np.mean(g[sel]) / np.mean(r[sel])) if n and np.mean(r[sel]) > 0 \
             else float("nan")
