@@ -13,21 +13,12 @@ from eyesim.env import SaccadeTask
 
 
 @pytest.mark.slow  # a short training run
-def test_probe_on_the_policys_own_actions_and_on_another(tmp_path, capsys):
-    from hydra import compose, initialize_config_dir
-
+def test_probe_on_the_policys_own_actions_and_on_another(tmp_path, capsys, short_run):
     from agents.fit import OPTIMA_FILE
     from agents.runs import load_run
-    from agents.train import CONF_DIR, train
     from bench import critic_probe
 
-    run = tmp_path / "run"
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=[
-            "train.episodes=512", "train.batch_envs=128", "train.eval_every=512",
-            "train.learning_starts=256", "train.random_episodes=256", "eval.enabled=false",
-            "record.enabled=false", "train.progress=false"])
-    train(cfg, run)
+    run = short_run
     r = load_run(run)
     task = SaccadeTask(replace(r.env_config, horizon_s=0.8))
     try:

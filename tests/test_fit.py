@@ -320,22 +320,13 @@ def test_step_time_constants_match_the_linearised_plant(task):
 
 
 @pytest.mark.slow
-def test_policy_against_an_optimum(tmp_path):
+def test_policy_against_an_optimum(tmp_path, short_run):
     """A trained policy scored on the figure set against an 'optimum' that is the policy's own
     saccades (gap 0, the same S), then against a worse one (the policy is better: counted)."""
-    from hydra import compose, initialize_config_dir
-
     from agents.fit import OPTIMA_FILE, policy_against
     from agents.runs import load_run
-    from agents.train import CONF_DIR, train
 
-    run = tmp_path / "run"
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=[
-            "train.episodes=512", "train.batch_envs=128", "train.eval_every=512",
-            "train.learning_starts=256", "train.random_episodes=256", "eval.enabled=false",
-            "record.enabled=false", "train.progress=false"])
-    train(cfg, run)
+    run = short_run
     r = load_run(run)
     task = SaccadeTask(replace(r.env_config, horizon_s=0.8))
     try:
