@@ -515,6 +515,8 @@ FITTED_LEARNER = {
     "train.reward_eps": (0.002, "offset of the critic's log target, cost units of eq. 7"),
     "agent.batch_size": (256, "minibatch (the default's 128 learns small saccades worse)"),
     "agent.actor_delay": (1, "the actor steps on every update (docs/fit.md)"),
+    "agent.critic_heads": ("costs", "each critic predicts the weighted costs, Q from their sum "
+                                    "(docs/fit.md: 3 seeds on each plant)"),
 }
 
 
