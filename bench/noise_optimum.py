@@ -319,8 +319,10 @@ def best(args) -> None:
                                     res.costs["energy"])
             return res, sc["human_likeness"]
 
+        each = []
         for d, a in zip(args.dirs, cands, strict=True):
             res, hl = score(a)
+            each.append(hl)
             print(f"{d}: S {hl['score']:.2f}, mean reward {res.reward.mean():.4f}")
         act = fit.warm_start(task, figs, np.stack(cands))
         res, hl = score(act)
@@ -329,6 +331,19 @@ def best(args) -> None:
     outside = ", ".join(f"{k} {v:.2f}" for k, v in hl["terms"].items() if v > 0)
     print(f"per-saccade best of {len(cands)}: S {hl['score']:.2f}, mean reward "
           f"{res.reward.mean():.4f}; outside the band: {outside or 'none'}")
+    # each search against the best, term by term, by the test a policy is held to
+    # (agents.fit.terms_agree): how far one more search of the same reward moves each term
+    from agents.fit import TERM_TOLERANCE, terms_agree
+
+    def num(v):
+        return "n/a" if v is None else f"{v:.3g}"
+
+    for d, h in zip(args.dirs, each, strict=True):
+        agree = terms_agree(h, hl)
+        differ = ", ".join(f"{t} {num(h['values'][t])} (best {num(hl['values'][t])})"
+                           for t, ok in agree.items() if not ok)
+        print(f"{d} against the best: {sum(agree.values())} of {len(agree)} terms within "
+              f"{TERM_TOLERANCE:.0%}; differ: {differ or 'none'}")
     if args.out:
         from agents.fit import write_actions
 

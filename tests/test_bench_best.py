@@ -46,6 +46,16 @@ def test_best_takes_each_saccades_best_settled_search(tmp_path, capsys):
         np.testing.assert_array_equal(z["actions"], want)
     out = capsys.readouterr().out
     assert "per-saccade best of 2: S" in out
+    # each search is held to the best term by term, as a policy is (agents.fit.terms_agree)
+    lines = [ln for ln in out.splitlines() if "against the best:" in ln]
+    assert [ln.split(" against")[0] for ln in lines] == [str(tmp_path / "0"), str(tmp_path / "1")]
+    assert all("terms within 20%" in ln for ln in lines)
+    # a search against a best made of it alone agrees on every term
+    assert noise_optimum.main(["best", "--preset", "human", "--nthread", "1",
+                               str(tmp_path / "0")]) == 0
+    (line,) = [ln for ln in capsys.readouterr().out.splitlines() if "against the best:" in ln]
+    n, of = line.split("best: ")[1].split(" terms")[0].split(" of ")
+    assert n == of and line.endswith("differ: none")
 
 
 def test_best_names_a_missing_folder(tmp_path):
