@@ -58,16 +58,25 @@ def _evaluate(run, n_chained, n_mild, seed, record, recorder) -> dict:
     record = bool(rec.get("enabled", False) if record is None else record)
     preset = reward_preset(run.env_config.weights)
     notes = [f"Run: `{run_dir}`, checkpoint after {run.episodes} training episodes."]
+    name = preset
     if preset is None:
-        notes.append("The reward weights match no preset of conf/reward; the paper column is "
-                     "the full-reward row.")
+        name = reward_preset(run.env_config.weights, table1_only=False)
+        if name is None:
+            notes.append("The reward weights match no preset of conf/reward; the paper column "
+                         "is the full-reward row.")
+            name = "no preset of conf/reward"
+        else:
+            notes.append(f"The reward weights are the preset `{name}` "
+                         f"(conf/reward/{name}.yaml), not a row of the paper's Table I; the "
+                         "paper column is the full-reward row.")
     task = SaccadeTask(run.env_config)
     try:
         return evaluate.evaluate_policy(
             run.policy(), task, run_dir,
             n_chained=n_chained, n_mild=n_mild, seed=seed,
             snapshots=run.snapshots() or None,
-            weights_label=preset or "full", title=f"eyesim evaluation of {run_dir.name}",
+            weights_label=preset or "full", reward_name=name,
+            title=f"eyesim evaluation of {run_dir.name}",
             notes=notes, record=record,
             record_max_saccades=int(rec.get("max_saccades", 200)),
             record_every=int(rec.get("every", 2)),

@@ -30,17 +30,20 @@ Policy = Callable[[np.ndarray], np.ndarray]
 REWARD_CONF_DIR = CONF_DIR / "reward"
 
 
-def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR) -> str | None:
+def reward_preset(weights: RewardWeights, conf_dir: Path = REWARD_CONF_DIR,
+                  table1_only: bool = True) -> str | None:
     """Name of the paper's Table I preset (``conf/reward/<name>.yaml``) with these weights
-    (and the same duration metric)."""
+    (and the same duration metric); with ``table1_only=False``, of any reward preset (a fitted
+    one such as ``human`` keeps its weights under ``reward:``, as a global package)."""
     words = ("duration", "extra", "noise_method")  # compared as they are, the rest as numbers
     fields = [f for f in RewardWeights.__dataclass_fields__ if f not in words]
     target = np.array([getattr(weights, f) for f in fields])
     for path in sorted(Path(conf_dir).glob("*.yaml")):
-        if path.stem not in PAPER_TABLE1:
+        if table1_only and path.stem not in PAPER_TABLE1:
             continue
         try:
-            preset = RewardWeights(**OmegaConf.to_container(OmegaConf.load(path)))
+            doc = OmegaConf.to_container(OmegaConf.load(path))
+            preset = RewardWeights(**(doc["reward"] if "reward" in doc else doc))
         except (TypeError, ValueError):
             continue
         same = all(getattr(preset, f) == getattr(weights, f) for f in words)

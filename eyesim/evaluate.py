@@ -203,6 +203,7 @@ def evaluate_policy(
     seed: int = testsets.EVAL_SEED,
     snapshots: Sequence[tuple[str, Policy]] | None = None,
     weights_label: str = "full",
+    reward_name: str | None = None,
     title: str = "eyesim evaluation",
     notes: Sequence[str] = (),
     record: bool = False,
@@ -228,7 +229,9 @@ def evaluate_policy(
     open :class:`eyesim.recording.Recorder`, at episode ``recorder_episode``, e.g. a training
     run's recording and live viewer). ``snapshots``: (label, policy) pairs of training
     stages for Figs. 7 and 10 (default: only ``policy``, labelled "final"). ``weights_label``:
-    the row of the paper's Table I to compare with. ``accuracy_limit_deg``: the accuracy
+    the row of the paper's Table I to compare with; ``reward_name``: what report.md calls the
+    reward (default: ``weights_label``; e.g. ``human``, compared with the ``full`` row).
+    ``accuracy_limit_deg``: the accuracy
     criterion (default: that row's accuracy error). ``threshold_deg_s``: velocity threshold of
     duration and skewness. ``figures=False`` skips the PNGs (``dpi`` sets their resolution);
     ``listing_stride`` thins the samples drawn in Fig. 12. Returns the content of
@@ -312,6 +315,7 @@ def evaluate_policy(
         model_file=task.config.model_file,
         mild=mild,
         weights_label=weights_label,
+        reward_name=reward_name or weights_label,
         paper=PAPER_TABLE1[weights_label],
         human_band={k: list(v) for k, v in HUMAN_BAND.items()},
         criteria=limits,

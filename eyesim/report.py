@@ -229,10 +229,13 @@ def section_lines(section: Section, out: dict) -> list[str]:
 def render(out: dict, title: str, notes: Sequence[str] = ()) -> str:
     """The text of report.md from ``out``, the content of ``table1.json``."""
     label = out["weights_label"]
+    name = out.get("reward_name") or label  # table1.json files older than reward_name
     lines = [f"# {title}", ""]
     lines += [f"- {n}" for n in notes]
     lines += [
-        f"- Reward weights: **{label}** (paper column: Table I row `{label}`).",
+        f"- Reward weights: **{name}** (paper column: Table I row `{label}`)." if name == label
+        else f"- Reward weights: **{name}**, not a row of the paper's Table I (paper column: "
+             f"Table I row `{label}`).",
         "- Verdicts: **inside** = the measured figure lies in the band or meets the criterion, "
         "**outside** = it does not, **n/a** = it could not be measured, **not judged** = "
         "there is no band to hold it against.",

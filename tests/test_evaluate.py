@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from matplotlib import image as mpimg
+from omegaconf import OmegaConf
 from scipy import integrate
 
 from agents import evaluate as evaluate_cli
 from agents.runs import reward_preset
 from eyesim import evaluate, pulse
+from eyesim import report as report_md
 from eyesim.env import SaccadeTask
 from eyesim.reward import RewardWeights
 from eyesim.rollout import BatchRollout
@@ -89,6 +91,11 @@ def test_evaluate_run_writes_every_file(tiny_run):
     row = _accuracy_row(report)
     assert row.split("|")[-2].strip() in ("inside", "outside", "n/a")
     assert "Euler-Rodrigues" in report and "milder set" in report
+    assert "- Reward weights: **full** (paper column: Table I row `full`)." in report
+    # a reward that is not a row of Table I is named as what it is, beside the full row
+    text = report_md.render({**table, "reward_name": "human"}, "t")
+    assert "- Reward weights: **human**, not a row of the paper's Table I (paper column: " \
+           "Table I row `full`)." in text and "**full**" not in text
 
 
 def test_cli_names_a_missing_run_dir(tmp_path, capsys):
@@ -199,3 +206,14 @@ def test_reward_preset_names_the_table_row():
     assert reward_preset(RewardWeights(lambda_o=0.0)) == "no_overshoot"
     assert reward_preset(RewardWeights(lambda_e=0.0)) == "no_energy"
     assert reward_preset(RewardWeights(lambda_a=7.0)) is None
+
+
+def test_reward_preset_finds_a_fitted_preset_outside_table1():
+    """conf/reward/human.yaml keeps its weights under ``reward:`` (a global package): not a row
+    of Table I, but a preset, and report.md names it."""
+    doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "reward" / "human.yaml"))
+    human = RewardWeights(**doc["reward"])
+    assert reward_preset(human) is None
+    assert reward_preset(human, table1_only=False) == "human"
+    assert reward_preset(RewardWeights(), table1_only=False) == "full"
+    assert reward_preset(RewardWeights(lambda_a=7.0), table1_only=False) is None
