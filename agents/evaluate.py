@@ -60,15 +60,11 @@ def _evaluate(run, n_chained, n_mild, seed, record, recorder) -> dict:
     notes = [f"Run: `{run_dir}`, checkpoint after {run.episodes} training episodes."]
     name = preset
     if preset is None:
-        name = reward_preset(run.env_config.weights, table1_only=False)
+        name = reward_preset(run.env_config.weights, table1_only=False)  # e.g. human
         if name is None:
             notes.append("The reward weights match no preset of conf/reward; the paper column "
                          "is the full-reward row.")
-            name = "no preset of conf/reward"
-        else:
-            notes.append(f"The reward weights are the preset `{name}` "
-                         f"(conf/reward/{name}.yaml), not a row of the paper's Table I; the "
-                         "paper column is the full-reward row.")
+            name = "custom"
     task = SaccadeTask(run.env_config)
     try:
         return evaluate.evaluate_policy(
