@@ -6,6 +6,8 @@
 # S of the optimum 3.41 (search budget 3.66); terms outside their bands: d0_ms, d_ms_per_deg, skewness_small, skewness_large, transient_torsion_deg.
 # S of the paper's weights' optimum on eye3v, confirmed the same way: 4.36. Held out (Hopf et
 # al. 2018): 3 of 6 peak velocities within 2 SD (the paper's weights: 0 of 6).
+# NOT FIRM: the per-saccade best of 3 searches scores this reward's optimum S 9.01 and the
+# paper's weights' 6.04 on eye3v (docs/fit.md, "A firmer optimum withdraws the eye3v result").
 # Reproduce: make fit ARGS="plant=eye3v hydra.sweeper.study_name=eyesim-fit-eye3v
 #   hydra.sweeper.n_trials=24 fit.budget=300 fit.warm_dir=multirun/fit/eyesim-fit"
 #   then python -m agents.fit confirm=multirun/fit/eyesim-fit-eye3v preset=conf/reward/human_eye3v.yaml
