@@ -50,6 +50,11 @@ from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.trajectory import Trajectory
 
 
+def _num(x, fmt: str = ".3g") -> str:
+    """A score value for a table or a line: ``n/a`` where the term could not be measured."""
+    return "n/a" if x is None else format(x, fmt)
+
+
 def _task(horizon_s: float, nthread: int | None, weight: float | None = None,
           **noise_keys) -> SaccadeTask:
     extra = {} if weight is None else {noise.NAME: weight}
@@ -244,9 +249,6 @@ def fitted(args) -> None:
           f"{s0['reward_mean']:.4f} ({time.perf_counter() - t0:.0f} s); each row below refined "
           f"from it, budget {args.refine}; noise_method={args.method}, "
           f"{noise.MotorNoise(method=args.method)}", flush=True)
-    def num(x, fmt):
-        return "n/a" if x is None else format(x, fmt)
-
     print("| endpoint_variance weight | S | terms outside the band | Vmax (deg/s) | C (deg) | "
           "d (ms/deg) | skewness small | cross-coupling RMS to cos / to 1 | Listing SD (deg) | "
           "transient torsion p95 (deg) | held out within 2 SD (z: h5, h15, h30, v5, v10, v20) "
@@ -264,11 +266,11 @@ def fitted(args) -> None:
         z = ", ".join(f"{h['z']:+.1f}" for h in held)
         sd = sc["endpoint_sd"]
         print(f"| {wgt:g} | {hl['score']:.2f} | {len(outside)}: {', '.join(outside)} | "
-              f"{num(v['vmax_deg_s'], '.0f')} | {num(v['c_deg'], '.1f')} | "
-              f"{num(v['d_ms_per_deg'], '.2f')} | {num(v['skewness_small'], '.2f')} | "
+              f"{_num(v['vmax_deg_s'], '.0f')} | {_num(v['c_deg'], '.1f')} | "
+              f"{_num(v['d_ms_per_deg'], '.2f')} | {_num(v['skewness_small'], '.2f')} | "
               f"{cc['rms_to_cos']:.3f} / {cc['rms_to_one']:.3f} | "
-              f"{num(v['listing_thickness_deg'], '.2f')} | "
-              f"{num(v['transient_torsion_deg'], '.1f')} | "
+              f"{_num(v['listing_thickness_deg'], '.2f')} | "
+              f"{_num(v['transient_torsion_deg'], '.1f')} | "
               f"{sum(h['within_2sd'] for h in held)} of {len(held)} ({z}) | "
               f"{np.median(sd):.2f}, {sd.max():.2f} | {sc['reward_mean']:.4f} |", flush=True)
         print(f"  (weight {wgt:g}: {time.perf_counter() - t1:.0f} s)", file=sys.stderr,
@@ -335,12 +337,9 @@ def best(args) -> None:
     # (agents.fit.terms_agree): how far one more search of the same reward moves each term
     from agents.fit import TERM_TOLERANCE, terms_agree
 
-    def num(v):
-        return "n/a" if v is None else f"{v:.3g}"
-
     for d, h in zip(args.dirs, each, strict=True):
         agree = terms_agree(h, hl)
-        differ = ", ".join(f"{t} {num(h['values'][t])} (best {num(hl['values'][t])})"
+        differ = ", ".join(f"{t} {_num(h['values'][t])} (best {_num(hl['values'][t])})"
                            for t, ok in agree.items() if not ok)
         print(f"{d} against the best: {sum(agree.values())} of {len(agree)} terms within "
               f"{TERM_TOLERANCE:.0%}; differ: {differ or 'none'}")

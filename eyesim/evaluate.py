@@ -231,11 +231,10 @@ def evaluate_policy(
     stages for Figs. 7 and 10 (default: only ``policy``, labelled "final"). ``weights_label``:
     the row of the paper's Table I to compare with; ``reward_name``: what report.md calls the
     reward (default: ``weights_label``; e.g. ``human``, compared with the ``full`` row).
-    ``accuracy_limit_deg``: the accuracy
-    criterion (default: that row's accuracy error). ``threshold_deg_s``: velocity threshold of
-    duration and skewness. ``figures=False`` skips the PNGs (``dpi`` sets their resolution);
-    ``listing_stride`` thins the samples drawn in Fig. 12. Returns the content of
-    ``table1.json`` (NaN as None).
+    ``accuracy_limit_deg``: the accuracy criterion (default: that row's accuracy error).
+    ``threshold_deg_s``: velocity threshold of duration and skewness. ``figures=False`` skips
+    the PNGs (``dpi`` sets their resolution); ``listing_stride`` thins the samples drawn in
+    Fig. 12. Returns the content of ``table1.json`` (NaN as None).
     """
     if weights_label not in PAPER_TABLE1:
         raise ValueError(f"weights_label must be one of {sorted(PAPER_TABLE1)}, "
