@@ -354,6 +354,7 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
     hl = result["human_likeness"]
     result["trial"] = {"score": hl["score"], "terms": hl["terms"], "values": hl["values"],
                        "reward_mean": result["reward_mean"], "n_unsettled": result["n_unsettled"],
+                       "n_budget_limited": result["n_budget_limited"],
                        "budget": budget, "straightness_max": result["straightness_max"]}
     out_dir.mkdir(parents=True, exist_ok=True)
     write_optima(out_dir, saccades.names, optima)
@@ -399,6 +400,14 @@ def report(doc: dict) -> str:
             if ss:
                 lines.append(f"* {k}: " + " / ".join(f"{x:.2f}" for x in ss)
                              + f" (mean {np.mean(ss):.2f} +- {np.std(ss, ddof=1):.2f} SD)")
+    limited = {k: r["full"].get("n_budget_limited") for k, r in rows.items()}
+    if any(limited.values()):
+        lines += ["", "**Saccades whose full-budget optimum was still improving when the budget "
+                  "stopped its search** (the optimum there may be better, and its terms move): "
+                  + "; ".join(f"{k} {v} of {len(r['amplitude_deg'])}" for (k, v), r
+                              in zip(limited.items(), rows.values(), strict=True)
+                              if v is not None)
+                  + f". Raise `budget=` (now {doc['budget']})."]
     lines += ["", "## Weights", "", "| | " + " | ".join(rows) + " |",
               "|---|" + "---|" * len(rows)]
     for key in ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o", "beta", "duration"):

@@ -196,8 +196,8 @@ def base_config(reward: str | None, overrides=()) -> SaccadeConfig:
 def search(stick: optimal.SaccadeSet, budget: int, i: int,
            horizon_s: float = SaccadeConfig.horizon_s,
            base: SaccadeConfig | None = None) -> tuple[np.ndarray, dict]:
-    """CMA-ES search ``i`` of every yardstick saccade: rewards (N,) and parameters B, D, k
-    (N, M). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
+    """CMA-ES search ``i`` of every yardstick saccade: rewards (N,), parameters B, D, k
+    (N, M) and whether the budget stopped it still improving (N,). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
     uniform random actions (seed i) with log-uniform k (another path to the optimum).
     ``base``: the task's other settings (reward weights, pulse; default the paper's)."""
     task = SaccadeTask(replace(base or SaccadeConfig(), k_scale="linear" if i == 0 else "log",
@@ -209,15 +209,17 @@ def search(stick: optimal.SaccadeSet, budget: int, i: int,
                                    x0=x0, seeds=[[i, j] for j in range(len(stick))])
     params = task.action_to_params(np.array([o.action for o in optima]))[0]
     task.rollout.close()
-    return np.array([o.reward for o in optima]), params
+    return (np.array([o.reward for o in optima]), params,
+            np.array([o.budget_limited for o in optima]))
 
 
 def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget: int,
                  searches: int, reward: str | None = None, task_over=()):
     """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
-    number of saccades no search settled)."""
-    rewards, params = [], []
+    number of saccades no search settled, the number whose best was stopped by the budget
+    still improving: None when a cache from before that was recorded is read)."""
+    rewards, params, limited = [], [], []
     h = task.config.horizon_s
     tag = ("" if h == SaccadeConfig.horizon_s else f"_h{h:g}") + (f"_{reward}" if reward else "")
     tag += "".join("_" + "".join(c if c.isalnum() or c in ".-" else "-" for c in o)
@@ -227,11 +229,13 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
         if cache.is_file():
             with np.load(cache) as z:
                 r, p = z["reward"], {key: z[key] for key in ("B", "D", "k")}
+                lim = z["budget_limited"] if "budget_limited" in z else None
         else:
-            r, p = search(stick, budget, i, h, task.config)
-            np.savez(cache, reward=r, **p)
+            r, p, lim = search(stick, budget, i, h, task.config)
+            np.savez(cache, reward=r, budget_limited=lim, **p)
         rewards.append(r)
         params.append(p)
+        limited.append(lim)
     ok = np.stack([task.command_settled(stick.u0_deg, p["B"], p["D"], p["k"])
                    for p in params])  # (searches, N)
     r_all = np.stack(rewards)
@@ -239,7 +243,9 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
     best = np.argmax(np.where(ok | none, r_all, -np.inf), axis=0)
     rows = np.arange(len(stick))
     p_opt = {key: np.stack([p[key] for p in params])[best, rows] for key in ("B", "D", "k")}
-    return r_all[best, rows], p_opt, rewards, ok, int(none.sum())
+    n_limited = (None if any(x is None for x in limited)
+                 else int(np.stack(limited)[best, rows].sum()))
+    return r_all[best, rows], p_opt, rewards, ok, int(none.sum()), n_limited
 
 
 def reached(row: dict, main_sequence: bool = True) -> bool:
@@ -363,7 +369,7 @@ def main() -> None:
     task = SaccadeTask(replace(base_config(args.reward, task_over), horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
-    r_opt, opt_params, r_each, ok, n_unsettled = best_optimum(
+    r_opt, opt_params, r_each, ok, n_unsettled, n_limited = best_optimum(
         task, stick, out, args.budget, args.searches, args.reward, task_over)
     if args.reward:
         args.overrides = [f"reward={args.reward}", *args.overrides]
@@ -371,8 +377,9 @@ def main() -> None:
                      for r, k in zip(r_each, ok, strict=True))
     print(f"optimum of {len(stick)} yardstick saccades: mean reward {r_opt.mean():.4f}, the "
           f"best settled saccade of {args.searches} searches (each alone: {each}"
-          f"; {n_unsettled} saccades with no settled search keep their best) "
-          f"({time.perf_counter() - t0:.0f} s)")
+          f"; {n_unsettled} saccades with no settled search keep their best; "
+          f"{'?' if n_limited is None else n_limited} whose best was stopped by the budget "
+          f"still improving: raise --budget if many) ({time.perf_counter() - t0:.0f} s)")
     rows = []
     if args.keep and csv_path.is_file():
         with open(csv_path) as fh:

@@ -272,14 +272,16 @@ def saccades_score(task: SaccadeTask, saccades: SaccadeSet, traj: Trajectory,
 
 
 def optimum_score(task: SaccadeTask, saccades: SaccadeSet, optima: list[Optimum]) -> dict:
-    """:func:`saccades_score` of the optimal saccades, plus their mean reward and how many
-    searches found no settled command."""
+    """:func:`saccades_score` of the optimal saccades, plus their mean reward, how many
+    searches found no settled command and how many were stopped by the budget while still
+    improving (:attr:`eyesim.optimal.Optimum.budget_limited`)."""
     traj = Trajectory.concatenate([o.result.trajectory for o in optima])
     met = {k: np.array([o.metrics[k] for o in optima]) for k in optima[0].metrics}
     energy = np.array([o.costs["energy"] for o in optima])
     out = saccades_score(task, saccades, traj, met, energy)
     out["reward_mean"] = float(np.mean([o.reward for o in optima]))
     out["n_unsettled"] = int(sum(not o.settled for o in optima))
+    out["n_budget_limited"] = int(sum(o.budget_limited for o in optima))
     out["n_evaluations"] = int(sum(o.n_evaluations for o in optima))
     out["peak_velocity_deg_s"] = met["peak_velocity_deg_s"].tolist()
     out["amplitude_deg"] = met["amplitude_deg"].tolist()

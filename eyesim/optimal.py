@@ -115,6 +115,14 @@ class Optimum:
     eval_time_s: float  # time spent in the batched rollouts (task.step)
     wall_s: float  # total time
     settled: bool = True  # its command reached D by the end of the horizon (CMAConfig)
+    best_run: int = 0  # the run (index into ``runs``) that found ``action``
+
+    @property
+    def budget_limited(self) -> bool:
+        """The run that found the best was stopped by the budget, not by CMA-ES's own criteria
+        (``tolfun``, ``tolx``, ...): it was still improving, so this is not yet the optimum
+        (raise ``CMAConfig.budget``)."""
+        return "budget" in self.runs[self.best_run]["stop"]
 
 
 def _tile(x, n: int) -> np.ndarray:
@@ -215,6 +223,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
     used = 0
     best_reward, best_action, best_res = -math.inf, None, None
     best_settled = False
+    best_run = 0
     first_gen_best = None
     hist = {k: [] for k in ("run", "evaluations", "best", "generation_best",
                             "generation_median", "sigma")}
@@ -228,8 +237,13 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
             mean0 = x_start if run == 0 else rng.uniform(-1.0, 1.0, task.act_dim)
         if cfg.budget - used < popsize:
             break
+        # each run samples from its own generator, not cma's default (numpy's global one,
+        # which it reseeds and which every search of a batch would share): so a saccade's
+        # search is the same whatever else optimise_many runs beside it
+        draw = np.random.default_rng(rng.integers(1, 2**31 - 1))
         es = cma.CMAEvolutionStrategy(mean0, cfg.sigma0, {
-            "bounds": [-1.0, 1.0], "popsize": popsize, "seed": int(rng.integers(1, 2**31 - 1)),
+            "bounds": [-1.0, 1.0], "popsize": popsize, "seed": np.nan,
+            "randn": lambda *shape, draw=draw: draw.standard_normal(shape),
             "tolfun": cfg.tolfun, "tolx": cfg.tolx, "verbose": -9,
         })
         if run == 0 and x0 is not None:
@@ -260,6 +274,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
             if (ok[i], r[i]) > (best_settled, best_reward):
                 best_reward, best_action, best_res = float(r[i]), X[i].copy(), _select(res, i)
                 best_settled = bool(ok[i])
+                best_run = len(runs)
             run_best = max(run_best, float(r[i]))
             for key, val in (("run", run), ("evaluations", used), ("best", best_reward),
                              ("generation_best", float(r[i])),
@@ -281,6 +296,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
         eval_time_s=eval_time,
         wall_s=time.perf_counter() - t_wall,
         settled=best_settled,
+        best_run=best_run,
     )
 
 
@@ -440,6 +456,9 @@ class Comparison:
             "not_converged": [self.saccades.names[i] for i in np.flatnonzero(self.not_converged)],
             "n_evaluations": int(sum(o.n_evaluations for o in self.optima)),
             "n_unsettled": int(sum(not o.settled for o in self.optima)),
+            "n_budget_limited": int(sum(o.budget_limited for o in self.optima)),
+            "budget_limited": [self.saccades.names[i] for i, o in enumerate(self.optima)
+                               if o.budget_limited],
             "gap_by_amplitude": amplitude_bins(self.saccades.amplitude_deg, self.gap,
                                                self.optimum_reward),
         }
@@ -471,6 +490,7 @@ class Comparison:
                 "gap_untrained": float(self.gap_untrained[i]),
                 "gap_fraction": float(self.gap_fraction[i]),
                 "not_converged": bool(self.not_converged[i]),
+                "budget_limited": o.budget_limited,
                 "costs": {who: {k: float(v[i]) for k, v in c.items()}
                           for who, c in costs.items()},
                 "metrics_policy": {k: float(v[i]) for k, v in self.policy.metrics.items()},
@@ -720,6 +740,14 @@ def report_section(doc: dict) -> str:
             f"Those gaps are kept as they are in every mean below; raise the budget.**",
             "",
         ]
+    if s.get("n_budget_limited"):
+        lines += [
+            f"**Warning: on {s['n_budget_limited']} of {s['n']} saccade(s) the search that found "
+            f"the optimum was stopped by the budget while still improving (not by CMA-ES's "
+            f"own tolerances), so the optimum there may be better than shown and the gap "
+            f"larger: raise `cma.budget`.**",
+            "",
+        ]
     if st.get("cma", {}).get("settled_only", False):
         lines += [
             "Only saccades whose command has reached D by the end of the horizon count as the "
@@ -754,7 +782,9 @@ def report_section(doc: dict) -> str:
         g = r["goal_deg"]
         cells = " | ".join(f"{_f(r['costs']['policy'][k], '.3g')} / "
                            f"{_f(r['costs']['optimum'][k], '.3g')}" for k in COST_NAMES)
-        flag = "optimiser not converged" if r["not_converged"] else ""
+        flag = ", ".join(f for f, on in (("optimiser not converged", r["not_converged"]),
+                                         ("stopped at the budget", r.get("budget_limited")))
+                         if on)
         lines.append(f"| {r['name']} | ({g[0]:.1f}, {g[1]:.1f}) | {_f(r['reward_policy'])} | "
                      f"{_f(r['reward_optimum'])} | {_f(r['gap'])} | "
                      f"{_f(r['gap_fraction'], '.3f')} | {cells} | {flag} |")

@@ -213,6 +213,9 @@ def test_killed_fit_resumes_without_losing_finished_trials(tmp_path):
     for row in doc["rows"].values():
         assert len(row["searches"]) == 2 and all(np.isfinite(x["score"]) for x in row["searches"])
     assert "S of each search alone" in (sweep / "fit.md").read_text()
+    # 12 evaluations a saccade cannot converge: every row says how many the budget stopped
+    assert all(row["full"]["n_budget_limited"] > 0 for row in doc["rows"].values())
+    assert "still improving when the budget stopped" in (sweep / "fit.md").read_text()
     # the search's best two trials confirmed, the winner by its confirmed S; rows already
     # confirmed at this budget and these searches are read back (a killed confirm resumes)
     ranked = sorted(done, key=lambda d: d["score"])[:2]

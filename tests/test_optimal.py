@@ -143,6 +143,30 @@ def test_ipop_restarts_grow_the_population_within_the_budget(task):
     assert opt.reward == max(np.max(r) for _, r in spy.calls)
 
 
+def test_a_search_stopped_by_its_budget_is_flagged_and_one_stopped_by_its_tolerance_is_not(task):
+    # 2 generations of 6 cannot converge on a 5 deg oblique: the budget stops the only run
+    spy = SpyTask(task)
+    short = optimal.optimise(spy, *PRIMARY, (5.0, 5.0),
+                             optimal.CMAConfig(budget=12, popsize=6, restarts=0, seed=1))
+    assert [list(r["stop"]) for r in short.runs] == [["budget"]] and short.budget_limited
+    # tolfun so loose that the first run stops by it after one generation; the restart's
+    # population of 12 does not fit what is left, so the best is the tolerance-stopped run's
+    loose = optimal.optimise(spy, *PRIMARY, (5.0, 5.0),
+                             optimal.CMAConfig(budget=12, popsize=6, restarts=1, tolfun=1e3,
+                                               seed=1, settled_only=False))
+    assert loose.best_run == 0 and "budget" not in loose.runs[0]["stop"]
+    assert not loose.budget_limited
+    saccades = optimal.primary_set([(5.0, 5.0)], "o5")
+    comp = optimal.Comparison(saccades, short.result, short.result, [short])
+    s = comp.summary()
+    assert s["n_budget_limited"] == 1 and s["budget_limited"] == saccades.names
+    doc = {"settings": {**asdict(optimal.OptimalConfig()), "chain_seed": 2024,
+                        "horizon_s": 0.8, "n_chained": 0},
+           "summary": s, "saccades": comp.records()}
+    text = optimal.report_section(doc)
+    assert "stopped by the budget while still improving" in text
+    assert "stopped at the budget" in text  # the saccade's own row
+
 def test_start_is_injected_so_optimum_never_below_it(task):
     goal = (0.0, 15.0)
     x0 = hand_tuned_action(task)[0]
@@ -153,14 +177,16 @@ def test_start_is_injected_so_optimum_never_below_it(task):
 
 
 class RuleTask(SpyTask):
-    """A SpyTask whose "settled" rule is a test's own: settled iff action[0] < 0."""
+    """A SpyTask whose "settled" rule is a test's own: settled iff sign * action[0] > 0."""
+
+    sign = -1.0
 
     def step(self, action, *start):
         self.last_action = np.array(action)
         return super().step(action, *start)
 
     def command_settled(self, u0_deg, B, D, k):
-        return self.last_action[:, 0] < 0
+        return self.sign * self.last_action[:, 0] > 0
 
 
 def test_settled_only_ranks_unsettled_saccades_below_every_settled_one(task):
@@ -169,11 +195,12 @@ def test_settled_only_ranks_unsettled_saccades_below_every_settled_one(task):
     free = optimal.optimise(SpyTask(task), *PRIMARY, goal,
                             optimal.CMAConfig(budget=240, popsize=12, seed=2,
                                               settled_only=False))
-    assert free.action[0] > 0  # the unconstrained optimum lies where the rule forbids
     spy = RuleTask(task)
+    spy.sign = -np.sign(free.action[0])  # the rule forbids the side the free optimum lies on
+    assert spy.sign != 0
     opt = optimal.optimise(spy, *PRIMARY, goal, cfg)
-    assert opt.settled and opt.action[0] < 0
-    allowed = [r[x[:, 0] < 0] for x, r in spy.calls]
+    assert opt.settled and spy.sign * opt.action[0] > 0
+    allowed = [r[spy.sign * x[:, 0] > 0] for x, r in spy.calls]
     assert opt.reward == max(np.max(r) for r in allowed if len(r))
 
 
@@ -338,3 +365,21 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert optimal_cli.main(["run_dir=" + str(tmp_path)]) == 2  # no checkpoint
     assert "checkpoint" in capsys.readouterr().err
     assert optimal_cli.main([]) == 2
+
+
+def test_a_saccade_s_search_does_not_depend_on_the_others_in_its_batch(task):
+    """optimise_many runs every search in one batched rollout per generation; each search
+    draws its samples from its own generator, so a saccade's optimum is the one optimise
+    gives alone, whatever else is in the batch (cma's default sampler is numpy's global one,
+    shared by all searches of a batch and reseeded by each)."""
+    cfg = optimal.CMAConfig(budget=48, popsize=6, restarts=0, seed=3)
+    goals = [(5.0, 5.0), (-10.0, 0.0), (0.0, 12.0)]
+    starts = [(*PRIMARY, g) for g in goals]
+    seeds = [[3, i] for i in range(len(goals))]
+    many = optimal.optimise_many(task, starts, cfg, seeds=seeds)
+    alone = optimal.optimise(task, *starts[1], config=cfg, seed=seeds[1])
+    np.testing.assert_array_equal(many[1].action, alone.action)  # same process, same rollout
+    assert many[1].reward == alone.reward
+    state = np.random.get_state()[1].copy()
+    optimal.optimise(task, *starts[0], config=cfg, seed=seeds[0])
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # the global RNG untouched
