@@ -195,11 +195,12 @@ def base_config(reward: str | None, overrides=()) -> SaccadeConfig:
 
 def search(stick: optimal.SaccadeSet, budget: int, i: int,
            horizon_s: float = SaccadeConfig.horizon_s,
-           base: SaccadeConfig | None = None) -> tuple[np.ndarray, dict]:
+           base: SaccadeConfig | None = None) -> tuple[np.ndarray, dict, np.ndarray]:
     """CMA-ES search ``i`` of every yardstick saccade: rewards (N,), parameters B, D, k
-    (N, M) and whether the budget stopped it still improving (N,). Search 0 starts at the box centre with eq. 6's linear k; search i > 0 from
-    uniform random actions (seed i) with log-uniform k (another path to the optimum).
-    ``base``: the task's other settings (reward weights, pulse; default the paper's)."""
+    (N, M) and whether the budget stopped it still improving (N,). Search 0 starts at the
+    box centre with eq. 6's linear k; search i > 0 from uniform random actions (seed i) with
+    log-uniform k (another path to the optimum). ``base``: the task's other settings (reward
+    weights, pulse; default the paper's)."""
     task = SaccadeTask(replace(base or SaccadeConfig(), k_scale="linear" if i == 0 else "log",
                                horizon_s=horizon_s))
     starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
