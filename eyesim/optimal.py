@@ -169,8 +169,10 @@ def optimise(
     ints; default ``config.seed``) fixes everything: the same seed gives the same optimum.
 
     ``history`` holds one entry per generation: ``run``, ``evaluations`` (cumulative),
-    ``best`` (best reward so far, all runs), ``generation_best``, ``generation_median`` and
-    ``sigma`` (step size after the update).
+    ``best`` (best reward so far, all runs), ``best_action`` (its action), ``generation_best``,
+    ``generation_median`` and ``sigma`` (step size after the update). A smaller budget
+    stops the same search earlier, so ``best_action`` at ``evaluations`` <= b is what budget b
+    would have found (``bench.optimum_budget``).
     """
     return optimise_many(task, [(quat0, omega0, u0_deg, goal_deg)], config,
                          x0=[x0], seeds=[seed])[0]
@@ -225,7 +227,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
     best_settled = False
     best_run = 0
     first_gen_best = None
-    hist = {k: [] for k in ("run", "evaluations", "best", "generation_best",
+    hist = {k: [] for k in ("run", "evaluations", "best", "best_action", "generation_best",
                             "generation_median", "sigma")}
     runs = []
     for run in range(cfg.restarts + 1):
@@ -277,6 +279,7 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
                 best_run = len(runs)
             run_best = max(run_best, float(r[i]))
             for key, val in (("run", run), ("evaluations", used), ("best", best_reward),
+                             ("best_action", best_action),
                              ("generation_best", float(r[i])),
                              ("generation_median", float(np.median(r))), ("sigma", es.sigma)):
                 hist[key].append(val)

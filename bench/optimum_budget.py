@@ -1,0 +1,157 @@
+"""How many CMA-ES evaluations a saccade's optimum needs: the fit's figure set, several seeds.
+
+Every score of an optimum (``make fit``'s trials and confirmation, ``make optimal``'s gap,
+``bench.learning``'s yardstick) is only as good as the search behind it. This benchmark runs
+the fit's search (``eyesim.fit.optimum``: CMA-ES per saccade with the fit's popsize, step size
+and restarts, cold) on the 30 saccades of ``eyesim.fit.figure_set`` once per seed at
+``--budget`` evaluations a saccade. A smaller budget stops the same search earlier
+(``Optimum.history["best_action"]``), so each ``--marks`` budget is read off the same runs
+and re-simulated, not searched again. Per budget it prints:
+
+* the mean reward over the set for each seed, and the mean of each saccade's best over the
+  seeds at that budget;
+* how many saccades each seed leaves more than ``--tol`` (relative) below the best any seed
+  found at the largest budget (``behind``: what one search at that budget misses);
+* the human-likeness score S of each seed and of the per-saccade best of the seeds
+  (``agents.fit`` confirms with that best), and how many searches the budget stopped while
+  still improving (``Optimum.budget_limited``, at the largest budget only).
+
+    python -m bench.optimum_budget [--preset human] [--budget 4000] [--marks 1500,3000]
+        [--seeds 0,1,2] [--save DIR] [--nthread N] [HYDRA OVERRIDES, e.g. plant=eye3v]
+
+``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
+rewards) and reads them back instead of searching again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from eyesim import fit, optimal
+from eyesim.env import SaccadeTask
+
+
+def action_at(opt: optimal.Optimum, budget: int) -> np.ndarray:
+    """The best action the search had found within ``budget`` evaluations (what a search with
+    that budget returns: the same seed draws the same candidates up to there)."""
+    h = opt.history
+    i = int(np.searchsorted(h["evaluations"], budget, side="right")) - 1
+    if i < 0:
+        raise ValueError(f"budget {budget} is below the first generation "
+                         f"({h['evaluations'][0]} evaluations)")
+    return np.asarray(h["best_action"][i], dtype=float)
+
+
+def config(preset: str, overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    from agents.config import CONF_DIR
+    from agents.fit import check_config
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("fit", overrides=[f"reward={preset}", *overrides])
+    return check_config(cfg)
+
+
+def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: int,
+             save: Path | None) -> tuple[np.ndarray, np.ndarray, float]:
+    """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search."""
+    path = None if save is None else save / f"budget_s{seed}.npz"
+    if path is not None and path.is_file():
+        with np.load(path) as z:
+            if list(z["marks"]) == marks and int(z["budget"]) == budget and (
+                    [str(n) for n in z["names"]] == list(figs.names)):
+                return z["actions"], z["budget_limited"], float(z["seconds"])
+    t0 = time.perf_counter()
+    opts = fit.optimum(task, figs, fc.search(budget), seed=seed)
+    seconds = time.perf_counter() - t0
+    acts = np.stack([[action_at(o, m) for o in opts] for m in marks])
+    limited = np.array([o.budget_limited for o in opts])
+    if path is not None:
+        save.mkdir(parents=True, exist_ok=True)
+        np.savez(path, names=np.array(figs.names), marks=np.array(marks), budget=budget,
+                 actions=acts, budget_limited=limited, seconds=seconds)
+    return acts, limited, seconds
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
+    ap.add_argument("--budget", type=int, default=4000, help="evaluations per saccade")
+    ap.add_argument("--marks", default="1500,3000",
+                    help="smaller budgets read off the same searches (comma-separated)")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--tol", type=float, default=0.005,
+                    help="relative shortfall below the best found that counts as behind")
+    ap.add_argument("--save", type=Path, default=None)
+    ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
+    ap.add_argument("overrides", nargs="*")
+    args = ap.parse_args(argv)
+    try:
+        marks = sorted({int(m) for m in args.marks.split(",") if m} | {args.budget})
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except ValueError as exc:
+        print(f"error: --marks and --seeds are comma-separated integers ({exc})", file=sys.stderr)
+        return 2
+    if marks[-1] != args.budget or marks[0] < 1 or not seeds:
+        print("error: every mark must be in 1..--budget, and --seeds must name one seed",
+              file=sys.stderr)
+        return 2
+    env_cfg, fc = config(args.preset, args.overrides)
+    task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
+    try:
+        figs = fit.figure_set(task)
+        runs = {}
+        for s in seeds:
+            runs[s] = searched(task, figs, fc, args.budget, marks, s, args.save)
+            print(f"seed {s}: {runs[s][2]:.0f} s, {int(runs[s][1].sum())} of {len(figs)} "
+                  f"searches stopped by the budget still improving", flush=True)
+        # every mark's optima re-simulated once: rewards (seeds, marks, N) and each S
+        reward = np.empty((len(seeds), len(marks), len(figs)))
+        score = {}
+        for a, s in enumerate(seeds):
+            for b, m in enumerate(marks):
+                res = figs.step(task, runs[s][0][b])
+                reward[a, b] = res.reward
+                score[s, m] = fit.saccades_score(task, figs, res.trajectory, res.metrics,
+                                                 res.costs["energy"])["human_likeness"]
+        # the per-saccade best of the seeds at each mark (a settled command first, then the
+        # higher reward: as agents.fit's confirmation and eyesim.fit.warm_start rank)
+        pooled = []
+        for b in range(len(marks)):
+            act = fit.warm_start(task, figs, np.stack([runs[s][0][b] for s in seeds]))
+            res = figs.step(task, act)
+            hl = fit.saccades_score(task, figs, res.trajectory, res.metrics,
+                                    res.costs["energy"])["human_likeness"]
+            pooled.append((res.reward, hl["score"]))
+        best = pooled[-1][0]  # the best any seed found at the full budget
+        behind = reward < best - args.tol * np.abs(best)
+        print(f"\nreward={args.preset} {' '.join(args.overrides)}: {len(figs)} saccades, "
+              f"seeds {args.seeds}, popsize {fc.popsize}, sigma0 {fc.sigma0}, restarts "
+              f"{fc.restarts}; behind = more than {args.tol:.1%} below the best found\n")
+        print("| budget | mean reward per seed | mean of the per-saccade best | saccades behind, "
+              "per seed | S per seed | S of the per-saccade best |")
+        print("|---|---|---|---|---|---|")
+        for b, m in enumerate(marks):
+            print(f"| {m} | " + " / ".join(f"{x:.4f}" for x in reward[:, b].mean(axis=1))
+                  + f" | {pooled[b][0].mean():.4f} | "
+                  + " / ".join(str(int(x)) for x in behind[:, b].sum(axis=1)) + " | "
+                  + " / ".join(f"{score[s, m]['score']:.2f}" for s in seeds)
+                  + f" | {pooled[b][1]:.2f} |")
+        short = (best - reward[:, 0].min(axis=0)) / np.abs(best)  # worst seed, first mark
+        print(f"\nfurthest behind at {marks[0]} evaluations (worst seed, relative to the best "
+              "found): " + ", ".join(f"{figs.names[i]} {short[i]:.1%}"
+                                     for i in np.argsort(-short)[:5]))
+    finally:
+        task.rollout.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

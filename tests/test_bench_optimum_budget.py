@@ -1,0 +1,55 @@
+"""bench.optimum_budget: smaller budgets read off one search, and its table."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench import optimum_budget
+from eyesim import optimal
+from eyesim.env import SaccadeConfig, SaccadeTask
+
+PRIMARY = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3))
+
+
+def test_a_smaller_budget_is_the_same_search_stopped_earlier():
+    task = SaccadeTask(SaccadeConfig(nthread=1))
+    try:
+        # IPOP with a tolfun so loose that every run stops after one generation: runs of 6,
+        # 12 and 24 (a budget of 30 fits the first two only)
+        cfg = optimal.CMAConfig(budget=60, popsize=6, restarts=2, tolfun=1e3, seed=4,
+                                settled_only=False)
+        long = optimal.optimise(task, *PRIMARY, (8.0, -4.0), cfg, seed=[4, 0])
+        for b in (6, 18, 30):
+            short = optimal.optimise(task, *PRIMARY, (8.0, -4.0),
+                                     optimal.CMAConfig(**{**cfg.__dict__, "budget": b}),
+                                     seed=[4, 0])
+            np.testing.assert_array_equal(optimum_budget.action_at(long, b), short.action)
+        assert [r["popsize"] for r in long.runs] == [6, 12, 24]
+        np.testing.assert_array_equal(optimum_budget.action_at(long, 60), long.action)
+        with pytest.raises(ValueError, match="below the first generation"):
+            optimum_budget.action_at(long, 5)
+    finally:
+        task.rollout.close()
+
+
+def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
+    argv = ["--budget", "24", "--marks", "12", "--seeds", "0,1", "--nthread", "1",
+            "--save", str(tmp_path)]
+    assert optimum_budget.main(argv) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| 12 |")
+            or line.startswith("| 24 |")]
+    assert len(rows) == 2 and "30 of 30 searches stopped by the budget" in out
+    saved = sorted(p.name for p in tmp_path.iterdir())
+    assert saved == ["budget_s0.npz", "budget_s1.npz"]
+    stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
+    assert optimum_budget.main(argv) == 0  # read back, not searched again
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
+    assert [line for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| 12 |") or line.startswith("| 24 |")] == rows
+
+
+def test_cli_refuses_a_mark_above_the_budget(capsys):
+    assert optimum_budget.main(["--budget", "24", "--marks", "48"]) == 2
+    assert "every mark" in capsys.readouterr().err
