@@ -41,7 +41,7 @@ from eyesim.analysis import SCORE_TERMS
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.jsonio import jsonable, write_json
-from eyesim.optimal import CMAConfig
+from eyesim.optimal import FULL_BUDGET, CMAConfig
 from eyesim.reward import RewardWeights
 
 log = logging.getLogger(__name__)
@@ -235,7 +235,7 @@ def _commit() -> str:
         return "unknown"
 
 
-def confirm(sweep_dir: str | Path, budget: int = 1500, preset: str | Path | None = PRESET,
+def confirm(sweep_dir: str | Path, budget: int = FULL_BUDGET, preset: str | Path | None = PRESET,
             progress: bool = True, searches: int = 3, top: int = 1) -> dict:
     """Re-optimise the ``top`` best trials and trial 0 (the study's baseline: the paper's
     weights for ``make fit``, :func:`baseline_label`) at ``budget``, warm-started from
@@ -758,7 +758,8 @@ def policy_figure(doc: dict, path: Path) -> Path:
 
 
 USAGE = ("usage: python -m agents.fit --multirun [overrides]   (the search; make fit)\n"
-         "       python -m agents.fit confirm=SWEEP_DIR [budget=1500] [searches=3] [top=1] "
+         f"       python -m agents.fit confirm=SWEEP_DIR [budget={FULL_BUDGET}] [searches=3] "
+         "[top=1] "
          "[preset=PATH|none]\n"
          "       python -m agents.fit policy=RUN_DIR against=SWEEP_DIR/confirm/fitted")
 
@@ -776,7 +777,7 @@ def confirm_main(argv: list[str]) -> int:
         return 2
     preset = args.get("preset", str(PRESET))
     try:
-        doc = confirm(sweep, int(args.get("budget", 1500)),
+        doc = confirm(sweep, int(args.get("budget", FULL_BUDGET)),
                       None if preset == "none" else Path(preset),
                       searches=int(args.get("searches", 3)), top=int(args.get("top", 1)))
     except (ValueError, FileNotFoundError, ConfigError) as exc:

@@ -343,7 +343,8 @@ def main() -> None:
     ap.add_argument("--presets", default="default,paper")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--n-random", type=count(0), default=24)
-    ap.add_argument("--budget", type=count(1), default=1500, help="CMA-ES evaluations per saccade")
+    ap.add_argument("--budget", type=count(1), default=optimal.FULL_BUDGET,
+                    help="CMA-ES evaluations per saccade")
     ap.add_argument("--searches", type=count(1), default=3,
                     help="CMA-ES searches per saccade; the optimum is the best of them")
     ap.add_argument("--horizon", type=positive, default=2.0 * SaccadeConfig.horizon_s,

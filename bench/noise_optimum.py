@@ -16,7 +16,7 @@ weight (docs/noise.md).
     python -m bench.noise_optimum optimum [--weights 0 0.0305 0.3 3] [--budget 800]
         [--amplitudes 5 10 20 40] [--save opt.npz] [--x0 opt.npz]
     python -m bench.noise_optimum fitted [--preset human] [--weights 0 0.0305 0.3 3]
-        [--budget 1500] [--refine 600] [--method static] [--save DIR] [HYDRA OVERRIDES ...]
+        [--budget 4000] [--refine 600] [--method static] [--save DIR] [HYDRA OVERRIDES ...]
 
 ``fitted``: the cost added to a fitted reward (``conf/reward/<preset>.yaml``, the winner of
 ``make fit``), scored as the fit scores a weighting (``agents.fit``): the CMA-ES optimum of
@@ -374,7 +374,8 @@ def main(argv=None) -> int:
     f = sub.add_parser("fitted", help="the cost added to a fitted reward, scored as the fit does")
     f.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
     f.add_argument("--weights", type=float, nargs="+", default=[0.0, 0.0305, 0.3, 3.0])
-    f.add_argument("--budget", type=int, default=1500, help="the preset's own optimum, cold")
+    f.add_argument("--budget", type=int, default=optimal.FULL_BUDGET,
+                   help="the preset's own optimum, cold")
     f.add_argument("--refine", type=int, default=600, help="each weight, from that optimum")
     f.add_argument("--method", default="static", choices=list(noise.METHODS))
     f.add_argument("--save", default="", help="folder for fitted.json and the optima")

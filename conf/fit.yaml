@@ -13,7 +13,7 @@ defaults:
 
 fit:                    # the inner optimum of one trial (agents.fit.FitConfig)
   horizon_s: 1.6        # simulated time per saccade, s (2x the task's, as make optimal)
-  budget: 400           # CMA-ES evaluations per saccade while searching (confirm: 1500)
+  budget: 400           # CMA-ES evaluations per saccade while searching (confirm: 4000)
   popsize: 12           # CMA-ES population of the first run
   sigma0: 0.4           # step size of a cold start, action units (the box is 2 wide)
   restarts: 1           # IPOP restarts while budget is left

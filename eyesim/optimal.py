@@ -59,11 +59,18 @@ REPORT_END = report.OPTIMAL_END
 UNSETTLED_PENALTY = 1000.0
 
 
+#: CMA-ES evaluations per saccade of a full search (``make optimal``, ``agents.fit``'s
+#: confirmation, ``bench.learning``'s yardstick). On the fit's figure set at 1500, one search
+#: left 13-16 of 30 saccades more than 0.5 % below the best of three searches at 4000; at
+#: 4000, 2-5 (``python -m bench.optimum_budget``, docs/fit.md "How many evaluations").
+FULL_BUDGET = 4000
+
+
 @dataclass
 class CMAConfig:
     """Settings of the CMA-ES search in the normalised action space [-1, 1]^(3M) (eq. 6)."""
 
-    budget: int = 2000  # reward evaluations per saccade, all restarts together
+    budget: int = FULL_BUDGET  # reward evaluations per saccade, all restarts together
     popsize: int = 12  # population of the first run (one batched rollout per generation)
     sigma0: float = 0.4  # initial step size, in action units (the box is 2 wide)
     restarts: int = 2  # further runs after the first while budget is left
