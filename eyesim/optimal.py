@@ -60,9 +60,10 @@ UNSETTLED_PENALTY = 1000.0
 
 
 #: CMA-ES evaluations per saccade of a full search (``make optimal``, ``agents.fit``'s
-#: confirmation, ``bench.learning``'s yardstick). On the fit's figure set at 1500, one search
-#: left 13-16 of 30 saccades more than 0.5 % below the best of three searches at 4000; at
-#: 4000, 2-5 (``python -m bench.optimum_budget``, docs/fit.md "How many evaluations").
+#: confirmation, ``bench.learning``'s yardstick). On the fit's figure set on eye3 at 1500, one
+#: search left 8-16 of 30 saccades more than 0.5 % below the best of three searches at 4000;
+#: at 4000, 1-7 (``python -m bench.optimum_budget``, docs/fit.md "How many evaluations"). On
+#: eye3v 4000 is not enough either.
 FULL_BUDGET = 4000
 
 
