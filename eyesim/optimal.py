@@ -65,6 +65,9 @@ UNSETTLED_PENALTY = 1000.0
 #: at 4000, 1-7 (``python -m bench.optimum_budget``, docs/fit.md "How many evaluations"). On
 #: eye3v 4000 is not enough either.
 FULL_BUDGET = 4000
+#: a search stopped by its budget counts as still improving (``Optimum.budget_limited``) when
+#: its best rose by more than this share of its size over its last quarter of evaluations
+STILL_IMPROVING = 1e-3
 
 
 @dataclass
@@ -127,10 +130,16 @@ class Optimum:
 
     @property
     def budget_limited(self) -> bool:
-        """The run that found the best was stopped by the budget, not by CMA-ES's own criteria
-        (``tolfun``, ``tolx``, ...): it was still improving, so this is not yet the optimum
-        (raise ``CMAConfig.budget``)."""
-        return "budget" in self.runs[self.best_run]["stop"]
+        """The search was still improving when the budget stopped it: the run that found the
+        best was stopped by the budget, not by CMA-ES's own criteria (``tolfun``, ``tolx``,
+        ...), and the best rose by more than ``STILL_IMPROVING`` of its size over the last
+        quarter of the evaluations. This is not yet the optimum (raise ``CMAConfig.budget``)."""
+        if "budget" not in self.runs[self.best_run]["stop"]:
+            return False
+        ev, best = self.history["evaluations"], self.history["best"]
+        i = int(np.searchsorted(ev, 0.75 * ev[-1], side="right")) - 1
+        before = best[i] if i >= 0 else -math.inf
+        return bool(self.reward - before > STILL_IMPROVING * abs(self.reward))
 
 
 def _tile(x, n: int) -> np.ndarray:

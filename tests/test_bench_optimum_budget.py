@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -40,7 +42,7 @@ def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
     out = capsys.readouterr().out
     rows = [line for line in out.splitlines() if line.startswith("| 12 |")
             or line.startswith("| 24 |")]
-    assert len(rows) == 2 and "30 of 30 searches stopped by the budget" in out
+    assert len(rows) == 2 and re.search(r"seed 1: .* \d+ of 30 searches stopped by the budget", out)
     saved = sorted(p.name for p in tmp_path.iterdir())
     assert saved == ["budget_s0.npz", "budget_s1.npz"]
     stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}

@@ -144,11 +144,19 @@ def test_ipop_restarts_grow_the_population_within_the_budget(task):
 
 
 def test_a_search_stopped_by_its_budget_is_flagged_and_one_stopped_by_its_tolerance_is_not(task):
-    # 2 generations of 6 cannot converge on a 5 deg oblique: the budget stops the only run
+    # 2 generations of 6: the budget stops the only run; whether it was still improving is
+    # read off its history (the best's rise over the last quarter of the evaluations)
     spy = SpyTask(task)
     short = optimal.optimise(spy, *PRIMARY, (5.0, 5.0),
                              optimal.CMAConfig(budget=12, popsize=6, restarts=0, seed=1))
-    assert [list(r["stop"]) for r in short.runs] == [["budget"]] and short.budget_limited
+    assert [list(r["stop"]) for r in short.runs] == [["budget"]]
+    r = short.reward
+    rising = {**short.history, "evaluations": np.array([6, 12]),
+              "best": np.array([r - 0.01 * abs(r) - 0.01, r])}
+    flat = {**rising, "best": np.array([r - 1e-4 * abs(r), r])}
+    short = replace(short, history=rising)
+    assert short.budget_limited
+    assert not replace(short, history=flat).budget_limited  # under STILL_IMPROVING: at rest
     # tolfun so loose that the first run stops by it after one generation; the restart's
     # population of 12 does not fit what is left, so the best is the tolerance-stopped run's
     loose = optimal.optimise(spy, *PRIMARY, (5.0, 5.0),
