@@ -105,6 +105,15 @@ def check_config(cfg: DictConfig) -> tuple[SaccadeConfig, FitConfig]:
     return replace(env_cfg, horizon_s=fc.horizon_s), fc
 
 
+def compose_fit(overrides=()) -> tuple[SaccadeConfig, FitConfig]:
+    """conf/fit.yaml composed with ``overrides`` (e.g. ``reward=human``, ``plant=eye3v``)
+    outside a Hydra app, checked by :func:`check_config`: what a trial of it simulates."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return check_config(compose("fit", overrides=list(overrides)))
+
+
 def validate(cfg: DictConfig) -> None:
     """The sweeper's check of a composed trial config (``hydra.sweeper.validate``)."""
     check_config(cfg)
@@ -628,8 +637,7 @@ def policy_against(run_dir: str | Path, optimum_dir: str | Path,
             raise ValueError(f"{optimum_dir} holds no optimum of this figure set")
         res_opt = saccades.step(task, actions)
         res_pol = saccades.step(task, np.asarray(policy(saccades.observation(task))))
-        scores = {who: fit.saccades_score(task, saccades, r.trajectory, r.metrics,
-                                          r.costs["energy"])
+        scores = {who: fit.result_score(task, saccades, r)
                   for who, r in (("optimum", res_opt), ("policy", res_pol))}
         held = fit.held_out_set(task)
         res_held = held.step(task, np.asarray(policy(held.observation(task))))

@@ -198,10 +198,7 @@ def fitted(args) -> None:
     from dataclasses import replace as dc_replace
     from pathlib import Path
 
-    from hydra import compose, initialize_config_dir
-
-    from agents.config import CONF_DIR
-    from agents.fit import check_config
+    from agents.fit import compose_fit
     from eyesim import fit
 
     def config(weight: float):
@@ -210,9 +207,7 @@ def fitted(args) -> None:
         # always set, 0 included: a preset fitted with the cost has its own weight of it (a
         # zero weight adds exactly 0 to the reward, so the optimum is the one without it)
         over.append(f"++reward.extra.{noise.NAME}={weight}")
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose("fit", overrides=over)
-        env_cfg, fc = check_config(cfg)
+        env_cfg, fc = compose_fit(over)
         return dc_replace(env_cfg, nthread=args.nthread), fc
 
     def solve(weight, budget, x0, held_x0, seed):
@@ -291,15 +286,10 @@ def best(args) -> None:
     from dataclasses import replace as dc_replace
     from pathlib import Path
 
-    from hydra import compose, initialize_config_dir
-
-    from agents.config import CONF_DIR
-    from agents.fit import check_config
+    from agents.fit import compose_fit
     from eyesim import fit
 
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("fit", overrides=[f"reward={args.preset}", *args.overrides])
-    env_cfg, _ = check_config(cfg)
+    env_cfg, _ = compose_fit([f"reward={args.preset}", *args.overrides])
     task = SaccadeTask(dc_replace(env_cfg, nthread=args.nthread))
     try:
         figs = fit.figure_set(task)
@@ -317,9 +307,7 @@ def best(args) -> None:
 
         def score(actions):
             res = figs.step(task, actions)
-            sc = fit.saccades_score(task, figs, res.trajectory, res.metrics,
-                                    res.costs["energy"])
-            return res, sc["human_likeness"]
+            return res, fit.result_score(task, figs, res)["human_likeness"]
 
         each = []
         for d, a in zip(args.dirs, cands, strict=True):

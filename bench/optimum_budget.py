@@ -48,17 +48,6 @@ def action_at(opt: optimal.Optimum, budget: int) -> np.ndarray:
     return np.asarray(h["best_action"][i], dtype=float)
 
 
-def config(preset: str, overrides: list[str]):
-    from hydra import compose, initialize_config_dir
-
-    from agents.config import CONF_DIR
-    from agents.fit import check_config
-
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("fit", overrides=[f"reward={preset}", *overrides])
-    return check_config(cfg)
-
-
 def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: int,
              save: Path | None) -> tuple[np.ndarray, np.ndarray, float]:
     """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search."""
@@ -83,7 +72,8 @@ def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: i
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
-    ap.add_argument("--budget", type=int, default=4000, help="evaluations per saccade")
+    ap.add_argument("--budget", type=int, default=optimal.FULL_BUDGET,
+                    help="evaluations per saccade")
     ap.add_argument("--marks", default="1500,3000",
                     help="smaller budgets read off the same searches (comma-separated)")
     ap.add_argument("--seeds", default="0,1,2")
@@ -103,7 +93,9 @@ def main(argv=None) -> int:
         print("error: every mark must be in 1..--budget, and --seeds must name one seed",
               file=sys.stderr)
         return 2
-    env_cfg, fc = config(args.preset, args.overrides)
+    from agents.fit import compose_fit
+
+    env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     try:
         figs = fit.figure_set(task)
@@ -119,16 +111,14 @@ def main(argv=None) -> int:
             for b, m in enumerate(marks):
                 res = figs.step(task, runs[s][0][b])
                 reward[a, b] = res.reward
-                score[s, m] = fit.saccades_score(task, figs, res.trajectory, res.metrics,
-                                                 res.costs["energy"])["human_likeness"]
+                score[s, m] = fit.result_score(task, figs, res)["human_likeness"]
         # the per-saccade best of the seeds at each mark (a settled command first, then the
         # higher reward: as agents.fit's confirmation and eyesim.fit.warm_start rank)
         pooled = []
         for b in range(len(marks)):
             act = fit.warm_start(task, figs, np.stack([runs[s][0][b] for s in seeds]))
             res = figs.step(task, act)
-            hl = fit.saccades_score(task, figs, res.trajectory, res.metrics,
-                                    res.costs["energy"])["human_likeness"]
+            hl = fit.result_score(task, figs, res)["human_likeness"]
             pooled.append((res.reward, hl["score"]))
         best = pooled[-1][0]  # the best any seed found at the full budget
         behind = reward < best - args.tol * np.abs(best)

@@ -271,6 +271,12 @@ def saccades_score(task: SaccadeTask, saccades: SaccadeSet, traj: Trajectory,
     }
 
 
+def result_score(task: SaccadeTask, saccades: SaccadeSet, res) -> dict:
+    """:func:`saccades_score` of ``res``, the :class:`eyesim.env.SaccadeResult` of
+    ``saccades.step(task, actions)`` (any actions: an optimum's, a policy's)."""
+    return saccades_score(task, saccades, res.trajectory, res.metrics, res.costs["energy"])
+
+
 def optimum_score(task: SaccadeTask, saccades: SaccadeSet, optima: list[Optimum]) -> dict:
     """:func:`saccades_score` of the optimal saccades, plus their mean reward, how many
     searches found no settled command and how many were stopped by the budget while still
