@@ -195,14 +195,15 @@ def base_config(reward: str | None, overrides=()) -> SaccadeConfig:
 
 def search(stick: optimal.SaccadeSet, budget: int, i: int,
            horizon_s: float = SaccadeConfig.horizon_s,
-           base: SaccadeConfig | None = None) -> tuple[np.ndarray, dict, np.ndarray]:
+           base: SaccadeConfig | None = None,
+           nthread: int | None = None) -> tuple[np.ndarray, dict, np.ndarray]:
     """CMA-ES search ``i`` of every yardstick saccade: rewards (N,), parameters B, D, k
     (N, M) and whether the budget stopped it still improving (N,). Search 0 starts at the
     box centre with eq. 6's linear k; search i > 0 from uniform random actions (seed i) with
     log-uniform k (another path to the optimum). ``base``: the task's other settings (reward
-    weights, pulse; default the paper's)."""
+    weights, pulse; default the paper's); ``nthread``: rollout threads (None: one per core)."""
     task = SaccadeTask(replace(base or SaccadeConfig(), k_scale="linear" if i == 0 else "log",
-                               horizon_s=horizon_s))
+                               horizon_s=horizon_s, nthread=nthread))
     starts = list(zip(stick.quat0, stick.omega0, stick.u0_deg, stick.goal_deg, strict=True))
     x0 = None if i == 0 else np.random.default_rng([i, 99]).uniform(
         -1.0, 1.0, (len(stick), task.act_dim))
@@ -215,7 +216,8 @@ def search(stick: optimal.SaccadeSet, budget: int, i: int,
 
 
 def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget: int,
-                 searches: int, reward: str | None = None, task_over=()):
+                 searches: int, reward: str | None = None, task_over=(),
+                 nthread: int | None = None):
     """Per-saccade best settled saccade of ``searches`` CMA-ES searches, each cached in
     ``out``: (rewards, parameters, every search's rewards, every search's settled flags, the
     number of saccades no search settled, the number whose best was stopped by the budget
@@ -232,7 +234,7 @@ def best_optimum(task: SaccadeTask, stick: optimal.SaccadeSet, out: Path, budget
                 r, p = z["reward"], {key: z[key] for key in ("B", "D", "k")}
                 lim = z["budget_limited"] if "budget_limited" in z else None
         else:
-            r, p, lim = search(stick, budget, i, h, task.config)
+            r, p, lim = search(stick, budget, i, h, task.config, nthread)
             np.savez(cache, reward=r, budget_limited=lim, **p)
         rewards.append(r)
         params.append(p)
@@ -256,6 +258,50 @@ def reached(row: dict, main_sequence: bool = True) -> bool:
             and (not main_sequence or lo <= row["c_deg"] <= hi))
 
 
+def evaluation(agent, task: SaccadeTask, score_task: SaccadeTask, stick, r_opt, opt_params,
+               final: bool) -> dict:
+    """One evaluation row of ``agent`` (:func:`measure` and :func:`critic_check`; at the
+    ``final`` one also the reward's sharpness about the policy and the optimum)."""
+    m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt, score_task)
+    # the optimum's saccades in this run's action map (B, D, k are physical)
+    a_run = np.clip(task.params_to_action(opt_params["B"], opt_params["D"], opt_params["k"]),
+                    -1.0, 1.0)
+    m.update(critic_check(agent, task, stick, r_opt, a_run))
+    if final:
+        a_pol = agent.act(stick.observation(task), deterministic=True)
+        for sig in SHARPNESS_SIGMAS:  # at the optimum's horizon
+            m[f"sharp_pol_{sig}"] = pulse_noise_reward(score_task, stick, a_pol, sig)
+            m[f"sharp_opt_{sig}"] = pulse_noise_reward(score_task, stick, a_run, sig)
+    return m
+
+
+def score_run(run_dir: Path, stick, r_opt, opt_params, horizon_s: float,
+              reward: str | None, task_over=()) -> dict:
+    """The final evaluation row of a finished run (``--score``): its checkpoint's policy on
+    the yardstick, as :func:`run_one` measures its last evaluation. The run must have the
+    optimum's task (reward weights, pulse, plant): a ValueError says which differs."""
+    from agents.runs import load_run
+
+    if not (Path(run_dir) / "train_summary.json").is_file():
+        raise ValueError(f"{run_dir} has not finished training (no train_summary.json)")
+    run = load_run(run_dir)
+    want = base_config(reward, task_over)
+    for field in ("weights", "pulse", "plant", "model_path", "energy_scale", "force_scale"):
+        if getattr(run.env_config, field) != getattr(want, field):
+            raise ValueError(f"{run_dir}: its {field} ({getattr(run.env_config, field)!r}) is "
+                             f"not the yardstick's ({getattr(want, field)!r}); pass the run's "
+                             f"--reward and plant=")
+    task = SaccadeTask(run.env_config)
+    score_task = SaccadeTask(replace(run.env_config, horizon_s=horizon_s))
+    try:
+        m = evaluation(run.agent, task, score_task, stick, r_opt, opt_params, final=True)
+    finally:
+        task.rollout.close()
+        score_task.rollout.close()
+    return {"preset": run_dir.name, "seed": int(run.cfg.seed), "episodes": run.episodes,
+            "wall_s": float("nan"), "reward": float("nan"), "profile_s": float("nan"), **m}
+
+
 def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_params,
             label: str | None = None, horizon_s: float | None = None,
             runs_dir: Path | None = None) -> list[dict]:
@@ -277,17 +323,8 @@ def run_one(preset: str, seed: int, overrides: list[str], stick, r_opt, opt_para
             own = horizon_s not in (None, task.config.horizon_s)
             scoring.update(own=own, task=SaccadeTask(replace(task.config, horizon_s=horizon_s))
                            if own else task)
-        m = measure(lambda o: agent.act(o, deterministic=True), task, stick, r_opt,
-                    scoring["task"])
-        # the optimum's saccades in this run's action map (B, D, k are physical)
-        a_run = np.clip(task.params_to_action(opt_params["B"], opt_params["D"],
-                                              opt_params["k"]), -1.0, 1.0)
-        m.update(critic_check(agent, task, stick, r_opt, a_run))
-        if row["episodes"] >= total:
-            a_pol = agent.act(stick.observation(task), deterministic=True)
-            for sig in SHARPNESS_SIGMAS:  # at the optimum's horizon
-                m[f"sharp_pol_{sig}"] = pulse_noise_reward(scoring["task"], stick, a_pol, sig)
-                m[f"sharp_opt_{sig}"] = pulse_noise_reward(scoring["task"], stick, a_run, sig)
+        m = evaluation(agent, task, scoring["task"], stick, r_opt, opt_params,
+                       final=row["episodes"] >= total)
         rows.append({"preset": label or preset, "seed": seed, "episodes": row["episodes"],
                      "wall_s": row["wall_s"], "reward": row["reward"], **m})
 
@@ -338,6 +375,25 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def print_row(name: str, seed: int, last: dict) -> None:
+    """The final evaluation of one run, as printed."""
+    print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
+          f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
+          f"{last['gap_primary']:.4f}, eccentric {last['gap_eccentric']:.4f})  "
+          f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
+          f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
+          f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
+          f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum, gradient "
+          f"cosine {last['grad_cos']:.2f}", flush=True)
+    print("  gap relative to the optimum's reward by amplitude: " + ", ".join(
+        f"{k.removeprefix('relgap_').replace('_', '-')} deg {100 * v:.1f} %"
+        for k, v in last.items() if k.startswith("relgap_") and np.isfinite(v)),
+        flush=True)
+    print("  reward under pulse noise (pre-tanh std: policy / optimum): " + ", ".join(
+        f"{sig}: {last[f'sharp_pol_{sig}']:.4f} / {last[f'sharp_opt_{sig}']:.4f}"
+        for sig in SHARPNESS_SIGMAS), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="default,paper")
@@ -359,6 +415,12 @@ def main() -> None:
     ap.add_argument("--label", default=None,
                     help="name of this variant in the rows and output files (with overrides)")
     ap.add_argument("--out", type=Path, default=OUT, help="output folder")
+    ap.add_argument("--nthread", type=count(1), default=None,
+                    help="rollout threads of the optimum's searches (default one per core)")
+    ap.add_argument("--score", default=None,
+                    help="comma-separated finished run directories: score each one's "
+                         "checkpoint on the yardstick instead of training (--presets and "
+                         "--seeds unused; pass the runs' --reward and plant=)")
     ap.add_argument("--runs-dir", type=Path, default=None,
                     help="keep each training run here (<preset>_seed<seed>/; default: none kept)")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
@@ -367,12 +429,16 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"learning_{args.label}" if args.label else "learning"
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
+    score_dirs = [Path(d) for d in args.score.split(",")] if args.score else []
+    for d in score_dirs:  # before the searches, which take an hour
+        if not d.is_dir():
+            ap.error(f"--score: {d} is not a directory")
     task_over = task_overrides(args.overrides)
     task = SaccadeTask(replace(base_config(args.reward, task_over), horizon_s=args.horizon))
     stick = yardstick(task, args.n_random)
     t0 = time.perf_counter()
     r_opt, opt_params, r_each, ok, n_unsettled, n_limited = best_optimum(
-        task, stick, out, args.budget, args.searches, args.reward, task_over)
+        task, stick, out, args.budget, args.searches, args.reward, task_over, args.nthread)
     if args.reward:
         args.overrides = [f"reward={args.reward}", *args.overrides]
     each = ", ".join(f"{r.mean():.4f} ({int(k.sum())} settled)"
@@ -382,6 +448,22 @@ def main() -> None:
           f"; {n_unsettled} saccades with no settled search keep their best; "
           f"{'?' if n_limited is None else n_limited} whose best was stopped by the budget "
           f"still improving: raise --budget if many) ({time.perf_counter() - t0:.0f} s)")
+    if score_dirs:
+        rows = []
+        for run_dir in score_dirs:
+            rows.append(score_run(run_dir, stick, r_opt, opt_params, args.horizon, args.reward,
+                                  task_over))
+            print_row(rows[-1]["preset"], rows[-1]["seed"], rows[-1])
+        scored = out / f"{stem}_scored.csv"
+        with open(scored, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]), restval="nan",
+                               extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        gaps = [r["gap"] for r in rows]
+        print(f"mean gap {np.mean(gaps):.4f} +- {np.std(gaps):.4f} over {len(rows)} runs; "
+              f"wrote {scored}")
+        return
     rows = []
     if args.keep and csv_path.is_file():
         with open(csv_path) as fh:
@@ -397,22 +479,7 @@ def main() -> None:
                 continue
             rows += run_one(preset, seed, args.overrides, stick, r_opt, opt_params,
                             name if args.label else None, args.horizon, args.runs_dir)
-            last = rows[-1]
-            print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
-                  f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
-                  f"{last['gap_primary']:.4f}, eccentric {last['gap_eccentric']:.4f})  "
-                  f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
-                  f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
-                  f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
-                  f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum, gradient "
-                  f"cosine {last['grad_cos']:.2f}", flush=True)
-            print("  gap relative to the optimum's reward by amplitude: " + ", ".join(
-                f"{k.removeprefix('relgap_').replace('_', '-')} deg {100 * v:.1f} %"
-                for k, v in last.items() if k.startswith("relgap_") and np.isfinite(v)),
-                flush=True)
-            print("  reward under pulse noise (pre-tanh std: policy / optimum): " + ", ".join(
-                f"{sig}: {last[f'sharp_pol_{sig}']:.4f} / {last[f'sharp_opt_{sig}']:.4f}"
-                for sig in SHARPNESS_SIGMAS), flush=True)
+            print_row(name, seed, rows[-1])
             with open(csv_path, "w", newline="") as fh:
                 w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan",
                                    extrasaction="ignore")
