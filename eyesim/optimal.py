@@ -196,17 +196,20 @@ def optimise(
 
 
 def optimise_many(task: SaccadeTask, starts, config: CMAConfig | None = None, x0=None,
-                  seeds=None) -> list[Optimum]:
+                  seeds=None, on_evaluations=None) -> list[Optimum]:
     """:func:`optimise` for many saccades at once: every generation of all of them is ONE
     batched rollout (the searches stay independent; each gives what :func:`optimise` gives).
 
     ``starts``: a sequence of ``(quat0, omega0, u0_deg, goal_deg)``; ``x0`` and ``seeds``
-    sequences of the same length (or None).
+    sequences of the same length (or None). ``on_evaluations(n)``, if given, is called after
+    each generation with the budget it used up: the evaluations simulated, plus the unused
+    budget of each search that stopped (so the calls add up to ``len(starts) * budget``).
     """
     n = len(starts)
+    cfg = config or CMAConfig()
     x0 = [None] * n if x0 is None else list(x0)
     seeds = [None] * n if seeds is None else list(seeds)
-    searches = [_search(task, *s, config or CMAConfig(), x, sd)
+    searches = [_search(task, *s, cfg, x, sd)
                 for s, x, sd in zip(starts, x0, seeds, strict=True)]
     pending = {i: next(g) for i, g in enumerate(searches)}  # each: (X, q, w, u, g)
     out: dict[int, Optimum] = {}
@@ -217,7 +220,7 @@ def optimise_many(task: SaccadeTask, starts, config: CMAConfig | None = None, x0
         t0 = time.perf_counter()
         res = task.step(*(np.concatenate([p[j] for p in parts]) for j in range(5)))
         dt = time.perf_counter() - t0
-        offset = 0
+        offset = used = 0
         for i, m in zip(idx, sizes, strict=True):
             sub = _select(res, slice(offset, offset + m))
             offset += m
@@ -226,6 +229,10 @@ def optimise_many(task: SaccadeTask, starts, config: CMAConfig | None = None, x0
             except StopIteration as stop:
                 out[i] = stop.value
                 del pending[i]
+                used += cfg.budget - out[i].n_evaluations
+            used += m
+        if on_evaluations is not None:
+            on_evaluations(used)
     return [out[i] for i in range(n)]
 
 
@@ -583,20 +590,26 @@ def compare(task: SaccadeTask, saccades: SaccadeSet, policy, untrained,
     chunk = 32  # saccades optimised together: one rollout per generation of all of them
     starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,
                       strict=True))
-    for lo in _progress(range(0, len(saccades), chunk), progress,
-                        f"optimal ({chunk} saccades a batch)", unit="batch"):
+    bar = _progress(progress, len(saccades) * cfg.budget, f"optimal ({len(saccades)} saccades)")
+    for lo in range(0, len(saccades), chunk):
         hi = min(lo + chunk, len(saccades))
         optima += optimise_many(task, starts[lo:hi], cfg, x0=x0[lo:hi],
-                                seeds=[[cfg.seed, i] for i in range(lo, hi)])
+                                seeds=[[cfg.seed, i] for i in range(lo, hi)],
+                                on_evaluations=None if bar is None else bar.update)
+    if bar is not None:
+        bar.close()
     return Comparison(saccades, res_policy, res_untrained, optima)
 
 
-def _progress(it, enabled: bool, desc: str, unit: str = "sacc"):
+def _progress(enabled: bool, total: int, desc: str):
+    """A progress bar over ``total`` reward evaluations (the budget of every search: a search
+    that stops early counts its unused budget as done), or None."""
     if not enabled:
-        return it
+        return None
     from tqdm import tqdm
 
-    return tqdm(it, desc=desc, unit=unit, file=sys.stdout, dynamic_ncols=True)
+    return tqdm(total=total, desc=desc, unit="eval", unit_scale=True, file=sys.stdout,
+                dynamic_ncols=True)
 
 
 # ---------------------------------------------------------------------------------------

@@ -391,3 +391,28 @@ def test_a_saccade_s_search_does_not_depend_on_the_others_in_its_batch(task):
     state = np.random.get_state()[1].copy()
     optimal.optimise(task, *starts[0], config=cfg, seed=seeds[0])
     np.testing.assert_array_equal(np.random.get_state()[1], state)  # the global RNG untouched
+
+
+def test_optimise_many_reports_its_budget_as_it_goes(task):
+    """on_evaluations (make optimal's progress bar) is called once per generation and its
+    counts add up to the whole budget of every search, also when a search stops early."""
+    cfg = optimal.CMAConfig(budget=60, popsize=6, restarts=0, tolfun=1e3, seed=1)  # stops soon
+    starts = [(*PRIMARY, g) for g in [(5.0, 0.0), (0.0, -8.0)]]
+    calls = []
+    optima = optimal.optimise_many(task, starts, cfg, on_evaluations=calls.append)
+    assert sum(calls) == len(starts) * cfg.budget
+    assert any(o.n_evaluations < cfg.budget for o in optima)  # the early stop is counted too
+    assert len(calls) == max(len(o.history["evaluations"]) for o in optima)
+    assert all(c > 0 for c in calls)
+
+
+def test_compare_s_progress_bar_counts_evaluations(task, capsys):
+    """make optimal's bar moves per generation and ends at every search's whole budget."""
+    def zeros(obs):
+        return np.zeros((len(obs), 9))
+
+    saccades = optimal.primary_set([(5.0, 0.0), (0.0, 5.0)], "p")
+    optimal.compare(task, saccades, zeros, zeros,
+                    optimal.CMAConfig(budget=24, popsize=4, restarts=0, seed=0), progress=True)
+    out = capsys.readouterr().out
+    assert "optimal (2 saccades)" in out and "100%" in out and "eval/s" in out
