@@ -17,10 +17,13 @@ and re-simulated, not searched again. Per budget it prints:
   still improving (``Optimum.budget_limited``, at the largest budget only).
 
     python -m bench.optimum_budget [--preset human] [--budget 4000] [--marks 1500,3000]
-        [--seeds 0,1,2] [--save DIR] [--nthread N] [HYDRA OVERRIDES, e.g. plant=eye3v]
+        [--seeds 0,1,2] [--save DIR] [--best-out DIR] [--nthread N]
+        [HYDRA OVERRIDES, e.g. plant=eye3v]
 
 ``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
-rewards) and reads them back instead of searching again.
+rewards) and reads them back instead of searching again. ``--best-out DIR`` writes the
+per-saccade best of the seeds at ``--budget`` as an optimum a policy is held to
+(``python -m agents.fit policy=RUN against=DIR``).
 """
 
 from __future__ import annotations
@@ -81,6 +84,9 @@ def main(argv=None) -> int:
                     help="relative shortfall below the best found that counts as behind")
     ap.add_argument("--save", type=Path, default=None)
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
+    ap.add_argument("--best-out", type=Path, default=None,
+                    help="write the per-saccade best of the seeds at --budget here "
+                         "(optimum.npz: agents.fit policy=RUN against=DIR reads it)")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
@@ -119,7 +125,7 @@ def main(argv=None) -> int:
             act = fit.warm_start(task, figs, np.stack([runs[s][0][b] for s in seeds]))
             res = figs.step(task, act)
             hl = fit.result_score(task, figs, res)["human_likeness"]
-            pooled.append((res.reward, hl["score"]))
+            pooled.append((res.reward, hl["score"], act))
         best = pooled[-1][0]  # the best any seed found at the full budget
         behind = reward < best - args.tol * np.abs(best)
         print(f"\nreward={args.preset} {' '.join(args.overrides)}: {len(figs)} saccades, "
@@ -138,6 +144,11 @@ def main(argv=None) -> int:
         print(f"\nfurthest behind at {marks[0]} evaluations (worst seed, relative to the best "
               "found): " + ", ".join(f"{figs.names[i]} {short[i]:.1%}"
                                      for i in np.argsort(-short)[:5]))
+        if args.best_out is not None:
+            from agents.fit import write_actions
+
+            path = write_actions(args.best_out, figs.names, pooled[-1][2], pooled[-1][0])
+            print(f"wrote the per-saccade best at {args.budget} evaluations to {path}")
     finally:
         task.rollout.close()
     return 0

@@ -50,6 +50,24 @@ def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
     assert [line for line in capsys.readouterr().out.splitlines()
             if line.startswith("| 12 |") or line.startswith("| 24 |")] == rows
+    # --best-out: each saccade's action is one seed's at the full budget, as policy= reads it
+    assert optimum_budget.main([*argv, "--best-out", str(tmp_path / "best")]) == 0
+    from agents.fit import load_optima
+    from eyesim import fit
+
+    with np.load(tmp_path / "budget_s0.npz") as z0, np.load(tmp_path / "budget_s1.npz") as z1:
+        names, seeds = [str(n) for n in z0["names"]], np.stack([z0["actions"][-1],
+                                                                z1["actions"][-1]])
+    task = SaccadeTask(SaccadeConfig(nthread=1))
+    try:
+        assert names == fit.figure_set(task).names
+    finally:
+        task.rollout.close()
+    best = load_optima(tmp_path / "best", names)
+    assert best is not None and best.shape == seeds.shape[1:]
+    assert all(any(np.array_equal(best[i], seeds[s, i]) for s in (0, 1))
+               for i in range(len(names)))
+    assert not np.array_equal(seeds[0], seeds[1])  # two seeds: a choice was made
 
 
 def test_cli_refuses_a_mark_above_the_budget(capsys):
