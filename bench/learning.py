@@ -102,8 +102,11 @@ def measure(policy, task: SaccadeTask, stick: optimal.SaccadeSet, r_opt: np.ndar
     gap = r_opt - r_pol
     bins = {f"relgap_{b['bin_deg'][0]:g}_{b['bin_deg'][1]:g}": b["relative_gap"]
             for b in optimal.amplitude_bins(stick.amplitude_deg, gap, r_opt)}
-    return {"gap": float(np.mean(gap)), "gap_primary": float(np.mean(gap[primary])),
-            "gap_eccentric": float(np.mean(gap[~primary])), **bins,
+    def mean(x):
+        return float(np.mean(x)) if len(x) else float("nan")
+
+    return {"gap": mean(gap), "gap_primary": mean(gap[primary]),
+            "gap_eccentric": mean(gap[~primary]), **bins,
             "accuracy_deg": float(np.mean(res.metrics["accuracy_error_deg"])),
             "c_deg": float(ms["c"]), "settling_s": float(np.mean(fig7.metrics["settling_time_s"])),
             "straightness": float(np.mean(analysis.straightness(fig7.trajectory)))}

@@ -82,3 +82,46 @@ def test_the_yardstick_optimum_is_searched_on_the_runs_plant():
     assert eye3v.plant == "eye3v" and eye3v.pulse == "gamma4"
     assert base_config(None, ["agent.actor_delay=2"]) == base_config(None)
     assert base_config("human_eye3v").plant != "eye3v"
+
+
+def test_score_run_measures_a_finished_run_against_the_yardstick(short_run, tmp_path):
+    """--score: a finished run's checkpoint on the yardstick, its gap the optimum's reward
+    less its policy's at the optimum's horizon; another reward or an unfinished run refused."""
+    import shutil
+    from dataclasses import replace
+
+    from agents.runs import load_run
+
+    run = load_run(short_run)
+    stick = optimal.primary_set([(10.0, 0.0), (0.0, -6.0)], "p")
+    score_task = SaccadeTask(replace(run.env_config, horizon_s=1.6, nthread=1))
+    try:
+        a_pol = run.policy()(stick.observation(score_task))
+        r_pol = stick.step(score_task, a_pol).reward
+        # a made-up "optimum": the policy's action with another final angle D on motor 0
+        a_opt = np.array(a_pol, dtype=float)
+        a_opt[:, 1] = np.clip(a_opt[:, 1] + 0.3, -1, 1)
+        r_opt = stick.step(score_task, a_opt).reward
+        params = score_task.action_to_params(a_opt)[0]
+    finally:
+        score_task.rollout.close()
+    row = learning.score_run(short_run, stick, r_opt, params, 1.6, None)
+    assert row["preset"] == short_run.name and row["episodes"] == run.episodes
+    assert row["gap"] == pytest.approx(float(np.mean(r_opt - r_pol)), rel=1e-9, abs=1e-12)
+    assert np.isfinite(row["q_opt"]) and np.isfinite(row["sharp_pol_0.1"])
+    with pytest.raises(ValueError, match="weights"):
+        learning.score_run(short_run, stick, r_opt, params, 1.6, "human")
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(short_run, unfinished)
+    (unfinished / "train_summary.json").unlink()
+    with pytest.raises(ValueError, match="not finished"):
+        learning.score_run(unfinished, stick, r_opt, params, 1.6, None)
+
+
+def test_score_refuses_a_missing_run_before_any_search(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["bench.learning", "--out", str(tmp_path),
+                                     "--score", str(tmp_path / "nope")])
+    with pytest.raises(SystemExit):
+        learning.main()
+    assert "is not a directory" in capsys.readouterr().err
+    assert not list(tmp_path.glob("optimum_*"))  # nothing searched
