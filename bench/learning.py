@@ -19,7 +19,12 @@ need to reach the targets of the issue (gap <= 0.03, C in 6-15 deg, accuracy <= 
 ``n/a`` if a seed never does) and the ratio of the paper's 300,000 episodes to them.
 
     python -m bench.learning [--presets default,paper] [--seeds 0,1,2] [--n-random 24]
-        [--label NAME] [--out DIR] [HYDRA OVERRIDES ...]
+        [--label NAME] [--out DIR] [--nthread N] [HYDRA OVERRIDES ...]
+    python -m bench.learning --score RUN_DIR[,RUN_DIR...] [--reward NAME] [plant=...]
+
+``--score`` trains nothing: it holds finished runs (``make train``'s run directories, of the
+yardstick's reward and plant) to the yardstick, as the last evaluation of a training run here
+is held (``<label>_scored.csv``; a run of another reward, pulse or plant is refused).
 
 The optimum is the per-saccade best of ``--searches`` CMA-ES searches (the first from the
 box centre with eq. 6's linear k, the others from random starts with log-uniform k) among the
