@@ -20,6 +20,10 @@ and re-simulated, not searched again. Per budget it prints:
         [--seeds 0,1,2] [--save DIR] [--best-out DIR] [--nthread N]
         [HYDRA OVERRIDES, e.g. plant=eye3v]
 
+A seed written ``rN`` starts its searches from uniform random actions (seed N) with the cold
+step size instead of the box centre: the reward may have more than one basin, and the best of
+searches from one start does not show it.
+
 ``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
 rewards) and reads them back instead of searching again. ``--best-out DIR`` writes the
 per-saccade best of the seeds at ``--budget`` as an optimum a policy is held to
@@ -51,9 +55,19 @@ def action_at(opt: optimal.Optimum, budget: int) -> np.ndarray:
     return np.asarray(h["best_action"][i], dtype=float)
 
 
-def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: int,
+def parse_seed(token: str) -> tuple[int, bool]:
+    """``"3"``: seed 3 from the box centre (the fit's cold start); ``"r3"``: seed 3 from
+    uniform random actions, with the cold step size (another basin of the reward)."""
+    token = token.strip()
+    random_start = token.startswith("r")
+    return int(token[1:] if random_start else token), random_start
+
+
+def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: str,
              save: Path | None) -> tuple[np.ndarray, np.ndarray, float]:
-    """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search."""
+    """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search
+    (``seed`` as :func:`parse_seed` reads it)."""
+    number, random_start = parse_seed(seed)
     path = None if save is None else save / f"budget_s{seed}.npz"
     if path is not None and path.is_file():
         with np.load(path) as z:
@@ -61,7 +75,13 @@ def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: i
                     [str(n) for n in z["names"]] == list(figs.names)):
                 return z["actions"], z["budget_limited"], float(z["seconds"])
     t0 = time.perf_counter()
-    opts = fit.optimum(task, figs, fc.search(budget), seed=seed)
+    if random_start:
+        x0 = np.random.default_rng([number, 99]).uniform(-1.0, 1.0, (len(figs), task.act_dim))
+        starts = list(zip(figs.quat0, figs.omega0, figs.u0_deg, figs.goal_deg, strict=True))
+        opts = optimal.optimise_many(task, starts, fc.search(budget).cma, x0=list(x0),
+                                     seeds=[[number, i] for i in range(len(figs))])
+    else:
+        opts = fit.optimum(task, figs, fc.search(budget), seed=number)
     seconds = time.perf_counter() - t0
     acts = np.stack([[action_at(o, m) for o in opts] for m in marks])
     limited = np.array([o.budget_limited for o in opts])
@@ -79,7 +99,9 @@ def main(argv=None) -> int:
                     help="evaluations per saccade")
     ap.add_argument("--marks", default="1500,3000",
                     help="smaller budgets read off the same searches (comma-separated)")
-    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--seeds", default="0,1,2",
+                    help="comma-separated; rN: seed N from uniform random actions, not the "
+                         "box centre")
     ap.add_argument("--tol", type=float, default=0.005,
                     help="relative shortfall below the best found that counts as behind")
     ap.add_argument("--save", type=Path, default=None)
@@ -91,9 +113,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         marks = sorted({int(m) for m in args.marks.split(",") if m} | {args.budget})
-        seeds = [int(s) for s in args.seeds.split(",")]
+        seeds = [s.strip() for s in args.seeds.split(",") if s.strip()]
+        [parse_seed(s) for s in seeds]
     except ValueError as exc:
-        print(f"error: --marks and --seeds are comma-separated integers ({exc})", file=sys.stderr)
+        print(f"error: --marks are comma-separated integers, --seeds integers or r<integer> "
+              f"({exc})", file=sys.stderr)
         return 2
     if marks[-1] != args.budget or marks[0] < 1 or not seeds:
         print("error: every mark must be in 1..--budget, and --seeds must name one seed",

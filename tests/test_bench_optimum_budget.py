@@ -73,3 +73,17 @@ def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
 def test_cli_refuses_a_mark_above_the_budget(capsys):
     assert optimum_budget.main(["--budget", "24", "--marks", "48"]) == 2
     assert "every mark" in capsys.readouterr().err
+
+
+def test_a_random_start_seed_searches_from_elsewhere(tmp_path, capsys):
+    """rN: the same CMA-ES seed from uniform random actions, saved apart from seed N's."""
+    argv = ["--budget", "24", "--marks", "12", "--seeds", "0,r0", "--nthread", "1",
+            "--save", str(tmp_path)]
+    assert optimum_budget.main(argv) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["budget_s0.npz", "budget_sr0.npz"]
+    with np.load(tmp_path / "budget_s0.npz") as a, np.load(tmp_path / "budget_sr0.npz") as b:
+        assert not np.allclose(a["actions"], b["actions"])
+    assert "seed r0:" in capsys.readouterr().out
+    assert optimum_budget.parse_seed(" r12") == (12, True)
+    assert optimum_budget.main(["--budget", "24", "--seeds", "0,x1"]) == 2
+    assert "r<integer>" in capsys.readouterr().err
