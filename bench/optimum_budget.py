@@ -27,7 +27,8 @@ searches from one start does not show it.
 ``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
 rewards) and reads them back instead of searching again. ``--best-out DIR`` writes the
 per-saccade best of the seeds at ``--budget`` as an optimum a policy is held to
-(``python -m agents.fit policy=RUN against=DIR``).
+(``python -m agents.fit policy=RUN against=DIR``), and the best at each smaller mark ``M`` in
+``DIR/atM`` (how a policy's gap depends on the optimum's budget).
 """
 
 from __future__ import annotations
@@ -108,7 +109,8 @@ def main(argv=None) -> int:
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
     ap.add_argument("--best-out", type=Path, default=None,
                     help="write the per-saccade best of the seeds at --budget here "
-                         "(optimum.npz: agents.fit policy=RUN against=DIR reads it)")
+                         "(optimum.npz: agents.fit policy=RUN against=DIR reads it), and at "
+                         "each smaller mark M in DIR/atM")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
@@ -173,6 +175,10 @@ def main(argv=None) -> int:
 
             path = write_actions(args.best_out, figs.names, pooled[-1][2], pooled[-1][0])
             print(f"wrote the per-saccade best at {args.budget} evaluations to {path}")
+            for b, m in enumerate(marks[:-1]):  # the same searches stopped earlier
+                path = write_actions(args.best_out / f"at{m}", figs.names, pooled[b][2],
+                                     pooled[b][0])
+                print(f"wrote the per-saccade best at {m} evaluations to {path}")
     finally:
         task.rollout.close()
     return 0

@@ -68,6 +68,11 @@ def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
     assert all(any(np.array_equal(best[i], seeds[s, i]) for s in (0, 1))
                for i in range(len(names)))
     assert not np.array_equal(seeds[0], seeds[1])  # two seeds: a choice was made
+    with np.load(tmp_path / "budget_s0.npz") as z0, np.load(tmp_path / "budget_s1.npz") as z1:
+        early = np.stack([z0["actions"][0], z1["actions"][0]])  # the mark at 12
+    at12 = load_optima(tmp_path / "best" / "at12", names)
+    assert at12 is not None and all(any(np.array_equal(at12[i], early[s, i]) for s in (0, 1))
+                                    for i in range(len(names)))
 
 
 def test_cli_refuses_a_mark_above_the_budget(capsys):
