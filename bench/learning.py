@@ -385,10 +385,13 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def print_row(name: str, seed: int, last: dict) -> None:
     """The final evaluation of one run, as printed."""
-    print(f"{name} seed {seed}: {last['episodes']} episodes {last['wall_s']:.0f} s "
-          f"(profile {last['profile_s']:.0f} s)  gap {last['gap']:.4f} (from primary "
+    trained = np.isfinite(last["wall_s"])  # a run scored by --score has no training here
+    print(f"{name} seed {seed}: {last['episodes']} episodes "
+          + (f"{last['wall_s']:.0f} s (profile {last['profile_s']:.0f} s)  " if trained else "")
+          + f"gap {last['gap']:.4f} (from primary "
           f"{last['gap_primary']:.4f}, eccentric {last['gap_eccentric']:.4f})  "
-          f"reward {last['reward']:.4f}  accuracy {last['accuracy_deg']:.2f} deg  "
+          + (f"reward {last['reward']:.4f}  " if trained else "")
+          + f"accuracy {last['accuracy_deg']:.2f} deg  "
           f"C {last['c_deg']:.1f} deg  settling {last['settling_s']:.3f} s  critic "
           f"{last['q_pol']:.3f}/{last['true_pol']:.3f} at the policy, "
           f"{last['q_opt']:.3f}/{last['true_opt']:.3f} at the optimum, gradient "
