@@ -82,8 +82,8 @@ def test_cli_refuses_a_mark_above_the_budget(capsys):
 
 def test_a_random_start_seed_searches_from_elsewhere(tmp_path, capsys):
     """rN: the same CMA-ES seed from uniform random actions, saved apart from seed N's."""
-    argv = ["--budget", "24", "--marks", "12", "--seeds", "0,r0", "--nthread", "1",
-            "--save", str(tmp_path)]
+    argv = ["--budget", "12", "--marks", "12", "--seeds", "0,r0", "--nthread", "1",
+            "--save", str(tmp_path)]  # one generation of each search
     assert optimum_budget.main(argv) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["budget_s0.npz", "budget_sr0.npz"]
     with np.load(tmp_path / "budget_s0.npz") as a, np.load(tmp_path / "budget_sr0.npz") as b:
