@@ -14,7 +14,9 @@ and re-simulated, not searched again. Per budget it prints:
   found at the largest budget (``behind``: what one search at that budget misses);
 * the human-likeness score S of each seed and of the per-saccade best of the seeds
   (``agents.fit`` confirms with that best), and how many searches the budget stopped while
-  still improving (``Optimum.budget_limited``, at the largest budget only).
+  still improving (``Optimum.budget_limited``, at the largest budget only);
+* which seed holds each saccade's best at the largest budget and, when both kinds of start
+  are given (below), on how many saccades the best of one kind beats the other's by ``--tol``.
 
     python -m bench.optimum_budget [--preset human] [--budget 4000] [--marks 1500,3000]
         [--seeds 0,1,2] [--save DIR] [--best-out DIR] [--nthread N]
@@ -170,6 +172,17 @@ def main(argv=None) -> int:
         print(f"\nfurthest behind at {marks[0]} evaluations (worst seed, relative to the best "
               "found): " + ", ".join(f"{figs.names[i]} {short[i]:.1%}"
                                      for i in np.argsort(-short)[:5]))
+        last = reward[:, -1]  # (seeds, N) at the full budget
+        print(f"per-saccade best at {args.budget} held by: " + ", ".join(
+            f"seed {s} {int(n)}" for s, n in zip(seeds, np.bincount(
+                last.argmax(axis=0), minlength=len(seeds)), strict=True)))
+        kinds = [[i for i, s in enumerate(seeds) if parse_seed(s)[1] == r] for r in (False, True)]
+        if all(kinds):  # both starts: what each kind finds that the other misses
+            bc, br = (last[k].max(axis=0) for k in kinds)
+            for who, a, b in (("random starts", br, bc), ("the box centre", bc, br)):
+                n = int(np.sum(a - b > args.tol * np.abs(a)))
+                print(f"saccades where the best from {who} beats the other kind's best by more "
+                      f"than {args.tol:.1%}: {n}")
         if args.best_out is not None:
             from agents.fit import write_actions
 

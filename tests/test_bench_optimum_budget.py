@@ -88,7 +88,12 @@ def test_a_random_start_seed_searches_from_elsewhere(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["budget_s0.npz", "budget_sr0.npz"]
     with np.load(tmp_path / "budget_s0.npz") as a, np.load(tmp_path / "budget_sr0.npz") as b:
         assert not np.allclose(a["actions"], b["actions"])
-    assert "seed r0:" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "seed r0:" in out
+    held = re.search(r"held by: seed 0 (\d+), seed r0 (\d+)", out)
+    assert held and int(held[1]) + int(held[2]) == 30
+    assert re.search(r"best from random starts beats .*: \d+", out)
+    assert re.search(r"best from the box centre beats .*: \d+", out)
     assert optimum_budget.parse_seed(" r12") == (12, True)
     assert optimum_budget.main(["--budget", "24", "--seeds", "0,x1"]) == 2
     assert "r<integer>" in capsys.readouterr().err
