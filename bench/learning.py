@@ -383,6 +383,14 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def write_rows(path: Path, rows: list[dict]) -> None:
+    """The rows as CSV, with the last row's columns (a missing value is written nan)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan", extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+
 def print_row(name: str, seed: int, last: dict) -> None:
     """The final evaluation of one run, as printed."""
     trained = np.isfinite(last["wall_s"])  # a run scored by --score has no training here
@@ -466,11 +474,7 @@ def main() -> None:
                                   task_over))
             print_row(rows[-1]["preset"], rows[-1]["seed"], rows[-1])
         scored = out / f"{stem}_scored.csv"
-        with open(scored, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]), restval="nan",
-                               extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
+        write_rows(scored, rows)
         gaps = [r["gap"] for r in rows]
         print(f"mean gap {np.mean(gaps):.4f} +- {np.std(gaps):.4f} over {len(rows)} runs; "
               f"wrote {scored}")
@@ -491,11 +495,7 @@ def main() -> None:
             rows += run_one(preset, seed, args.overrides, stick, r_opt, opt_params,
                             name if args.label else None, args.horizon, args.runs_dir)
             print_row(name, seed, rows[-1])
-            with open(csv_path, "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(rows[-1]), restval="nan",
-                                   extrasaction="ignore")
-                w.writeheader()
-                w.writerows(rows)
+            write_rows(csv_path, rows)
             plot(rows, png_path)
     for main_sequence in (True, False):
         what = "targets" if main_sequence else "gap+accuracy"

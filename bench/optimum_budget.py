@@ -78,13 +78,12 @@ def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: s
                     [str(n) for n in z["names"]] == list(figs.names)):
                 return z["actions"], z["budget_limited"], float(z["seconds"])
     t0 = time.perf_counter()
-    if random_start:
+    search = fc.search(budget)
+    x0 = None
+    if random_start:  # from random actions, with the cold step size (not a warm start's)
         x0 = np.random.default_rng([number, 99]).uniform(-1.0, 1.0, (len(figs), task.act_dim))
-        starts = list(zip(figs.quat0, figs.omega0, figs.u0_deg, figs.goal_deg, strict=True))
-        opts = optimal.optimise_many(task, starts, fc.search(budget).cma, x0=list(x0),
-                                     seeds=[[number, i] for i in range(len(figs))])
-    else:
-        opts = fit.optimum(task, figs, fc.search(budget), seed=number)
+        search = replace(search, warm_sigma0=search.cma.sigma0)
+    opts = fit.optimum(task, figs, search, x0=x0, seed=number)
     seconds = time.perf_counter() - t0
     acts = np.stack([[action_at(o, m) for o in opts] for m in marks])
     limited = np.array([o.budget_limited for o in opts])
@@ -118,7 +117,7 @@ def main(argv=None) -> int:
     try:
         marks = sorted({int(m) for m in args.marks.split(",") if m} | {args.budget})
         seeds = [s.strip() for s in args.seeds.split(",") if s.strip()]
-        [parse_seed(s) for s in seeds]
+        random_start = {s: parse_seed(s)[1] for s in seeds}
     except ValueError as exc:
         print(f"error: --marks are comma-separated integers, --seeds integers or r<integer> "
               f"({exc})", file=sys.stderr)
@@ -176,7 +175,7 @@ def main(argv=None) -> int:
         print(f"per-saccade best at {args.budget} held by: " + ", ".join(
             f"seed {s} {int(n)}" for s, n in zip(seeds, np.bincount(
                 last.argmax(axis=0), minlength=len(seeds)), strict=True)))
-        kinds = [[i for i, s in enumerate(seeds) if parse_seed(s)[1] == r] for r in (False, True)]
+        kinds = [[i for i, s in enumerate(seeds) if random_start[s] == r] for r in (False, True)]
         if all(kinds):  # both starts: what each kind finds that the other misses
             bc, br = (last[k].max(axis=0) for k in kinds)
             for who, a, b in (("random starts", br, bc), ("the box centre", bc, br)):
