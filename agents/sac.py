@@ -126,6 +126,13 @@ class SACConfig:
         The default, 2 with ``batch_size`` 128, learns as the former 1 with 256 did (gap to
         the optimum 0.023 against 0.024 over seeds 0-2) in 0.57x the update time
         (docs/speed.md).
+    sil_weight: self-imitation (Oh et al. 2018, "Self-Imitation Learning", ICML), 0: off.
+        The actor's loss gains ``sil_weight * E[(y - Qbar(s, mu(s)))+ |mu(s) - a|^2]`` over
+        the minibatch, mu(s) the actor's noise-free action and Qbar the mean of the twin
+        critics there: the actor is pulled to the replayed actions whose observed critic
+        target y beat what its critics expect of its own action. Only with ``gamma = 0``
+        (then y is the action's own reward, not an estimate). Unlike the critics' action
+        gradient it needs no critic that generalises off the policy's actions.
     """
 
     gamma: float = 0.0
@@ -156,6 +163,7 @@ class SACConfig:
     seed: int = 0
     device: str = "cpu"
     actor_delay: int = 2  # the actor steps on every other update (docs/speed.md: 3 seeds)
+    sil_weight: float = 0.0
 
     def __post_init__(self):
         def fail(name: str, why: str):
@@ -209,6 +217,10 @@ class SACConfig:
                 or self.actor_delay < 1:
             fail("actor_delay", "must be a positive integer")
         self.actor_delay = int(self.actor_delay)
+        if not (math.isfinite(self.sil_weight) and self.sil_weight >= 0):
+            fail("sil_weight", "must be a finite number >= 0")
+        if self.sil_weight > 0 and self.gamma != 0.0:
+            fail("sil_weight", "needs gamma = 0 (the target y is then the action's own reward)")
         try:
             dev = torch.device(self.device)
         except (RuntimeError, TypeError):
@@ -697,6 +709,8 @@ class SAC:
         Temperature: minimise E[-log alpha (log pi(a|s) + target_entropy)], whose gradient
         in log alpha is -(E[log pi] + target_entropy), from the actor step's own log pi.
         Actor and temperature step on every ``actor_delay``-th update only (default: each).
+        With ``sil_weight`` > 0 the actor's loss adds sil_weight E[(y - Qbar(s, mu(s)))+
+        |mu(s) - a|^2] (self-imitation, see SACConfig).
         """
         obs, act, rew, next_obs, done = batch[:5]
         costs = batch[5] if len(batch) > 5 else None
@@ -734,7 +748,7 @@ class SAC:
         self.critic_opt.step()
 
         if (self.n_updates + 1) % cfg.actor_delay == 0:
-            mean_logp = self._actor_step(obs, alpha)
+            mean_logp = self._actor_step(obs, alpha, act, y)
         else:  # delayed: the info reports the last actor step
             mean_logp = math.nan
         if self.targets is not None:
@@ -755,9 +769,11 @@ class SAC:
         alpha_loss = -log_alpha * (mean_logp + self.target_entropy) if cfg.autotune else 0.0
         return info | {"alpha": alpha, "alpha_loss": alpha_loss, "entropy": -mean_logp}
 
-    def _actor_step(self, obs: torch.Tensor, alpha: float) -> float:
+    def _actor_step(self, obs: torch.Tensor, alpha: float, act: torch.Tensor | None = None,
+                    y: torch.Tensor | None = None) -> float:
         """The actor's and the temperature's step of :meth:`update`, against the freshly
-        updated critics; returns E[log pi] as a float when autotuned (else NaN)."""
+        updated critics; returns E[log pi] as a float when autotuned (else NaN). ``act`` and
+        the critic target ``y`` of the minibatch are needed only for self-imitation."""
         cfg = self.config
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
@@ -767,6 +783,8 @@ class SAC:
             q_pi = (torch.min(q1_pi, q2_pi) if cfg.actor_q == "min"
                     else torch.add(q1_pi, q2_pi).mul_(0.5))
         actor_loss = (alpha * logp - q_pi).mean()
+        if cfg.sil_weight > 0 and act is not None:
+            actor_loss = actor_loss + cfg.sil_weight * self._self_imitation(obs, act, y)
         self._check(actor_loss, "actor_loss", stepped=("critic",))
         self.actor_flat.grad.zero_()
         actor_loss.backward()
@@ -778,6 +796,18 @@ class SAC:
             self.log_alpha = self.alpha_opt.step(self.log_alpha,
                                                  -(mean_logp + self.target_entropy))
         return mean_logp
+
+    def _self_imitation(self, obs: torch.Tensor, act: torch.Tensor, y: torch.Tensor
+                        ) -> torch.Tensor:
+        """E[(y - Qbar(s, mu(s)))+ |mu(s) - a|^2] (SACConfig.sil_weight); the advantage is a
+        constant weight, only mu(s) carries gradients."""
+        mu = self.actor.deterministic(obs)
+        with torch.no_grad():
+            sa_mu = torch.cat([obs, mu], dim=-1)
+            q_mu = 0.5 * (self.critic_values(self.critic1(sa_mu))[0]
+                          + self.critic_values(self.critic2(sa_mu))[0])
+            adv = (y - q_mu).clamp_(min=0.0)
+        return (adv * (mu - act).square().sum(-1, keepdim=True)).mean()
 
     # ------------------------------------------------------------------ checkpoint
 

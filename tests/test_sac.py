@@ -769,3 +769,61 @@ def test_critic_silu_matches_the_formula_and_has_a_smooth_action_gradient(layern
 def test_bad_cost_head_config_raises_naming_field(field, value):
     with pytest.raises(ValueError, match=field):
         SACConfig(**{field: value})
+
+
+def test_self_imitation_loss_is_the_clipped_advantage_times_the_distance():
+    """sil_weight: E[(y - Qbar(s, mu(s)))+ |mu(s) - a|^2], checked against numpy; only the
+    actions whose target beats the critics' mean at mu(s) pull, and they pull mu towards
+    themselves (the loss's gradient in mu is 2 adv (mu - a))."""
+    agent = SAC(OBS, ACT, SACConfig(seed=3, sil_weight=5.0))
+    rng = np.random.default_rng(4)
+    obs = torch.as_tensor(rng.uniform(-1, 1, (64, OBS)), dtype=torch.float32)
+    act = torch.as_tensor(rng.uniform(-1, 1, (64, ACT)), dtype=torch.float32)
+    with torch.no_grad():
+        mu = agent.actor.deterministic(obs).numpy()
+    q_mu = np.mean(agent.q_values(obs.numpy(), mu), axis=0)
+    y = torch.as_tensor(q_mu + rng.normal(0, 0.1, 64), dtype=torch.float32).reshape(-1, 1)
+    adv = np.maximum(y.numpy()[:, 0] - q_mu, 0.0)
+    assert 0 < np.count_nonzero(adv) < 64
+    want = np.mean(adv * ((mu - act.numpy()) ** 2).sum(1))
+    loss = agent._self_imitation(obs, act, y)
+    np.testing.assert_allclose(loss.item(), want, rtol=1e-5)  # float32 sums against float64
+    # the gradient in the actor's mean action: 2 adv (mu - a) / n, zero where adv = 0
+    mean = agent.actor(obs)[0].detach().requires_grad_(True)
+    m = torch.tanh(mean)
+    loss_m = ((torch.as_tensor(adv, dtype=torch.float32)[:, None]
+               * (m - act).square()).sum(1)).mean()
+    (g,) = torch.autograd.grad(loss_m, mean)
+    g = g.numpy()
+    assert np.all(g[adv == 0] == 0)
+    dot = np.sum(g * (mu - act.numpy()), axis=1)[adv > 0]
+    assert np.all(dot > 0)  # descending the loss moves mu towards the better action
+
+
+def test_self_imitation_pulls_the_actor_to_rewarded_actions_its_critic_has_not_learned():
+    """With the critics frozen at their random start (they cannot tell good actions from bad),
+    self-imitation alone moves the actor's action to the one the buffer says paid off."""
+    rng = np.random.default_rng(5)
+    n, good = 4000, np.array([0.6, -0.4])
+    obs = rng.uniform(-1, 1, (n, 2))
+    act = rng.uniform(-1, 1, (n, 2))
+    act[: n // 4] = good
+    rew = np.where(np.arange(n) < n // 4, 5.0, -5.0)  # far above / below any random critic
+    buf = ReplayBuffer(n, 2, 2)
+    buf.add_batch(obs, act, rew, obs, np.ones(n))
+    dist = {}
+    for w in (0.0, 1.0):
+        agent = SAC(2, 2, SACConfig(seed=1, sil_weight=w, actor_delay=1, critic_lr=1e-12))
+        for _ in range(400):
+            agent.update(buf.sample(128, agent.generator), return_info=False)
+        a = agent.act(rng.uniform(-1, 1, (200, 2)), deterministic=True)
+        dist[w] = float(np.mean(np.linalg.norm(a - good, axis=1)))
+    assert dist[1.0] < 0.1 < dist[0.0], dist
+
+
+def test_self_imitation_refuses_bootstrapped_targets_and_bad_weights():
+    with pytest.raises(ValueError, match="sil_weight"):
+        SACConfig(sil_weight=1.0, gamma=0.9)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="sil_weight"):
+            SACConfig(sil_weight=bad)
