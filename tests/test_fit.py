@@ -295,6 +295,8 @@ def test_the_shipped_human_preset_trains_as_the_writer_says():
     for key, (value, _) in FITTED_LEARNER.items():
         assert OmegaConf.select(cfg, key) == value, key
         assert OmegaConf.select(eye3v, key) == value, key
+    # self-imitation was measured on eye3 only (docs/fit.md), so it is this preset's alone
+    assert cfg.agent.sil_weight == 50.0 and eye3v.agent.sil_weight == 0.0
     env_cfg, _, _ = build_configs(cfg)
     assert env_cfg.pulse == "gamma3"
 

@@ -26,3 +26,4 @@ agent:   # how make train learns this reward (agents.fit.FITTED_LEARNER, docs/fi
   batch_size: 256   # minibatch (the default's 128 learns small saccades worse)
   actor_delay: 1   # the actor steps on every update (docs/fit.md)
   critic_heads: costs   # each critic predicts the weighted costs, Q from their sum (docs/fit.md: 3 seeds on each plant)
+  sil_weight: 50.0   # self-imitation of replayed actions that beat the policy (docs/fit.md: 3 seeds, eye3 only; not in FITTED_LEARNER)
