@@ -773,8 +773,7 @@ def test_bad_cost_head_config_raises_naming_field(field, value):
 
 def test_self_imitation_loss_is_the_clipped_advantage_times_the_distance():
     """sil_weight: E[(y - Qbar(s, mu(s)))+ |mu(s) - a|^2], checked against numpy; only the
-    actions whose target beats the critics' mean at mu(s) pull, and they pull mu towards
-    themselves (the loss's gradient in mu is 2 adv (mu - a))."""
+    actions whose target beats the critics' mean at mu(s) pull (test below: towards them)."""
     agent = SAC(OBS, ACT, SACConfig(seed=3, sil_weight=5.0))
     rng = np.random.default_rng(4)
     obs = torch.as_tensor(rng.uniform(-1, 1, (64, OBS)), dtype=torch.float32)
@@ -788,16 +787,13 @@ def test_self_imitation_loss_is_the_clipped_advantage_times_the_distance():
     want = np.mean(adv * ((mu - act.numpy()) ** 2).sum(1))
     loss = agent._self_imitation(obs, act, y)
     np.testing.assert_allclose(loss.item(), want, rtol=1e-5)  # float32 sums against float64
-    # the gradient in the actor's mean action: 2 adv (mu - a) / n, zero where adv = 0
-    mean = agent.actor(obs)[0].detach().requires_grad_(True)
-    m = torch.tanh(mean)
-    loss_m = ((torch.as_tensor(adv, dtype=torch.float32)[:, None]
-               * (m - act).square()).sum(1)).mean()
-    (g,) = torch.autograd.grad(loss_m, mean)
-    g = g.numpy()
-    assert np.all(g[adv == 0] == 0)
-    dot = np.sum(g * (mu - act.numpy()), axis=1)[adv > 0]
-    assert np.all(dot > 0)  # descending the loss moves mu towards the better action
+    # no replayed action beat the policy: no pull at all, not even a gradient
+    worse = torch.as_tensor(q_mu - 0.01, dtype=torch.float32).reshape(-1, 1)
+    agent.actor_flat.grad.zero_()
+    agent._self_imitation(obs, act, worse).backward()
+    assert agent.actor_flat.grad.abs().max().item() == 0.0
+    assert all(p.grad is None or p.grad.abs().max().item() == 0.0
+               for p in agent.critic_params)  # the advantage's critics pass no gradient
 
 
 def test_self_imitation_pulls_the_actor_to_rewarded_actions_its_critic_has_not_learned():
