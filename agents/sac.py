@@ -672,6 +672,11 @@ class SAC:
         c = F.softplus(out)
         return torch.log(c.sum(-1, keepdim=True).add_(self.config.cost_eps)).neg_(), c
 
+    def twin_q(self, sa: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Q1, Q2) of the two critics at the concatenated ``sa`` (..., obs_dim + act_dim)."""
+        return (self.critic_values(self.critic1(sa))[0],
+                self.critic_values(self.critic2(sa))[0])
+
     @torch.no_grad()
     def q_values(self, obs, act) -> tuple[np.ndarray, np.ndarray]:
         """The twin critics' Q(s, a), each of shape (n,), for arrays obs (n, obs_dim) and
@@ -679,8 +684,7 @@ class SAC:
         o = torch.as_tensor(np.asarray(obs), dtype=torch.float32, device=self.device)
         a = torch.as_tensor(np.asarray(act), dtype=torch.float32, device=self.device)
         sa = torch.cat([o.reshape(-1, self.obs_dim), a.reshape(-1, self.act_dim)], dim=-1)
-        return tuple(self.critic_values(c(sa))[0][:, 0].cpu().numpy()
-                     for c in (self.critic1, self.critic2))
+        return tuple(q[:, 0].cpu().numpy() for q in self.twin_q(sa))
 
     def q_gradient(self, obs, act) -> np.ndarray:
         """d min(Q1, Q2) / d a at arrays obs (n, obs_dim), act (n, act_dim): the direction the
@@ -691,8 +695,7 @@ class SAC:
         a = a.reshape(-1, self.act_dim).clone().requires_grad_(True)
         sa = torch.cat([o.reshape(-1, self.obs_dim), a], dim=-1)
         with _frozen(self.critic_params):
-            q = torch.min(self.critic_values(self.critic1(sa))[0],
-                          self.critic_values(self.critic2(sa))[0])
+            q = torch.min(*self.twin_q(sa))
             (grad,) = torch.autograd.grad(q.sum(), a)
         return grad.cpu().numpy()
 
@@ -778,8 +781,7 @@ class SAC:
         a_pi, logp = self.actor.sample(obs, self.generator)
         sa_pi = torch.cat([obs, a_pi], dim=-1)
         with _frozen(self.critic_params):  # the graph then carries no critic weight grads
-            q1_pi = self.critic_values(self.critic1(sa_pi))[0]
-            q2_pi = self.critic_values(self.critic2(sa_pi))[0]
+            q1_pi, q2_pi = self.twin_q(sa_pi)
             q_pi = (torch.min(q1_pi, q2_pi) if cfg.actor_q == "min"
                     else torch.add(q1_pi, q2_pi).mul_(0.5))
         actor_loss = (alpha * logp - q_pi).mean()
@@ -804,8 +806,8 @@ class SAC:
         mu = self.actor.deterministic(obs)
         with torch.no_grad():
             sa_mu = torch.cat([obs, mu], dim=-1)
-            q_mu = 0.5 * (self.critic_values(self.critic1(sa_mu))[0]
-                          + self.critic_values(self.critic2(sa_mu))[0])
+            q1_mu, q2_mu = self.twin_q(sa_mu)
+            q_mu = 0.5 * (q1_mu + q2_mu)
             adv = (y - q_mu).clamp_(min=0.0)
         return (adv * (mu - act).square().sum(-1, keepdim=True)).mean()
 
