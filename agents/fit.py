@@ -43,6 +43,7 @@ from eyesim.env import SaccadeConfig, SaccadeTask
 from eyesim.jsonio import jsonable, write_json
 from eyesim.optimal import FULL_BUDGET, CMAConfig
 from eyesim.reward import RewardWeights
+from eyesim.smoothing import SmoothedTask
 
 log = logging.getLogger(__name__)
 
@@ -65,11 +66,22 @@ class FitConfig:
     warm_trials: int = 3  # optima of the last this many finished trials start each search
     seed: int = 0  # CMA-ES seed (saccade i: [seed, i])
     warm_dir: str = ""  # another fit's sweep directory whose trials' optima are candidates too
+    noise_sigma: float = 0.0  # pre-tanh SD of the learner's action noise the optimum must
+    #                           hold (eyesim.smoothing: R_sigma); 0 = the noise-free reward
+    noise_copies: int = 8  # antithetic noise draws of every R_sigma (even, >= 2)
+    noise_seed: int = 0  # seed of those draws (the same for every trial: common numbers)
 
     def __post_init__(self) -> None:
         if self.warm_dir and not Path(self.warm_dir).is_dir():
             raise ValueError(f"fit.warm_dir={self.warm_dir}: no such directory")
-        for name in ("budget", "popsize", "restarts", "warm_trials", "seed"):
+        if isinstance(self.noise_sigma, bool) or not isinstance(self.noise_sigma, int | float) \
+                or not (math.isfinite(self.noise_sigma) and 0 <= self.noise_sigma <= 1):
+            raise ValueError(f"fit.noise_sigma must be a number in [0, 1] (pre-tanh SD), "
+                             f"got {self.noise_sigma!r}")
+        c = self.noise_copies
+        if isinstance(c, bool) or not isinstance(c, int) or c < 2 or c % 2:
+            raise ValueError(f"fit.noise_copies must be an even integer >= 2, got {c!r}")
+        for name in ("budget", "popsize", "restarts", "warm_trials", "seed", "noise_seed"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"fit.{name} must be an integer >= 0, got {v!r}")
@@ -86,6 +98,21 @@ class FitConfig:
                 warm_sigma0=self.warm_sigma0)
         except ValueError as exc:
             raise ValueError(f"fit: {exc}") from None
+
+    def search_task(self, task: SaccadeTask):
+        """What the optimum maximises: ``task``'s reward (eq. 7), or with ``noise_sigma`` > 0
+        its mean over the learner's action noise (:class:`eyesim.smoothing.SmoothedTask`,
+        R_sigma), whose optimum a stochastic learner can hold. Either way a step's
+        trajectory, costs and metrics are the noise-free action's: the score reads those."""
+        if self.noise_sigma == 0:
+            return task
+        return SmoothedTask(task, self.noise_sigma, self.noise_copies, self.noise_seed)
+
+    def noise(self) -> dict | None:
+        """The noise section of a trial's record (None: the noise-free reward)."""
+        if self.noise_sigma == 0:
+            return None
+        return {"sigma": self.noise_sigma, "copies": self.noise_copies, "seed": self.noise_seed}
 
 
 def check_config(cfg: DictConfig) -> tuple[SaccadeConfig, FitConfig]:
@@ -157,17 +184,20 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None) -> 
         found = [previous_optima(Path(d), saccades.names, fc.warm_trials, exclude=run_dir)
                  for d in (sweep_dir, fc.warm_dir or None) if d is not None]
         found = [c for c in found if c is not None]
-        x0 = fit.warm_start(task, saccades, np.concatenate(found) if found else None)
-        optima = fit.optimum(task, saccades, fc.search(), x0=x0, seed=fc.seed)
-        result = fit.optimum_score(task, saccades, optima)
+        search_task = fc.search_task(task)
+        x0 = fit.warm_start(search_task, saccades, np.concatenate(found) if found else None)
+        optima = fit.optimum(search_task, saccades, fc.search(), x0=x0, seed=fc.seed)
+        result = scored(task, saccades, optima, fc)
     finally:
         task.rollout.close()
     hl = result["human_likeness"]
     write_optima(run_dir, saccades.names, optima)
     doc = {
-        "objective": "human-likeness score S of the reward's CMA-ES optimum (no policy)",
+        "objective": "human-likeness score S of the reward's CMA-ES optimum (no policy)"
+                     + ("" if fc.noise() is None else ", the optimum of R_sigma"),
         "overrides": _overrides(), "score": hl["score"], "terms": hl["terms"],
         "values": hl["values"], "reward_mean": result["reward_mean"],
+        "noise": fc.noise(), "reward_sigma_mean": result.get("reward_sigma_mean"),
         "n_unsettled": result["n_unsettled"], "n_evaluations": result["n_evaluations"],
         "warm_started": x0 is not None, "n_saccades": len(saccades),
         "budget": fc.budget,
@@ -179,6 +209,18 @@ def run_trial(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None = None) -> 
     }
     write_json(run_dir / TRIAL_FILE, doc, indent=1)
     return {**result, "trial": doc}
+
+
+def scored(task: SaccadeTask, saccades, optima, fc: FitConfig) -> dict:
+    """:func:`eyesim.fit.optimum_score` of ``optima``, searched on ``fc.search_task(task)``:
+    the score of their noise-free saccades; under noise ``reward_mean`` is their noise-free
+    reward (eq. 7) and ``reward_sigma_mean`` the R_sigma the search maximised."""
+    result = fit.optimum_score(task, saccades, optima)
+    if fc.noise() is not None:
+        result["reward_sigma_mean"] = result["reward_mean"]
+        actions = np.stack([o.action for o in optima])
+        result["reward_mean"] = float(np.mean(saccades.step(task, actions).reward))
+    return result
 
 
 def write_optima(out_dir: Path, names: list[str], optima) -> Path:
@@ -343,19 +385,21 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
     try:
         saccades = fit.figure_set(task)
         own = load_optima(trial_dir, saccades.names)
-        x0 = fit.warm_start(task, saccades, None if own is None else own[None])
-        each = [fit.optimum(task, saccades, fc.search(budget), x0=x0, seed=fc.seed + 1)]
+        search_task = fc.search_task(task)  # under noise: R_sigma, its best_of too
+        x0 = fit.warm_start(search_task, saccades, None if own is None else own[None])
+        each = [fit.optimum(search_task, saccades, fc.search(budget), x0=x0, seed=fc.seed + 1)]
         for j in range(1, searches):  # cold, each with its own seed
-            each.append(fit.optimum(task, saccades, fc.search(budget), seed=fc.seed + 1 + 1000 * j))
-        alone = [fit.optimum_score(task, saccades, o) for o in each] if searches > 1 else []
+            each.append(fit.optimum(search_task, saccades, fc.search(budget),
+                                    seed=fc.seed + 1 + 1000 * j))
+        alone = [scored(task, saccades, o, fc) for o in each] if searches > 1 else []
         optima = fit.best_of(each)
-        result = fit.optimum_score(task, saccades, optima)
+        result = scored(task, saccades, optima, fc)
         result["searches"] = [{"score": a["human_likeness"]["score"],
                                "reward_mean": a["reward_mean"]} for a in alone]
         result["n_searches"] = searches
         result["source"] = source  # which trial this confirms (a resumed confirm checks it)
         held = fit.held_out_set(task)
-        hopt = fit.optimum(task, held, fc.search(budget), seed=fc.seed + 2)
+        hopt = fit.optimum(search_task, held, fc.search(budget), seed=fc.seed + 2)
         result["held_out"] = fit.held_out(held, [o.metrics["peak_velocity_deg_s"]
                                                  for o in hopt])
     finally:
@@ -363,6 +407,7 @@ def _confirm_one(cfg: DictConfig, trial_dir: Path, out_dir: Path, budget: int,
     hl = result["human_likeness"]
     result["trial"] = {"score": hl["score"], "terms": hl["terms"], "values": hl["values"],
                        "reward_mean": result["reward_mean"], "n_unsettled": result["n_unsettled"],
+                       "noise": fc.noise(), "reward_sigma_mean": result.get("reward_sigma_mean"),
                        "n_budget_limited": result["n_budget_limited"],
                        "budget": budget, "straightness_max": result["straightness_max"]}
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -394,6 +439,12 @@ def report(doc: dict) -> str:
     lines.append("| **S** | " + " | ".join(
         f"{r['search']['score']:.2f} / **{r['full']['score']:.2f}**" for r in rows.values())
         + " | 0 |")
+    noise = first["full"].get("noise")
+    if noise:
+        lines += ["", f"Every optimum here is of R_sigma (`fit.noise_sigma`): the reward averaged "
+                  f"over pre-tanh action noise of SD {noise['sigma']:g} ({noise['copies']} "
+                  "antithetic draws, `eyesim.smoothing`), the optimum a learner with that noise "
+                  "can hold; S is of its noise-free saccades."]
     cand = rows.get("fitted", {}).get("candidates")
     if cand:
         lines += ["", f"The winner is the lowest confirmed S of the search's best {len(cand)} "
@@ -565,6 +616,10 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
            if doc.get("top", 1) > 1 else "") + ":",
         f"# S of the optimum {full['score']:.2f} (search budget {row['search']['score']:.2f});"
         f" terms outside their bands: {', '.join(outside) or 'none'}.",
+        *([f"# Optimum of R_sigma: the reward over pre-tanh action noise of SD "
+           f"{full['noise']['sigma']:g} ({full['noise']['copies']} antithetic draws, seed "
+           f"{full['noise']['seed']}; fit.noise_sigma, eyesim/smoothing.py)."]
+          if full.get("noise") else []),
         "# Reproduce: make fit && python -m agents.fit confirm=" + doc["sweep_dir"]
         + (f" searches={doc['searches']}" if doc.get("searches", 1) > 1 else "")
         + (f" top={doc['top']}" if doc.get("top", 1) > 1 else ""),

@@ -19,18 +19,26 @@ and re-simulated, not searched again. Per budget it prints:
   are given (below), on how many saccades the best of one kind beats the other's by ``--tol``.
 
     python -m bench.optimum_budget [--preset human] [--budget 4000] [--marks 1500,3000]
-        [--seeds 0,1,2] [--save DIR] [--best-out DIR] [--nthread N]
-        [HYDRA OVERRIDES, e.g. plant=eye3v]
+        [--seeds 0,1,2] [--save DIR] [--best-out DIR] [--warm-from DIR] [--nthread N]
+        [HYDRA OVERRIDES, e.g. plant=eye3v, fit.noise_sigma=0.0067]
 
 A seed written ``rN`` starts its searches from uniform random actions (seed N) with the cold
 step size instead of the box centre: the reward may have more than one basin, and the best of
-searches from one start does not show it.
+searches from one start does not show it. A seed written ``wN`` starts them from the actions
+of ``--warm-from DIR`` (an ``optimum.npz`` of the figure set, e.g. another ``--best-out``) with
+the fit's warm step size: e.g. the optimum of R_sigma (below) searched from the noise-free
+optimum, pooled with cold searches in one ``--save`` folder.
 
 ``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
 rewards) and reads them back instead of searching again. ``--best-out DIR`` writes the
 per-saccade best of the seeds at ``--budget`` as an optimum a policy is held to
 (``python -m agents.fit policy=RUN against=DIR``), and the best at each smaller mark ``M`` in
 ``DIR/atM`` (how a policy's gap depends on the optimum's budget).
+
+With the override ``fit.noise_sigma=S`` (``agents.fit.FitConfig``) every search, ranking and
+reward here is of R_sigma, the reward averaged over the learner's action noise
+(``eyesim.smoothing``; ``fit.noise_copies`` draws), and S of the noise-free saccades: the
+optimum a stochastic learner can hold, measured without any policy.
 """
 
 from __future__ import annotations
@@ -58,31 +66,40 @@ def action_at(opt: optimal.Optimum, budget: int) -> np.ndarray:
     return np.asarray(h["best_action"][i], dtype=float)
 
 
-def parse_seed(token: str) -> tuple[int, bool]:
-    """``"3"``: seed 3 from the box centre (the fit's cold start); ``"r3"``: seed 3 from
-    uniform random actions, with the cold step size (another basin of the reward)."""
+def parse_seed(token: str) -> tuple[int, str]:
+    """(number, start): ``"3"``: seed 3 from the box centre (the fit's cold start, start
+    ``""``); ``"r3"``: from uniform random actions, with the cold step size (another basin of
+    the reward); ``"w3"``: from ``--warm-from``'s actions, with the warm step size."""
     token = token.strip()
-    random_start = token.startswith("r")
-    return int(token[1:] if random_start else token), random_start
+    start = token[0] if token[:1] in ("r", "w") else ""
+    return int(token[len(start):]), start
 
 
-def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: str,
-             save: Path | None) -> tuple[np.ndarray, np.ndarray, float]:
-    """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search
-    (``seed`` as :func:`parse_seed` reads it)."""
-    number, random_start = parse_seed(seed)
+def searched(task, figs, fc, budget: int, marks: list[int], seed: str,
+             save: Path | None, warm: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(actions (marks, N, A), budget-limited flags (N,), seconds) of one seed's search of
+    ``task``'s reward (``fc.search_task``: R_sigma under ``fit.noise_sigma``; ``seed`` as
+    :func:`parse_seed` reads it; ``warm``: the start of a ``wN`` seed)."""
+    number, start = parse_seed(seed)
     path = None if save is None else save / f"budget_s{seed}.npz"
+    noise = np.array([fc.noise_sigma, fc.noise_copies, fc.noise_seed], dtype=float)
     if path is not None and path.is_file():
         with np.load(path) as z:
-            if list(z["marks"]) == marks and int(z["budget"]) == budget and (
-                    [str(n) for n in z["names"]] == list(figs.names)):
+            cached = z["noise"] if "noise" in z else np.array([0.0, noise[1], noise[2]])
+            same_noise = cached[0] == noise[0] == 0 or np.array_equal(cached, noise)
+            same_start = start != "w" or ("x0" in z and np.array_equal(z["x0"], warm))
+            if list(z["marks"]) == marks and int(z["budget"]) == budget and same_noise and (
+                    same_start and [str(n) for n in z["names"]] == list(figs.names)):
                 return z["actions"], z["budget_limited"], float(z["seconds"])
     t0 = time.perf_counter()
     search = fc.search(budget)
     x0 = None
-    if random_start:  # from random actions, with the cold step size (not a warm start's)
+    if start == "r":  # from random actions, with the cold step size (not a warm start's)
         x0 = np.random.default_rng([number, 99]).uniform(-1.0, 1.0, (len(figs), task.act_dim))
         search = replace(search, warm_sigma0=search.cma.sigma0)
+    elif start == "w":  # from --warm-from, with the warm step size
+        x0 = np.asarray(warm, dtype=float)
     opts = fit.optimum(task, figs, search, x0=x0, seed=number)
     seconds = time.perf_counter() - t0
     acts = np.stack([[action_at(o, m) for o in opts] for m in marks])
@@ -90,7 +107,8 @@ def searched(task: SaccadeTask, figs, fc, budget: int, marks: list[int], seed: s
     if path is not None:
         save.mkdir(parents=True, exist_ok=True)
         np.savez(path, names=np.array(figs.names), marks=np.array(marks), budget=budget,
-                 actions=acts, budget_limited=limited, seconds=seconds)
+                 actions=acts, budget_limited=limited, seconds=seconds, noise=noise,
+                 **({"x0": x0} if start == "w" else {}))
     return acts, limited, seconds
 
 
@@ -112,15 +130,20 @@ def main(argv=None) -> int:
                     help="write the per-saccade best of the seeds at --budget here "
                          "(optimum.npz: agents.fit policy=RUN against=DIR reads it), and at "
                          "each smaller mark M in DIR/atM")
+    ap.add_argument("--warm-from", type=Path, default=None, metavar="DIR",
+                    help="optimum.npz of the figure set that wN seeds start from")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
         marks = sorted({int(m) for m in args.marks.split(",") if m} | {args.budget})
         seeds = [s.strip() for s in args.seeds.split(",") if s.strip()]
-        random_start = {s: parse_seed(s)[1] for s in seeds}
+        random_start = {s: parse_seed(s)[1] == "r" for s in seeds}
     except ValueError as exc:
-        print(f"error: --marks are comma-separated integers, --seeds integers or r<integer> "
-              f"({exc})", file=sys.stderr)
+        print(f"error: --marks are comma-separated integers, --seeds integers, r<integer> "
+              f"or w<integer> ({exc})", file=sys.stderr)
+        return 2
+    if any(parse_seed(s)[1] == "w" for s in seeds) and args.warm_from is None:
+        print("error: a wN seed starts from --warm-from, which is not given", file=sys.stderr)
         return 2
     if marks[-1] != args.budget or marks[0] < 1 or not seeds:
         print("error: every mark must be in 1..--budget, and --seeds must name one seed",
@@ -130,11 +153,21 @@ def main(argv=None) -> int:
 
     env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
+    rtask = fc.search_task(task)  # the reward every search, ranking and mean here is of
     try:
         figs = fit.figure_set(task)
+        warm = None
+        if args.warm_from is not None:
+            from agents.fit import load_optima
+
+            warm = load_optima(args.warm_from, figs.names)
+            if warm is None:
+                print(f"error: --warm-from {args.warm_from} holds no optimum of the figure set",
+                      file=sys.stderr)
+                return 2
         runs = {}
         for s in seeds:
-            runs[s] = searched(task, figs, fc, args.budget, marks, s, args.save)
+            runs[s] = searched(rtask, figs, fc, args.budget, marks, s, args.save, warm)
             print(f"seed {s}: {runs[s][2]:.0f} s, {int(runs[s][1].sum())} of {len(figs)} "
                   f"searches stopped by the budget still improving", flush=True)
         # every mark's optima re-simulated once: rewards (seeds, marks, N) and each S
@@ -142,22 +175,29 @@ def main(argv=None) -> int:
         score = {}
         for a, s in enumerate(seeds):
             for b, m in enumerate(marks):
-                res = figs.step(task, runs[s][0][b])
+                res = figs.step(rtask, runs[s][0][b])
                 reward[a, b] = res.reward
                 score[s, m] = fit.result_score(task, figs, res)["human_likeness"]
         # the per-saccade best of the seeds at each mark (a settled command first, then the
         # higher reward: as agents.fit's confirmation and eyesim.fit.warm_start rank)
         pooled = []
         for b in range(len(marks)):
-            act = fit.warm_start(task, figs, np.stack([runs[s][0][b] for s in seeds]))
-            res = figs.step(task, act)
+            act = fit.warm_start(rtask, figs, np.stack([runs[s][0][b] for s in seeds]))
+            res = figs.step(rtask, act)
             hl = fit.result_score(task, figs, res)["human_likeness"]
             pooled.append((res.reward, hl["score"], act))
         best = pooled[-1][0]  # the best any seed found at the full budget
         behind = reward < best - args.tol * np.abs(best)
         print(f"\nreward={args.preset} {' '.join(args.overrides)}: {len(figs)} saccades, "
               f"seeds {args.seeds}, popsize {fc.popsize}, sigma0 {fc.sigma0}, restarts "
-              f"{fc.restarts}; behind = more than {args.tol:.1%} below the best found\n")
+              f"{fc.restarts}; behind = more than {args.tol:.1%} below the best found")
+        if fc.noise() is not None:
+            free = figs.step(task, pooled[-1][2]).reward.mean()
+            print(f"every reward is R_sigma: the mean over {fc.noise_copies} antithetic draws "
+                  f"of pre-tanh action noise SD {fc.noise_sigma:g} (seed {fc.noise_seed}); S "
+                  f"of the noise-free saccades. Noise-free reward of the per-saccade best at "
+                  f"{args.budget}: {free:.4f}")
+        print()
         print("| budget | mean reward per seed | mean of the per-saccade best | saccades behind, "
               "per seed | S per seed | S of the per-saccade best |")
         print("|---|---|---|---|---|---|")

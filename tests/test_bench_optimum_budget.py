@@ -94,6 +94,56 @@ def test_a_random_start_seed_searches_from_elsewhere(tmp_path, capsys):
     assert held and int(held[1]) + int(held[2]) == 30
     assert re.search(r"best from random starts beats .*: \d+", out)
     assert re.search(r"best from the box centre beats .*: \d+", out)
-    assert optimum_budget.parse_seed(" r12") == (12, True)
+    assert optimum_budget.parse_seed(" r12") == (12, "r")
+    assert optimum_budget.parse_seed("w3") == (3, "w") and optimum_budget.parse_seed("4") == (4, "")
     assert optimum_budget.main(["--budget", "24", "--seeds", "0,x1"]) == 2
     assert "r<integer>" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_noise_sigma_searches_r_sigma_and_keeps_its_cache_apart(tmp_path, capsys):
+    """fit.noise_sigma: the search and its mean are of R_sigma (eyesim.smoothing), below the
+    noise-free reward of the same actions; a noise-free cache is not read back for it."""
+    base = ["--budget", "12", "--marks", "12", "--seeds", "0", "--nthread", "1",
+            "--save", str(tmp_path)]
+    assert optimum_budget.main(base) == 0
+    plain = capsys.readouterr().out
+    stamp = (tmp_path / "budget_s0.npz").stat().st_mtime_ns
+    noisy = [*base, "--best-out", str(tmp_path / "best"), "fit.noise_sigma=0.2",
+             "fit.noise_copies=2"]
+    assert optimum_budget.main(noisy) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "budget_s0.npz").stat().st_mtime_ns != stamp  # searched again
+    free = re.search(r"Noise-free reward of the per-saccade best at 12: (-?[\d.]+)", out)
+    row = re.search(r"^\| 12 \| (-?[\d.]+) \| (-?[\d.]+) \|", out, re.M)
+    assert "R_sigma" in out and free and row and "R_sigma" not in plain
+    # noise of SD 0.2 on a short search's optimum costs reward on average
+    assert float(row[2]) < float(free[1])
+    with np.load(tmp_path / "budget_s0.npz") as z:
+        assert list(z["noise"]) == [0.2, 2.0, 0.0]
+
+
+@pytest.mark.slow
+def test_a_warm_seed_starts_from_another_optimum(tmp_path, capsys):
+    """wN: seed N from --warm-from's actions with the warm step size; refused without it."""
+    cold = ["--budget", "12", "--marks", "12", "--seeds", "0", "--nthread", "1",
+            "--best-out", str(tmp_path / "cold")]
+    assert optimum_budget.main(cold) == 0
+    assert optimum_budget.main(["--budget", "12", "--marks", "12", "--seeds", "w0"]) == 2
+    assert "--warm-from" in capsys.readouterr().err
+    assert optimum_budget.main(["--budget", "12", "--marks", "12", "--seeds", "w0", "--warm-from",
+                                str(tmp_path)]) == 2
+    assert "holds no optimum" in capsys.readouterr().err
+    warm = ["--budget", "12", "--marks", "12", "--seeds", "w0", "--nthread", "1",
+            "--warm-from", str(tmp_path / "cold"), "--save", str(tmp_path / "s")]
+    assert optimum_budget.main(warm) == 0
+    from agents.fit import load_optima
+
+    with np.load(tmp_path / "s" / "budget_sw0.npz") as z:
+        names, x0, found = [str(n) for n in z["names"]], z["x0"], z["actions"][-1]
+    start = load_optima(tmp_path / "cold", names)
+    np.testing.assert_array_equal(x0, start)
+    # one generation at the warm step size (0.15) moves near its start (or keeps it, a warm
+    # search's best never being below its start)
+    step = np.abs(found - start).max(axis=1)
+    assert np.any(step > 0) and np.median(step) < 0.6

@@ -261,6 +261,12 @@ def test_preset_round_trips(tmp_path):
     for section in ("train", "agent"):
         assert loaded[section] == {k.split(".")[1]: v for k, (v, _) in FITTED_LEARNER.items()
                                    if k.startswith(section + ".")}
+    assert "R_sigma" not in text
+    row["full"]["noise"] = {"sigma": 0.0067, "copies": 8, "seed": 0}
+    text = write_preset(tmp_path / "robust.yaml", row, doc).read_text()
+    assert "# Optimum of R_sigma: the reward over pre-tanh action noise of SD 0.0067" in text
+    assert RewardWeights(**OmegaConf.to_container(OmegaConf.load(tmp_path / "robust.yaml"))
+                         ["reward"]) == w
 
 
 def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path):
@@ -308,9 +314,46 @@ def test_fit_section_is_checked():
     env_cfg, fc = check_config(_compose(["fit.horizon_s=1.2"]))
     assert env_cfg.horizon_s == 1.2 and fc.budget == 400
     for bad, words in (("fit.budget=5", "budget"), ("fit.warm_sigma0=0", "warm_sigma0"),
-                       ("fit.horizon_s=-1", "horizon_s"), ("reward.lambda_d=-1", "lambda_d")):
+                       ("fit.horizon_s=-1", "horizon_s"), ("reward.lambda_d=-1", "lambda_d"),
+                       ("fit.noise_sigma=-0.1", "noise_sigma"),
+                       ("fit.noise_sigma=nan", "noise_sigma"),
+                       ("fit.noise_copies=3", "noise_copies"),
+                       ("fit.noise_copies=0", "noise_copies"), ("fit.noise_seed=-1", "noise_seed")):
         with pytest.raises(ConfigError, match=words):
             check_config(_compose([bad]))
+    assert check_config(_compose([]))[1].search_task(None) is None  # noise off: the task itself
+
+
+@pytest.mark.slow
+def test_trial_under_noise_searches_r_sigma_and_scores_noise_free_saccades(tmp_path):
+    """fit.noise_sigma > 0: the optimum maximises R_sigma (eyesim.smoothing), the trial's
+    score and reward_mean are of its noise-free saccades, and reward_sigma_mean is R_sigma."""
+    from agents.fit import OPTIMA_FILE, check_config, run_trial
+    from eyesim.smoothing import SmoothedTask
+
+    base = ["fit.budget=24", "fit.restarts=0", "fit.horizon_s=0.8", "fit.noise_sigma=0.05",
+            "fit.noise_copies=2"]
+    run_trial(_compose(base), tmp_path / "0")
+    doc = json.loads((tmp_path / "0" / "trial.json").read_text())
+    assert doc["noise"] == {"sigma": 0.05, "copies": 2, "seed": 0}
+    assert "R_sigma" in doc["objective"]
+    env_cfg, fc = check_config(_compose(base))
+    task = SaccadeTask(env_cfg)
+    try:
+        s = fit.figure_set(task)
+        with np.load(tmp_path / "0" / OPTIMA_FILE) as z:
+            actions = z["actions"]
+        res = s.step(task, actions)
+        smooth = s.step(SmoothedTask(task, 0.05, 2, 0), actions).reward
+        again = fit.saccades_score(task, s, res.trajectory, res.metrics, res.costs["energy"])
+    finally:
+        task.rollout.close()
+    # other batches than the trial's: equal up to the batch's summation order
+    assert doc["reward_mean"] == pytest.approx(float(np.mean(res.reward)), rel=1e-6)
+    assert doc["reward_sigma_mean"] == pytest.approx(float(np.mean(smooth)), rel=1e-6)
+    assert doc["reward_sigma_mean"] != pytest.approx(doc["reward_mean"], rel=1e-3)
+    assert again["human_likeness"]["score"] == pytest.approx(doc["score"], rel=1e-6)
+    assert isinstance(fc.search_task(task), SmoothedTask)
 
 
 def test_step_time_constants_match_the_linearised_plant(task):
@@ -411,3 +454,25 @@ def test_report_lists_the_extra_weights():
     assert "| 1 | 2.00 | gamma4 | " in text and text.rstrip().endswith("| 0.0333 |")
     plain = dict(doc, rows={"fitted": row(RewardWeights())}, trials=doc["trials"][:1])
     assert "extra." not in report(plain)
+
+
+def test_report_says_when_the_optima_are_of_r_sigma():
+    from dataclasses import asdict
+
+    from agents.fit import report
+    from eyesim.reward import RewardWeights
+
+    def doc(noise):
+        part = {"score": 1.0, "values": {"c_deg": 12.0}, "terms": {"c_deg": 0.0}}
+        full = dict(part, noise=noise)
+        held = [{"direction": "horizontal", "amplitude_deg": 5.0, "human_mean_deg_s": 213.0,
+                 "human_sd_deg_s": 29.0, "sim_deg_s": 200.0, "z": -0.4, "within_2sd": True}]
+        row = {"weights": asdict(RewardWeights()), "pulse": "paper", "search": part,
+               "full": full, "held_out": held}
+        return {"sweep_dir": "multirun/fit/z", "n_trials": 1, "budget": 1500, "commit": "abc",
+                "rows": {"fitted": row}, "trials": [{"trial": 0, "score": 1.0, "pulse": "paper",
+                                                     "weights": asdict(RewardWeights())}]}
+
+    assert "R_sigma" not in report(doc(None))
+    text = report(doc({"sigma": 0.0067, "copies": 8, "seed": 0}))
+    assert "R_sigma" in text and "SD 0.0067 (8 antithetic draws" in text

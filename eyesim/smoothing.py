@@ -1,0 +1,74 @@
+"""The reward of eq. 7 as a stochastic policy meets it: averaged over action noise.
+
+A SAC actor acts with ``a = tanh(mu + sigma xi)``, xi standard normal, and its loss is the
+critic's expectation over that noise (``agents.sac.SAC.update``). Its fixed point is therefore
+the optimum of the *smoothed* reward
+
+    R_sigma(a) = E_xi[ R(tanh(atanh(a) + sigma xi)) ]                      (eq. 7, smoothed)
+
+not of ``R`` itself. Where ``R`` has a sharp ridge (an optimum that a tiny change of the
+command turns into an overshoot), the two optima differ, and no stochastic learner can be
+asked for the sharp one. :class:`SmoothedTask` evaluates ``R_sigma`` with a fixed set of
+antithetic draws (``xi`` and ``-xi``: common random numbers), so that it is a deterministic
+function of the action that ``eyesim.optimal.optimise_many`` can search like the plain task.
+
+The noise is added before the squash, as the actor's is: an action at a bound of the box
+barely moves, one in its middle moves by ``sigma``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from eyesim.env import SaccadeResult, SaccadeTask
+from eyesim.optimal import _select
+
+#: keeps atanh finite at the box's bounds (an action of exactly +-1 stays within 1e-6 of it)
+_EDGE = 1.0 - 1e-6
+
+
+def noise_draws(copies: int, act_dim: int, seed: int = 0) -> np.ndarray:
+    """(copies, act_dim) standard normal draws in antithetic pairs (row 2i + 1 = -row 2i):
+    the mean of an odd function of the noise is then exactly zero, halving the variance of
+    a smooth reward's estimate. ``copies`` must be even."""
+    if copies < 2 or copies % 2:
+        raise ValueError(f"copies must be an even number >= 2, got {copies}")
+    half = np.random.default_rng(seed).standard_normal((copies // 2, act_dim))
+    return np.stack([half, -half], axis=1).reshape(copies, act_dim)
+
+
+def perturb(action: np.ndarray, sigma: float, xi: np.ndarray) -> np.ndarray:
+    """tanh(atanh(a) + sigma xi) for actions (N, A) and draws (K, A): (K, N, A)."""
+    x = np.arctanh(np.clip(np.asarray(action, dtype=float), -_EDGE, _EDGE))
+    return np.tanh(x[None] + sigma * np.asarray(xi, dtype=float)[:, None, :])
+
+
+class SmoothedTask:
+    """A :class:`SaccadeTask` whose reward is ``R_sigma`` (module docstring) over ``copies``
+    antithetic draws fixed by ``seed``; everything else in its result (costs, metrics, the
+    pulse-step parameters) is the noise-free action's. Each step simulates ``copies + 1``
+    saccades per action, in one batch."""
+
+    def __init__(self, task: SaccadeTask, sigma: float, copies: int = 32, seed: int = 0):
+        if not (math.isfinite(sigma) and sigma >= 0):
+            raise ValueError(f"sigma must be a finite number >= 0, got {sigma}")
+        self.task, self.sigma = task, float(sigma)
+        self.act_dim = task.act_dim
+        self.xi = noise_draws(copies, task.act_dim, seed)
+
+    def command_settled(self, *args, **kwargs):
+        return self.task.command_settled(*args, **kwargs)
+
+    def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
+        """The noise-free action's result with its reward replaced by ``R_sigma``."""
+        action = np.asarray(action, dtype=float)
+        n, k = len(action), len(self.xi)
+        noisy = perturb(action, self.sigma, self.xi).reshape(k * n, self.act_dim)
+        starts = [np.asarray(v, dtype=float) for v in (quat0, omega0, u0_deg, goal_deg)]
+        res = self.task.step(np.concatenate([action, noisy]),
+                             *(np.concatenate([v] * (k + 1)) for v in starts))
+        noise_free = _select(res, slice(0, n))
+        return replace(noise_free, reward=res.reward.reshape(k + 1, n)[1:].mean(axis=0))
