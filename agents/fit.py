@@ -49,6 +49,7 @@ log = logging.getLogger(__name__)
 
 TRIAL_FILE = "trial.json"  # what agents.tune.write_table reads per trial
 OPTIMA_FILE = "optimum.npz"  # the trial's optimal actions (warm starts of later trials)
+HELD_OUT_FILE = "held_out.json"  # bench.held_out --out: an optimum's held-out table
 PRESET = CONF_DIR / "reward" / "human.yaml"
 
 
@@ -676,7 +677,8 @@ def policy_against(run_dir: str | Path, optimum_dir: str | Path,
     whether each term agrees (:func:`terms_agree`), the gap per saccade re-scored on the run's
     own task at ``horizon_s``, the gap relative to the optimum's reward per amplitude bin, and
     the policy's peak velocities on the held-out table (:data:`eyesim.fit.HOPF_2018`) beside
-    the optimum's (from its ``trial.json``). Written to ``<run_dir>/fit_policy.json``, with
+    the optimum's (from its ``trial.json``, else the ``held_out.json`` of ``bench.held_out
+    --out``). Written to ``<run_dir>/fit_policy.json``, with
     ``fit_policy.md`` and ``fit_policy.png`` (:func:`policy_report`, :func:`policy_figure`)."""
     from agents.runs import load_run
     from eyesim.optimal import amplitude_bins
@@ -701,6 +703,9 @@ def policy_against(run_dir: str | Path, optimum_dir: str | Path,
     gap = res_opt.reward - res_pol.reward
     trial_file = optimum_dir / TRIAL_FILE
     opt_trial = json.loads(trial_file.read_text()) if trial_file.is_file() else {}
+    held_file = optimum_dir / HELD_OUT_FILE  # bench.held_out --out: an optimum without a trial
+    opt_held = opt_trial.get("held_out") or (
+        json.loads(held_file.read_text())["held_out"] if held_file.is_file() else None)
     doc = {"run_dir": str(run_dir), "optimum_dir": str(optimum_dir), "horizon_s": horizon_s,
            "commit": _commit(),
            "weights": asdict(run.env_config.weights), "pulse": run.env_config.pulse,
@@ -719,7 +724,7 @@ def policy_against(run_dir: str | Path, optimum_dir: str | Path,
                                    "peak_velocity_deg_s": r.metrics["peak_velocity_deg_s"]}
                              for who, r in (("optimum", res_opt), ("policy", res_pol))},
            "held_out": {"policy": fit.held_out(held, res_held.metrics["peak_velocity_deg_s"]),
-                        "optimum": opt_trial.get("held_out")}}
+                        "optimum": opt_held}}
     doc = jsonable(doc)
     run_dir = Path(run_dir)
     write_json(run_dir / "fit_policy.json", doc, indent=1)

@@ -400,6 +400,17 @@ def test_policy_against_an_optimum(tmp_path, short_run):
         assert (run / name).stat().st_size > 0
     md = (run / "fit_policy.md").read_text()
     assert "| c_deg |" in md and "| 2-5 |" in md and "within 2 SD" in md
+    # an optimum without a trial (bench.optimum_budget --best-out) takes its held-out column
+    # from the held_out.json of bench.held_out --out
+    from agents.fit import HELD_OUT_FILE
+
+    means = np.repeat([m for m, _ in fit.HOPF_2018.values()], 2)  # each row at the human mean
+    rows = fit.held_out(None, means)
+    (tmp_path / "worse" / HELD_OUT_FILE).write_text(json.dumps({"held_out": rows}))
+    again = policy_against(run, tmp_path / "worse", horizon_s=0.8)
+    assert again["held_out"]["optimum"] == rows and all(r["z"] == 0 for r in rows)
+    n_pol = sum(h["within_2sd"] for h in again["held_out"]["policy"])
+    assert f"| {n_pol} of {len(rows)} | {len(rows)} |" in (run / "fit_policy.md").read_text()
 
 
 def test_terms_agree_by_relative_difference_or_both_in_band():

@@ -1,0 +1,81 @@
+"""bench.held_out: the held-out table of one reward's optimum, without any policy."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.fit import HELD_OUT_FILE, OPTIMA_FILE, compose_fit, load_optima
+from bench import held_out
+from eyesim import fit
+from eyesim.env import SaccadeTask
+
+ARGV = ["--budget", "24", "--nthread", "1"]
+
+
+def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
+    argv = [*ARGV, "--seeds", "0,r1", "--save", str(tmp_path / "s"), "--out", str(tmp_path)]
+    assert held_out.main(argv) == 0
+    out = capsys.readouterr().out
+    doc = json.loads((tmp_path / HELD_OUT_FILE).read_text())
+    rows = doc["held_out"]
+    assert len(rows) == len(fit.HOPF_2018) and doc["budget"] == 24
+    assert f"{sum(r['within_2sd'] for r in rows)} of {len(rows)} |" in out
+    for r in rows:  # the row's verdict is its own z, and the row is printed
+        assert r["within_2sd"] == (abs(r["z"]) <= 2.0)
+        assert f"| {r['direction']} | {r['amplitude_deg']:g} | " in out
+    # the pooled action of each saccade is one seed's, and no seed's is better under the reward
+    env_cfg, _ = compose_fit(["reward=human"])
+    from dataclasses import replace
+
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        held = fit.held_out_set(task)
+        best = load_optima(tmp_path / "held_out", held.names)
+        seeds = []
+        for s in ("0", "r1"):
+            with np.load(tmp_path / "s" / "held_out" / f"budget_s{s}.npz") as z:
+                seeds.append(z["actions"][-1])
+        assert all(any(np.array_equal(best[i], a[i]) for a in seeds) for i in range(len(held)))
+        res = held.step(task, best)
+        # the written rewards and peak velocities are this action's (one process, one task)
+        np.testing.assert_allclose(res.reward, doc["reward"], rtol=1e-12)
+        rows_again = fit.held_out(held, res.metrics["peak_velocity_deg_s"])
+        assert [r["sim_deg_s"] for r in rows_again] == pytest.approx(
+            [r["sim_deg_s"] for r in rows], rel=1e-9)
+        ok = task.command_settled(held.u0_deg, res.params["B"], res.params["D"], res.params["k"])
+        for a in seeds:
+            other = held.step(task, a)
+            # settled first, then the higher reward (eyesim.fit.warm_start's ranking)
+            assert np.all(~ok | (res.reward >= other.reward - 1e-12))
+    finally:
+        task.rollout.close()
+    # read back from --save, not searched again
+    stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "held_out").iterdir()}
+    assert held_out.main(argv) == 0
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "held_out").iterdir()} == stamp
+    # a wN seed starts from what --out wrote
+    assert held_out.main([*ARGV, "--seeds", "w0", "--warm-from", str(tmp_path),
+                          "--save", str(tmp_path / "w")]) == 0
+    with np.load(tmp_path / "w" / "held_out" / "budget_sw0.npz") as z:
+        np.testing.assert_array_equal(z["x0"], best)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "w0"], "--warm-from, which is not given"),
+    (["--seeds", "x1"], "--seeds are integers"),
+    (["--seeds", ","], "must name one seed"),
+    (["--budget", "0"], "must name one seed and --budget"),
+    (["--seeds", "w0", "--warm-from", "/nonexistent/eyesim"], "no such directory"),
+])
+def test_bad_arguments_stop_before_any_search(argv, message, capsys):
+    assert held_out.main([*ARGV, *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_warm_from_without_a_held_out_optimum_is_refused(tmp_path, capsys):
+    (tmp_path / OPTIMA_FILE).write_bytes(b"")  # a folder, but no held_out/optimum.npz
+    assert held_out.main([*ARGV, "--seeds", "w0", "--warm-from", str(tmp_path)]) == 2
+    assert "holds no held-out optimum" in capsys.readouterr().err
