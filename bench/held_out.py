@@ -80,9 +80,16 @@ def main(argv=None) -> int:
     if args.warm_from is not None and not args.warm_from.is_dir():
         print(f"error: --warm-from {args.warm_from}: no such directory", file=sys.stderr)
         return 2
+    from hydra.errors import HydraException
+
     from agents.fit import HELD_OUT_FILE, _commit, compose_fit, load_optima, write_actions
 
-    env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+    try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
+        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+        fc.search(args.budget)
+    except (ValueError, HydraException) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # R_sigma under fit.noise_sigma
     try:

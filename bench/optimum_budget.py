@@ -149,9 +149,16 @@ def main(argv=None) -> int:
         print("error: every mark must be in 1..--budget, and --seeds must name one seed",
               file=sys.stderr)
         return 2
+    from hydra.errors import HydraException
+
     from agents.fit import compose_fit
 
-    env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+    try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
+        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+        fc.search(args.budget)
+    except (ValueError, HydraException) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # the reward every search, ranking and mean here is of
     try:

@@ -69,6 +69,9 @@ def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
     (["--seeds", ","], "must name one seed"),
     (["--budget", "0"], "must name one seed and --budget"),
     (["--seeds", "w0", "--warm-from", "/nonexistent/eyesim"], "no such directory"),
+    (["--budget", "5"], "must hold one generation"),
+    (["fit.bogus=1"], "Could not override 'fit.bogus'"),
+    (["fit.noise_sigma=2"], "fit.noise_sigma must be a number in [0, 1]"),
 ])
 def test_bad_arguments_stop_before_any_search(argv, message, capsys):
     assert held_out.main([*ARGV, *argv]) == 2

@@ -80,6 +80,16 @@ def test_cli_refuses_a_mark_above_the_budget(capsys):
     assert "every mark" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--budget", "5", "--marks", "5"], "must hold one generation"),
+    (["fit.bogus=1"], "Could not override 'fit.bogus'"),
+])
+def test_cli_refuses_a_bad_config_with_one_error_before_any_search(argv, message, capsys):
+    assert optimum_budget.main(["--nthread", "1", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and "Traceback" not in err
+
+
 def test_a_random_start_seed_searches_from_elsewhere(tmp_path, capsys):
     """rN: the same CMA-ES seed from uniform random actions, saved apart from seed N's."""
     argv = ["--budget", "12", "--marks", "12", "--seeds", "0,r0", "--nthread", "1",
