@@ -772,8 +772,8 @@ def policy_report(doc: dict) -> str:
                      f" +- {h['human_sd_deg_s']:.0f} | {h['sim_deg_s']:.0f} (z {h['z']:+.1f}) | "
                      f"{o_cell} |")
     n_pol = sum(h["within_2sd"] for h in doc["held_out"]["policy"])
-    n_opt = "n/a" if doc["held_out"]["optimum"] is None else \
-        str(sum(h["within_2sd"] for h in doc["held_out"]["optimum"]))
+    opt = doc["held_out"]["optimum"]
+    n_opt = "n/a" if opt is None else f"{sum(h['within_2sd'] for h in opt)} of {len(opt)}"
     lines.append(f"| within 2 SD | | | {n_pol} of {len(doc['held_out']['policy'])} | {n_opt} |")
     return "\n".join(lines) + "\n"
 

@@ -410,7 +410,8 @@ def test_policy_against_an_optimum(tmp_path, short_run):
     again = policy_against(run, tmp_path / "worse", horizon_s=0.8)
     assert again["held_out"]["optimum"] == rows and all(r["z"] == 0 for r in rows)
     n_pol = sum(h["within_2sd"] for h in again["held_out"]["policy"])
-    assert f"| {n_pol} of {len(rows)} | {len(rows)} |" in (run / "fit_policy.md").read_text()
+    assert f"| {n_pol} of {len(rows)} | {len(rows)} of {len(rows)} |" in (
+        run / "fit_policy.md").read_text()
 
 
 def test_terms_agree_by_relative_difference_or_both_in_band():
