@@ -12,7 +12,12 @@ table: the optimum's peak velocity beside the human mean and SD, z, and how many
 within 2 SD.
 
     python -m bench.held_out [--preset human] [--budget 4000] [--seeds 0] [--save DIR]
-        [--out DIR] [--warm-from DIR] [--nthread N] [HYDRA OVERRIDES]
+        [--out DIR] [--warm-from DIR] [--fresh K [--fresh-sigma S]] [--nthread N]
+        [HYDRA OVERRIDES]
+
+``--fresh K`` also scores the pooled optimum's R_sigma on K antithetic draws no search used
+(noise seed ``fit.noise_seed + 1``; SD ``fit.noise_sigma``, or ``--fresh-sigma`` for a
+noise-free optimum): optima searched on different draws, or none, compare on those.
 
 ``--save DIR`` keeps each seed's search in ``DIR/held_out`` (read back instead of searching
 again). ``--out DIR`` writes ``DIR/held_out.json`` (the table, the rewards, what was run) and
@@ -62,6 +67,12 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-from", type=Path, default=None, metavar="DIR",
                     help="a folder --out wrote: wN seeds start from its held-out optimum")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
+    ap.add_argument("--fresh", type=int, default=0, metavar="K",
+                    help="also score the optimum's R_sigma on K fresh antithetic draws (noise "
+                         "seed fit.noise_seed + 1, which no search used)")
+    ap.add_argument("--fresh-sigma", type=float, default=None, metavar="S",
+                    help="pre-tanh SD of --fresh (default fit.noise_sigma; give it to score a "
+                         "noise-free optimum under noise)")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
@@ -70,6 +81,11 @@ def main(argv=None) -> int:
             parse_seed(s)
     except ValueError as exc:
         print(f"error: --seeds are integers, r<integer> or w<integer> ({exc})", file=sys.stderr)
+        return 2
+    if args.fresh < 0 or args.fresh % 2 or (args.fresh_sigma is not None and not (
+            np.isfinite(args.fresh_sigma) and 0 < args.fresh_sigma <= 1)):
+        print("error: --fresh is an even number of draws >= 0 and --fresh-sigma a pre-tanh SD "
+              "in (0, 1]", file=sys.stderr)
         return 2
     if not seeds or args.budget < 1:
         print("error: --seeds must name one seed and --budget be >= 1", file=sys.stderr)
@@ -89,6 +105,11 @@ def main(argv=None) -> int:
         fc.search(args.budget)
     except (ValueError, HydraException) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    fresh_sigma = fc.noise_sigma if args.fresh_sigma is None else args.fresh_sigma
+    if args.fresh and fresh_sigma == 0:
+        print("error: --fresh scores R_sigma: give fit.noise_sigma or --fresh-sigma",
+              file=sys.stderr)
         return 2
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # R_sigma under fit.noise_sigma
@@ -111,6 +132,12 @@ def main(argv=None) -> int:
         res = held.step(rtask, act)  # under noise: R_sigma; the metrics are noise-free
         free = held.step(task, act).reward if fc.noise() is not None else res.reward
         rows = fit.held_out(held, res.metrics["peak_velocity_deg_s"])
+        fresh = None
+        if args.fresh:  # R_sigma on draws no search saw: how optima compare under noise
+            from eyesim.smoothing import SmoothedTask
+
+            draws = SmoothedTask(task, fresh_sigma, args.fresh, fc.noise_seed + 1)
+            fresh = held.step(draws, act).reward
     finally:
         task.rollout.close()
     noise = fc.noise()
@@ -119,7 +146,9 @@ def main(argv=None) -> int:
              f"{fc.noise_copies} draws)")
           + f" on the {len(held)} held-out saccades, {args.budget} evaluations, seeds "
           f"{args.seeds}; mean reward {free.mean():.4f}"
-          + ("" if noise is None else f", R_sigma {res.reward.mean():.4f}") + "\n")
+          + ("" if noise is None else f", R_sigma {res.reward.mean():.4f}")
+          + ("" if fresh is None else f"; R_sigma on {args.fresh} fresh draws (SD "
+             f"{fresh_sigma:g}, noise seed {fc.noise_seed + 1}): {fresh.mean():.4f}") + "\n")
     print(held_out_table(rows))
     if args.out is not None:
         path = write_actions(args.out / "held_out", held.names, act, res.reward)
@@ -127,7 +156,10 @@ def main(argv=None) -> int:
                "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
                "budget": args.budget, "seeds": seeds, "noise": noise, "names": held.names,
                "reward": free, "reward_sigma": None if noise is None else res.reward,
-               "peak_velocity_deg_s": res.metrics["peak_velocity_deg_s"], "held_out": rows}
+               "peak_velocity_deg_s": res.metrics["peak_velocity_deg_s"], "held_out": rows,
+               "fresh": None if fresh is None else {
+                   "copies": args.fresh, "sigma": fresh_sigma, "seed": fc.noise_seed + 1,
+                   "reward_sigma": fresh}}
         write_json(args.out / HELD_OUT_FILE, jsonable(doc), indent=1)
         print(f"\nwrote {args.out / HELD_OUT_FILE} and {path}")
     return 0

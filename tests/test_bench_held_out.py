@@ -72,6 +72,9 @@ def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
     (["--budget", "5"], "must hold one generation"),
     (["fit.bogus=1"], "Could not override 'fit.bogus'"),
     (["fit.noise_sigma=2"], "fit.noise_sigma must be a number in [0, 1]"),
+    (["--fresh", "3"], "--fresh is an even number"),
+    (["--fresh", "4", "--fresh-sigma", "0"], "--fresh-sigma a pre-tanh SD"),
+    (["--fresh", "4"], "give fit.noise_sigma or --fresh-sigma"),
 ])
 def test_bad_arguments_stop_before_any_search(argv, message, capsys):
     assert held_out.main([*ARGV, *argv]) == 2
@@ -82,3 +85,27 @@ def test_warm_from_without_a_held_out_optimum_is_refused(tmp_path, capsys):
     (tmp_path / OPTIMA_FILE).write_bytes(b"")  # a folder, but no held_out/optimum.npz
     assert held_out.main([*ARGV, "--seeds", "w0", "--warm-from", str(tmp_path)]) == 2
     assert "holds no held-out optimum" in capsys.readouterr().err
+
+
+def test_fresh_draws_score_the_optimum_on_noise_no_search_used(tmp_path):
+    from dataclasses import replace
+
+    from eyesim.smoothing import SmoothedTask
+
+    argv = [*ARGV, "--seeds", "0", "--out", str(tmp_path), "--fresh", "4", "--fresh-sigma",
+            "0.01", "fit.noise_seed=3"]
+    assert held_out.main(argv) == 0
+    doc = json.loads((tmp_path / HELD_OUT_FILE).read_text())
+    assert doc["noise"] is None and doc["fresh"]["seed"] == 4  # noise seed + 1
+    env_cfg, _ = compose_fit(["reward=human"])
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        held = fit.held_out_set(task)
+        act = load_optima(tmp_path / "held_out", held.names)
+        want = held.step(SmoothedTask(task, 0.01, 4, 4), act).reward
+        other = held.step(SmoothedTask(task, 0.01, 4, 0), act).reward
+    finally:
+        task.rollout.close()
+    # the same computation in one process (same batch, one thread): equal to rounding
+    np.testing.assert_allclose(doc["fresh"]["reward_sigma"], want, rtol=1e-12)
+    assert not np.allclose(want, other)  # other draws give another R_sigma
