@@ -36,7 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.optimum_budget import parse_seed, searched
+from bench.optimum_budget import (
+    add_fresh_arguments,
+    fresh_line,
+    fresh_sigma,
+    fresh_task,
+    parse_seed,
+    searched,
+)
 from eyesim import fit, optimal
 from eyesim.env import SaccadeTask
 from eyesim.jsonio import jsonable, write_json
@@ -67,12 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-from", type=Path, default=None, metavar="DIR",
                     help="a folder --out wrote: wN seeds start from its held-out optimum")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
-    ap.add_argument("--fresh", type=int, default=0, metavar="K",
-                    help="also score the optimum's R_sigma on K fresh antithetic draws (noise "
-                         "seed fit.noise_seed + 1, which no search used)")
-    ap.add_argument("--fresh-sigma", type=float, default=None, metavar="S",
-                    help="pre-tanh SD of --fresh (default fit.noise_sigma; give it to score a "
-                         "noise-free optimum under noise)")
+    add_fresh_arguments(ap)
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
@@ -81,11 +83,6 @@ def main(argv=None) -> int:
             parse_seed(s)
     except ValueError as exc:
         print(f"error: --seeds are integers, r<integer> or w<integer> ({exc})", file=sys.stderr)
-        return 2
-    if args.fresh < 0 or args.fresh % 2 or (args.fresh_sigma is not None and not (
-            np.isfinite(args.fresh_sigma) and 0 < args.fresh_sigma <= 1)):
-        print("error: --fresh is an even number of draws >= 0 and --fresh-sigma a pre-tanh SD "
-              "in (0, 1]", file=sys.stderr)
         return 2
     if not seeds or args.budget < 1:
         print("error: --seeds must name one seed and --budget be >= 1", file=sys.stderr)
@@ -103,13 +100,9 @@ def main(argv=None) -> int:
     try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
         env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
         fc.search(args.budget)
+        fresh_sd = fresh_sigma(fc, args.fresh, args.fresh_sigma)
     except (ValueError, HydraException) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    fresh_sigma = fc.noise_sigma if args.fresh_sigma is None else args.fresh_sigma
-    if args.fresh and fresh_sigma == 0:
-        print("error: --fresh scores R_sigma: give fit.noise_sigma or --fresh-sigma",
-              file=sys.stderr)
         return 2
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # R_sigma under fit.noise_sigma
@@ -133,11 +126,8 @@ def main(argv=None) -> int:
         free = held.step(task, act).reward if fc.noise() is not None else res.reward
         rows = fit.held_out(held, res.metrics["peak_velocity_deg_s"])
         fresh = None
-        if args.fresh:  # R_sigma on draws no search saw: how optima compare under noise
-            from eyesim.smoothing import SmoothedTask
-
-            draws = SmoothedTask(task, fresh_sigma, args.fresh, fc.noise_seed + 1)
-            fresh = held.step(draws, act).reward
+        if fresh_sd is not None:  # R_sigma on draws no search used
+            fresh = held.step(fresh_task(task, fc, args.fresh, fresh_sd), act).reward
     finally:
         task.rollout.close()
     noise = fc.noise()
@@ -147,8 +137,8 @@ def main(argv=None) -> int:
           + f" on the {len(held)} held-out saccades, {args.budget} evaluations, seeds "
           f"{args.seeds}; mean reward {free.mean():.4f}"
           + ("" if noise is None else f", R_sigma {res.reward.mean():.4f}")
-          + ("" if fresh is None else f"; R_sigma on {args.fresh} fresh draws (SD "
-             f"{fresh_sigma:g}, noise seed {fc.noise_seed + 1}): {fresh.mean():.4f}") + "\n")
+          + ("" if fresh is None else "; " + fresh_line(fc, args.fresh, fresh_sd, fresh))
+          + "\n")
     print(held_out_table(rows))
     if args.out is not None:
         path = write_actions(args.out / "held_out", held.names, act, res.reward)
@@ -158,7 +148,7 @@ def main(argv=None) -> int:
                "reward": free, "reward_sigma": None if noise is None else res.reward,
                "peak_velocity_deg_s": res.metrics["peak_velocity_deg_s"], "held_out": rows,
                "fresh": None if fresh is None else {
-                   "copies": args.fresh, "sigma": fresh_sigma, "seed": fc.noise_seed + 1,
+                   "copies": args.fresh, "sigma": fresh_sd, "seed": fc.noise_seed + 1,
                    "reward_sigma": fresh}}
         write_json(args.out / HELD_OUT_FILE, jsonable(doc), indent=1)
         print(f"\nwrote {args.out / HELD_OUT_FILE} and {path}")

@@ -29,6 +29,10 @@ of ``--warm-from DIR`` (an ``optimum.npz`` of the figure set, e.g. another ``--b
 the fit's warm step size: e.g. the optimum of R_sigma (below) searched from the noise-free
 optimum, pooled with cold searches in one ``--save`` folder.
 
+``--fresh K`` (with ``--fresh-sigma S`` for a noise-free search) also scores the per-saccade
+best at ``--budget`` in R_sigma on K antithetic draws no search used (noise seed
+``fit.noise_seed + 1``): the fair comparison of optima searched on different draws, or on none.
+
 ``--save DIR`` keeps each seed's optima (``budget_s<seed>.npz``: actions at every mark, the
 rewards) and reads them back instead of searching again. ``--best-out DIR`` writes the
 per-saccade best of the seeds at ``--budget`` as an optimum a policy is held to
@@ -73,6 +77,46 @@ def parse_seed(token: str) -> tuple[int, str]:
     token = token.strip()
     start = token[0] if token[:1] in ("r", "w") else ""
     return int(token[len(start):]), start
+
+
+def add_fresh_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--fresh K`` and ``--fresh-sigma S`` (:func:`fresh_task`)."""
+    ap.add_argument("--fresh", type=int, default=0, metavar="K",
+                    help="also score the optimum's R_sigma on K fresh antithetic draws (noise "
+                         "seed fit.noise_seed + 1, which no search used)")
+    ap.add_argument("--fresh-sigma", type=float, default=None, metavar="S",
+                    help="pre-tanh SD of --fresh (default fit.noise_sigma; give it to score a "
+                         "noise-free optimum under noise)")
+
+
+def fresh_sigma(fc, copies: int, sigma: float | None) -> float | None:
+    """The pre-tanh SD of ``--fresh`` (``sigma``, else ``fc.noise_sigma``), checked before any
+    search; None when ``copies`` is 0. ValueError for an odd or negative count, or an SD
+    outside (0, 1]."""
+    if copies < 0 or copies % 2:
+        raise ValueError(f"--fresh is an even number of draws >= 0, got {copies}")
+    if copies == 0:
+        return None
+    sd = fc.noise_sigma if sigma is None else sigma
+    if not (np.isfinite(sd) and 0 < sd <= 1):
+        raise ValueError("--fresh scores R_sigma at a pre-tanh SD in (0, 1]: give "
+                         f"fit.noise_sigma or --fresh-sigma (got {sd})")
+    return float(sd)
+
+
+def fresh_task(task: SaccadeTask, fc, copies: int, sd: float):
+    """R_sigma at pre-tanh SD ``sd`` on ``copies`` antithetic draws that no search used (noise
+    seed ``fc.noise_seed + 1``): how optima searched on different draws, or on none, compare
+    under the noise."""
+    from eyesim.smoothing import SmoothedTask
+
+    return SmoothedTask(task, sd, copies, fc.noise_seed + 1)
+
+
+def fresh_line(fc, copies: int, sd: float, reward) -> str:
+    """The printed line of a :func:`fresh_task` score: the mean of ``reward``."""
+    return (f"R_sigma on {copies} fresh draws (SD {sd:g}, noise seed {fc.noise_seed + 1}): "
+            f"{np.mean(reward):.4f}")
 
 
 def searched(task, figs, fc, budget: int, marks: list[int], seed: str,
@@ -132,6 +176,7 @@ def main(argv=None) -> int:
                          "each smaller mark M in DIR/atM")
     ap.add_argument("--warm-from", type=Path, default=None, metavar="DIR",
                     help="optimum.npz of the figure set that wN seeds start from")
+    add_fresh_arguments(ap)
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     try:
@@ -156,6 +201,7 @@ def main(argv=None) -> int:
     try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
         env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
         fc.search(args.budget)
+        fresh_sd = fresh_sigma(fc, args.fresh, args.fresh_sigma)
     except (ValueError, HydraException) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -204,6 +250,10 @@ def main(argv=None) -> int:
                   f"of pre-tanh action noise SD {fc.noise_sigma:g} (seed {fc.noise_seed}); S "
                   f"of the noise-free saccades. Noise-free reward of the per-saccade best at "
                   f"{args.budget}: {free:.4f}")
+        if fresh_sd is not None:  # on draws no search used
+            r = figs.step(fresh_task(task, fc, args.fresh, fresh_sd), pooled[-1][2]).reward
+            print(f"per-saccade best at {args.budget}: "
+                  + fresh_line(fc, args.fresh, fresh_sd, r))
         print()
         print("| budget | mean reward per seed | mean of the per-saccade best | saccades behind, "
               "per seed | S per seed | S of the per-saccade best |")

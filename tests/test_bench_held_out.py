@@ -73,7 +73,7 @@ def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
     (["fit.bogus=1"], "Could not override 'fit.bogus'"),
     (["fit.noise_sigma=2"], "fit.noise_sigma must be a number in [0, 1]"),
     (["--fresh", "3"], "--fresh is an even number"),
-    (["--fresh", "4", "--fresh-sigma", "0"], "--fresh-sigma a pre-tanh SD"),
+    (["--fresh", "4", "--fresh-sigma", "0"], "a pre-tanh SD in (0, 1]"),
     (["--fresh", "4"], "give fit.noise_sigma or --fresh-sigma"),
 ])
 def test_bad_arguments_stop_before_any_search(argv, message, capsys):

@@ -73,6 +73,24 @@ def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
     at12 = load_optima(tmp_path / "best" / "at12", names)
     assert at12 is not None and all(any(np.array_equal(at12[i], early[s, i]) for s in (0, 1))
                                     for i in range(len(names)))
+    # --fresh: the per-saccade best's R_sigma on draws no search used (read back, not searched)
+    assert optimum_budget.main([*argv, "--fresh", "4", "--fresh-sigma", "0.01"]) == 0
+    line = re.search(r"per-saccade best at 24: R_sigma on 4 fresh draws \(SD 0.01, noise seed "
+                     r"1\): (-?[\d.]+)", capsys.readouterr().out)
+    from dataclasses import replace
+
+    from agents.fit import compose_fit
+    from eyesim.smoothing import SmoothedTask
+
+    env_cfg, _ = compose_fit(["reward=human"])
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        want = fit.figure_set(task).step(SmoothedTask(task, 0.01, 4, 1), best).reward.mean()
+    finally:
+        task.rollout.close()
+    assert line and float(line[1]) == pytest.approx(want, abs=5e-5)  # printed to 4 decimals
+    assert optimum_budget.main([*argv, "--fresh", "4"]) == 2  # no SD to score at
+    assert "give fit.noise_sigma or --fresh-sigma" in capsys.readouterr().err
 
 
 def test_cli_refuses_a_mark_above_the_budget(capsys):
