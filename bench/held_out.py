@@ -38,11 +38,11 @@ import numpy as np
 
 from bench.optimum_budget import (
     add_fresh_arguments,
+    compose_search,
     fresh_line,
-    fresh_sigma,
     fresh_task,
     parse_seed,
-    searched,
+    search_seeds,
 )
 from eyesim import fit, optimal
 from eyesim.env import SaccadeTask
@@ -93,17 +93,12 @@ def main(argv=None) -> int:
     if args.warm_from is not None and not args.warm_from.is_dir():
         print(f"error: --warm-from {args.warm_from}: no such directory", file=sys.stderr)
         return 2
-    from hydra.errors import HydraException
+    from agents.fit import HELD_OUT_FILE, _commit, load_optima, write_actions
 
-    from agents.fit import HELD_OUT_FILE, _commit, compose_fit, load_optima, write_actions
-
-    try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
-        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
-        fc.search(args.budget)
-        fresh_sd = fresh_sigma(fc, args.fresh, args.fresh_sigma)
-    except (ValueError, HydraException) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    composed = compose_search(args)
+    if composed is None:
         return 2
+    env_cfg, fc, fresh_sd = composed
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # R_sigma under fit.noise_sigma
     try:
@@ -116,11 +111,7 @@ def main(argv=None) -> int:
                       f"(held_out/optimum.npz, written by --out)", file=sys.stderr)
                 return 2
         save = None if args.save is None else args.save / "held_out"
-        runs = {}
-        for s in seeds:
-            runs[s] = searched(rtask, held, fc, args.budget, [args.budget], s, save, warm)
-            print(f"seed {s}: {runs[s][2]:.0f} s, {int(runs[s][1].sum())} of {len(held)} "
-                  f"searches stopped by the budget still improving", flush=True)
+        runs = search_seeds(rtask, held, fc, args.budget, [args.budget], seeds, save, warm)
         act = fit.warm_start(rtask, held, np.stack([runs[s][0][-1] for s in seeds]))
         res = held.step(rtask, act)  # under noise: R_sigma; the metrics are noise-free
         free = held.step(task, act).reward if fc.noise() is not None else res.reward

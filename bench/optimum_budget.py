@@ -156,6 +156,35 @@ def searched(task, figs, fc, budget: int, marks: list[int], seed: str,
     return acts, limited, seconds
 
 
+def compose_search(args):
+    """``conf/fit.yaml`` with ``reward=<--preset>`` and the overrides, checked against
+    ``--budget`` and ``--fresh`` before any search: (env config, fit config, the SD of
+    ``--fresh`` or None), or None after one error line (an unknown preset or key, a bad
+    ``fit.*`` value, a budget below one generation, a bad ``--fresh``)."""
+    from hydra.errors import HydraException
+
+    from agents.fit import compose_fit
+
+    try:
+        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+        fc.search(args.budget)
+        return env_cfg, fc, fresh_sigma(fc, args.fresh, args.fresh_sigma)
+    except (ValueError, HydraException) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
+def search_seeds(task, saccades, fc, budget: int, marks: list[int], seeds: list[str],
+                 save: Path | None, warm: np.ndarray | None) -> dict:
+    """:func:`searched` for each of ``seeds`` in turn, a line for each as it ends."""
+    runs = {}
+    for s in seeds:
+        runs[s] = searched(task, saccades, fc, budget, marks, s, save, warm)
+        print(f"seed {s}: {runs[s][2]:.0f} s, {int(runs[s][1].sum())} of {len(saccades)} "
+              f"searches stopped by the budget still improving", flush=True)
+    return runs
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
@@ -194,17 +223,10 @@ def main(argv=None) -> int:
         print("error: every mark must be in 1..--budget, and --seeds must name one seed",
               file=sys.stderr)
         return 2
-    from hydra.errors import HydraException
-
-    from agents.fit import compose_fit
-
-    try:  # an unknown preset or key, a bad fit.* value, a budget below one generation
-        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
-        fc.search(args.budget)
-        fresh_sd = fresh_sigma(fc, args.fresh, args.fresh_sigma)
-    except (ValueError, HydraException) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    composed = compose_search(args)
+    if composed is None:
         return 2
+    env_cfg, fc, fresh_sd = composed
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     rtask = fc.search_task(task)  # the reward every search, ranking and mean here is of
     try:
@@ -218,11 +240,7 @@ def main(argv=None) -> int:
                 print(f"error: --warm-from {args.warm_from} holds no optimum of the figure set",
                       file=sys.stderr)
                 return 2
-        runs = {}
-        for s in seeds:
-            runs[s] = searched(rtask, figs, fc, args.budget, marks, s, args.save, warm)
-            print(f"seed {s}: {runs[s][2]:.0f} s, {int(runs[s][1].sum())} of {len(figs)} "
-                  f"searches stopped by the budget still improving", flush=True)
+        runs = search_seeds(rtask, figs, fc, args.budget, marks, seeds, args.save, warm)
         # every mark's optima re-simulated once: rewards (seeds, marks, N) and each S
         reward = np.empty((len(seeds), len(marks), len(figs)))
         score = {}
