@@ -12,8 +12,13 @@ table: the optimum's peak velocity beside the human mean and SD, z, and how many
 within 2 SD.
 
     python -m bench.held_out [--preset human] [--budget 4000] [--seeds 0] [--save DIR]
-        [--out DIR] [--warm-from DIR] [--fresh K [--fresh-sigma S]] [--nthread N]
+        [--out DIR] [--warm-from DIR] [--fresh K [--fresh-sigma S]] [--tol T] [--nthread N]
         [HYDRA OVERRIDES]
+
+With more than one seed it also prints each seed's own optimum row by row (how firm the pooled
+table is: the spread of a row over the seeds, each seed's count within 2 SD) and how many
+saccades each seed leaves more than ``--tol`` below the best of the seeds in the searched
+reward (R, or R_sigma on the search's draws).
 
 ``--fresh K`` also scores the pooled optimum's R_sigma on K antithetic draws no search used
 (noise seed ``fit.noise_seed + 1``; SD ``fit.noise_sigma``, or ``--fresh-sigma`` for a
@@ -60,6 +65,24 @@ def held_out_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def per_seed_table(rows: list[dict], by_seed: dict[str, list[dict]]) -> str:
+    """Markdown: each seed's own optimum's peak velocity per held-out row beside the pooled
+    one's, the row's spread over the seeds (max - min, deg/s) and each count within 2 SD."""
+    seeds = list(by_seed)
+    lines = ["| direction | target (deg) | human (deg/s) | "
+             + " | ".join(f"seed {s}" for s in seeds) + " | pooled | spread (deg/s) |",
+             "|---|---|---|" + "---|" * (len(seeds) + 2)]
+    for i, r in enumerate(rows):
+        v = [by_seed[s][i]["sim_deg_s"] for s in seeds]
+        lines.append(f"| {r['direction']} | {r['amplitude_deg']:g} | {r['human_mean_deg_s']:.0f}"
+                     f" +- {r['human_sd_deg_s']:.0f} | " + " | ".join(f"{x:.0f}" for x in v)
+                     + f" | {r['sim_deg_s']:.0f} | {max(v) - min(v):.0f} |")
+    lines.append("| within 2 SD | | | " + " | ".join(
+        f"{sum(x['within_2sd'] for x in by_seed[s])} of {len(rows)}" for s in seeds)
+        + f" | {sum(r['within_2sd'] for r in rows)} of {len(rows)} | |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
@@ -74,6 +97,8 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-from", type=Path, default=None, metavar="DIR",
                     help="a folder --out wrote: wN seeds start from its held-out optimum")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
+    ap.add_argument("--tol", type=float, default=0.005,
+                    help="relative shortfall below the best of the seeds that counts as behind")
     add_fresh_arguments(ap)
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
@@ -84,8 +109,8 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: --seeds are integers, r<integer> or w<integer> ({exc})", file=sys.stderr)
         return 2
-    if not seeds or args.budget < 1:
-        print("error: --seeds must name one seed and --budget be >= 1", file=sys.stderr)
+    if not seeds or args.budget < 1 or not args.tol >= 0:
+        print("error: --seeds must name one seed, --budget be >= 1 and --tol >= 0", file=sys.stderr)
         return 2
     if any(parse_seed(s)[1] == "w" for s in seeds) and args.warm_from is None:
         print("error: a wN seed starts from --warm-from, which is not given", file=sys.stderr)
@@ -116,6 +141,11 @@ def main(argv=None) -> int:
         res = held.step(rtask, act)  # under noise: R_sigma; the metrics are noise-free
         free = held.step(task, act).reward if fc.noise() is not None else res.reward
         rows = fit.held_out(held, res.metrics["peak_velocity_deg_s"])
+        own = {}  # each seed's own optimum: (searched reward, held-out rows)
+        if len(seeds) > 1:
+            for s in seeds:
+                r = held.step(rtask, runs[s][0][-1])
+                own[s] = (r.reward, fit.held_out(held, r.metrics["peak_velocity_deg_s"]))
         fresh = None
         if fresh_sd is not None:  # R_sigma on draws no search used
             fresh = held.step(fresh_task(task, fc, args.fresh, fresh_sd), act).reward
@@ -131,6 +161,15 @@ def main(argv=None) -> int:
           + ("" if fresh is None else "; " + fresh_line(fc, args.fresh, fresh_sd, fresh))
           + "\n")
     print(held_out_table(rows))
+    behind = {}
+    if own:
+        best = np.max([own[s][0] for s in seeds], axis=0)
+        behind = {s: int(np.sum(own[s][0] < best - args.tol * np.abs(best))) for s in seeds}
+        print("\neach seed's own optimum (how firm the table is):\n")
+        print(per_seed_table(rows, {s: own[s][1] for s in seeds}))
+        print(f"\nsaccades more than {args.tol:.1%} below the best of the seeds in "
+              + ("R" if noise is None else "R_sigma (the search's draws)") + ": "
+              + ", ".join(f"seed {s} {behind[s]}" for s in seeds) + f" of {len(held)}")
     if args.out is not None:
         path = write_actions(args.out / "held_out", held.names, act, res.reward)
         doc = {"command": "python -m bench.held_out " + shlex.join(argv or sys.argv[1:]),
@@ -138,6 +177,8 @@ def main(argv=None) -> int:
                "budget": args.budget, "seeds": seeds, "noise": noise, "names": held.names,
                "reward": free, "reward_sigma": None if noise is None else res.reward,
                "peak_velocity_deg_s": res.metrics["peak_velocity_deg_s"], "held_out": rows,
+               "per_seed": {s: {"reward_searched": own[s][0], "held_out": own[s][1],
+                                "behind": behind[s]} for s in own} or None, "tol": args.tol,
                "fresh": None if fresh is None else {
                    "copies": args.fresh, "sigma": fresh_sd, "seed": fc.noise_seed + 1,
                    "reward_sigma": fresh}}

@@ -46,10 +46,30 @@ def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
         assert [r["sim_deg_s"] for r in rows_again] == pytest.approx(
             [r["sim_deg_s"] for r in rows], rel=1e-9)
         ok = task.command_settled(held.u0_deg, res.params["B"], res.params["D"], res.params["k"])
+        own = []
         for a in seeds:
             other = held.step(task, a)
+            own.append(other.reward)
             # settled first, then the higher reward (eyesim.fit.warm_start's ranking)
             assert np.all(~ok | (res.reward >= other.reward - 1e-12))
+            # each seed's own column is its own action's
+            key = ("0", "r1")[len(own) - 1]
+            mine = doc["per_seed"][key]
+            np.testing.assert_allclose(mine["reward_searched"], other.reward, rtol=1e-12)
+            assert [r["sim_deg_s"] for r in mine["held_out"]] == pytest.approx(
+                [r["sim_deg_s"] for r in fit.held_out(
+                    held, other.metrics["peak_velocity_deg_s"])], rel=1e-9)
+        top = np.max(own, axis=0)
+        for key, r in zip(("0", "r1"), own, strict=True):
+            assert doc["per_seed"][key]["behind"] == int(np.sum(r < top - 0.005 * np.abs(top)))
+        assert (f"saccades more than 0.5% below the best of the seeds in R: seed 0 "
+                f"{doc['per_seed']['0']['behind']}, seed r1 {doc['per_seed']['r1']['behind']} "
+                f"of {len(held)}") in out
+        cols = (doc["per_seed"]["0"]["held_out"], doc["per_seed"]["r1"]["held_out"])
+        for r, a, b in zip(rows, *cols, strict=True):
+            v = (a["sim_deg_s"], b["sim_deg_s"])
+            assert (f"| {a['sim_deg_s']:.0f} | {b['sim_deg_s']:.0f} | {r['sim_deg_s']:.0f} | "
+                    f"{max(v) - min(v):.0f} |") in out
     finally:
         task.rollout.close()
     # read back from --save, not searched again
@@ -67,7 +87,8 @@ def test_cli_writes_the_pooled_optimum_and_its_table(tmp_path, capsys):
     (["--seeds", "w0"], "--warm-from, which is not given"),
     (["--seeds", "x1"], "--seeds are integers"),
     (["--seeds", ","], "must name one seed"),
-    (["--budget", "0"], "must name one seed and --budget"),
+    (["--budget", "0"], "must name one seed, --budget be >= 1"),
+    (["--tol", "-1"], "--tol >= 0"),
     (["--seeds", "w0", "--warm-from", "/nonexistent/eyesim"], "no such directory"),
     (["--budget", "5"], "must hold one generation"),
     (["fit.bogus=1"], "Could not override 'fit.bogus'"),
