@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.update_floor
 	$(BIN)/python -m bench.recording
 	$(BIN)/python -m bench.optimal
+	$(BIN)/python -m bench.smoothed_search
 	$(BIN)/python -m bench.learning_curve
 	$(BIN)/python -m bench.learning
 

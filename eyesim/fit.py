@@ -42,6 +42,7 @@ from eyesim.optimal import (
     optimise_many,
     primary_set,
 )
+from eyesim.smoothing import SmoothedTask
 from eyesim.trajectory import Trajectory
 
 # ---------------------------------------------------------------------------------------
@@ -223,14 +224,20 @@ def optimum(task: SaccadeTask, saccades: SaccadeSet, search: FitSearch | None = 
             x0=None, seed: int = 0, on_evaluations=None) -> list[Optimum]:
     """CMA-ES optimum of every saccade of ``saccades`` under ``task``'s reward (one batched
     rollout per generation of all of them); ``x0`` (N, A) warm starts (None: cold, from the
-    box centre with ``cma.sigma0``); ``on_evaluations`` as :func:`optimise_many`'s."""
+    box centre with ``cma.sigma0``); ``on_evaluations`` as :func:`optimise_many`'s. A
+    :class:`eyesim.smoothing.SmoothedTask` is searched on ``R_sigma`` alone (its noisy copies)
+    and each optimum then given its noise-free saccade (:meth:`~SmoothedTask.complete`)."""
     search = search or FitSearch()
     cfg = search.cma if x0 is None else replace(search.cma, sigma0=search.warm_sigma0)
     starts = list(zip(saccades.quat0, saccades.omega0, saccades.u0_deg, saccades.goal_deg,
                       strict=True))
     x0s = [None] * len(starts) if x0 is None else list(np.asarray(x0, dtype=float))
-    return optimise_many(task, starts, cfg, x0=x0s, seeds=[[seed, i] for i in range(len(starts))],
-                         on_evaluations=on_evaluations)
+    seeds = [[seed, i] for i in range(len(starts))]
+    if isinstance(task, SmoothedTask):  # R_sigma: search without the noise-free saccade
+        found = optimise_many(task.reward_only(), starts, cfg, x0=x0s, seeds=seeds,
+                              on_evaluations=on_evaluations)
+        return task.complete(found, starts)
+    return optimise_many(task, starts, cfg, x0=x0s, seeds=seeds, on_evaluations=on_evaluations)
 
 
 def best_of(searches: list[list[Optimum]]) -> list[Optimum]:

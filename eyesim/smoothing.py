@@ -72,3 +72,53 @@ class SmoothedTask:
                              *(np.concatenate([v] * (k + 1)) for v in starts))
         noise_free = _select(res, slice(0, n))
         return replace(noise_free, reward=res.reward.reshape(k + 1, n)[1:].mean(axis=0))
+
+    def reward_only(self) -> _SearchView:
+        """This task as a search sees it: the same ``R_sigma`` from the ``copies`` noisy
+        saccades alone, without the noise-free one (``copies`` simulations an action, not
+        ``copies + 1``). Only its reward and pulse-step parameters are the action's; its
+        trajectory, costs and metrics are the first noisy copy's. :func:`eyesim.fit.optimum`
+        searches this and then :meth:`complete`\\ s the optima."""
+        return _SearchView(self)
+
+    def complete(self, optima: list, starts) -> list:
+        """``optima`` found on :meth:`reward_only`, each with its noise-free saccade's result,
+        costs and metrics (one batched :meth:`step` of the best actions; ``starts``: the
+        searches' ``(quat0, omega0, u0_deg, goal_deg)``). The reward is that step's
+        ``R_sigma``: the same draws, so the value the search ranked."""
+        if not optima:
+            return []
+        cols = [np.stack([np.asarray(s[j], dtype=float) for s in starts]) for j in range(4)]
+        res = self.step(np.stack([o.action for o in optima]), *cols)
+        out = []
+        for i, o in enumerate(optima):
+            one = _select(res, i)
+            out.append(replace(
+                o, reward=float(one.reward[0]), result=one,
+                params={k: v[0] for k, v in one.params.items()},
+                costs={k: float(v[0]) for k, v in one.costs.items()},
+                metrics={k: float(v[0]) for k, v in one.metrics.items()}))
+        return out
+
+
+class _SearchView:
+    """:meth:`SmoothedTask.reward_only`: ``R_sigma`` without the noise-free saccade."""
+
+    def __init__(self, smoothed: SmoothedTask):
+        self.smoothed = smoothed
+        self.act_dim = smoothed.act_dim
+
+    def command_settled(self, *args, **kwargs):
+        return self.smoothed.task.command_settled(*args, **kwargs)
+
+    def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
+        s = self.smoothed
+        action = np.asarray(action, dtype=float)
+        n, k = len(action), len(s.xi)
+        noisy = perturb(action, s.sigma, s.xi).reshape(k * n, s.act_dim)
+        starts = [np.asarray(v, dtype=float) for v in (quat0, omega0, u0_deg, goal_deg)]
+        res = s.task.step(noisy, *(np.concatenate([v] * k) for v in starts))
+        params, n_clipped = s.task.action_to_params(action)
+        first = _select(res, slice(0, n))
+        return replace(first, reward=res.reward.reshape(k, n).mean(axis=0), params=params,
+                       n_clipped=n_clipped)

@@ -11,6 +11,7 @@ import pytest
 
 from eyesim import fit
 from eyesim.env import SaccadeConfig, SaccadeTask
+from eyesim.optimal import optimise_many
 from eyesim.smoothing import SmoothedTask, noise_draws, perturb
 
 TINY = dict(primary_goals=((0.0, 5.0), (-2.0, 0.0)), eccentric=(), fig11_vertical=(0.0,))
@@ -89,6 +90,42 @@ def test_the_smoothed_optimum_is_searched_like_the_plain_one(task, tiny):
     # each optimum's reward is its R_sigma, as a fresh evaluation of its action gives it
     np.testing.assert_allclose([o.reward for o in found], tiny.step(noisy, a).reward,
                                rtol=1e-12, atol=1e-12)
+
+
+def test_a_search_without_the_noise_free_saccade_finds_the_same_optimum(task, tiny):
+    noisy = SmoothedTask(task, sigma=0.02, copies=2, seed=1)
+    a = _actions(len(tiny), task.act_dim)
+    view = tiny.step(noisy.reward_only(), a)  # 2 simulations an action, not 3
+    full = tiny.step(noisy, a)
+    # the same noisy saccades, averaged in the same order: the same R_sigma
+    np.testing.assert_allclose(view.reward, full.reward, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(view.params["D"], full.params["D"])
+    search = fit.FitSearch(cma=replace(fit.FitSearch().cma, budget=36, restarts=0))
+    found = fit.optimum(noisy, tiny, search, seed=2)  # searches the view, then completes
+    starts = list(zip(tiny.quat0, tiny.omega0, tiny.u0_deg, tiny.goal_deg, strict=True))
+    before = optimise_many(noisy, starts, search.cma, seeds=[[2, i] for i in range(len(tiny))])
+    for o, b in zip(found, before, strict=True):
+        # every generation ranked the same rewards, so CMA-ES took the same path
+        np.testing.assert_array_equal(o.action, b.action)
+        np.testing.assert_array_equal(o.history["best"], b.history["best"])
+        assert o.reward == pytest.approx(b.reward, rel=1e-12, abs=1e-12)
+        assert o.settled == b.settled and o.n_evaluations == b.n_evaluations
+        # and each optimum carries its noise-free saccade, as a search of the full task does
+        for k, v in b.metrics.items():
+            assert o.metrics[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
+        np.testing.assert_allclose(o.result.trajectory.quat, b.result.trajectory.quat,
+                                   rtol=0, atol=1e-12)
+
+
+def test_bench_smoothed_search_finds_the_same_optimum(capsys):
+    from bench import smoothed_search
+
+    assert smoothed_search.main(["--budget", "24", "--nthread", "1"]) == 0
+    assert "the same optimum on every saccade: yes" in capsys.readouterr().out
+    for bad in (["--copies", "3"], ["--sigma", "0"]):
+        with pytest.raises(SystemExit) as exc:
+            smoothed_search.main(bad)
+        assert exc.value.code == 2
 
 
 @pytest.mark.slow  # a short training run
