@@ -23,7 +23,7 @@ fit:                    # the inner optimum of one trial (agents.fit.FitConfig)
   warm_dir: ""          # another fit's sweep directory: its last warm_trials optima start searches too
   noise_sigma: 0.0      # > 0: the optimum of R_sigma, the reward over the learner's action noise
   #                       (pre-tanh SD; the SAC floor exp(-5) = 0.0067; eyesim/smoothing.py, docs/fit.md)
-  noise_copies: 8       # antithetic noise draws of every R_sigma: each step simulates copies + 1
+  noise_copies: 8       # antithetic noise draws of every R_sigma: a search simulates copies an evaluation
   noise_seed: 0         # seed of those draws
 record:
   enabled: false

@@ -50,7 +50,7 @@ class SmoothedTask:
     """A :class:`SaccadeTask` whose reward is ``R_sigma`` (module docstring) over ``copies``
     antithetic draws fixed by ``seed``; everything else in its result (costs, metrics, the
     pulse-step parameters) is the noise-free action's. Each step simulates ``copies + 1``
-    saccades per action, in one batch."""
+    saccades per action, in one batch (a search, :meth:`reward_only`, ``copies``)."""
 
     def __init__(self, task: SaccadeTask, sigma: float, copies: int = 32, seed: int = 0):
         if not (math.isfinite(sigma) and sigma >= 0):
