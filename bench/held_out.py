@@ -6,8 +6,9 @@ primary position, a normative study). ``agents.fit confirm`` searches its 12 sac
 reward: a preset with Hydra overrides, ``fit.noise_sigma`` included (then every search and
 ranking is of R_sigma, ``eyesim.smoothing``, and the peak velocities are the noise-free
 saccades' of that optimum). It runs the fit's search once per seed, as
-``bench.optimum_budget`` does (``N`` from the box centre, ``rN`` from random actions, ``wN``
-from ``--warm-from DIR``'s held-out optimum), pools the seeds per saccade and prints the
+``bench.optimum_budget`` does (``N`` from the box centre, ``rN`` from random actions, ``lN``
+from each goal's equilibrium on Listing's plane, ``wN`` from ``--warm-from DIR``'s held-out
+optimum), pools the seeds per saccade and prints the
 table: the optimum's peak velocity beside the human mean and SD, z, and how many rows lie
 within 2 SD.
 
@@ -89,7 +90,8 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=optimal.FULL_BUDGET,
                     help="evaluations per saccade")
     ap.add_argument("--seeds", default="0",
-                    help="comma-separated; rN: from random actions; wN: from --warm-from")
+                    help="comma-separated; rN: from random actions; lN: from each goal's "
+                         "equilibrium on Listing's plane; wN: from --warm-from")
     ap.add_argument("--save", type=Path, default=None,
                     help="keep each seed's search in DIR/held_out and read it back")
     ap.add_argument("--out", type=Path, default=None,
@@ -107,7 +109,8 @@ def main(argv=None) -> int:
         for s in seeds:
             parse_seed(s)
     except ValueError as exc:
-        print(f"error: --seeds are integers, r<integer> or w<integer> ({exc})", file=sys.stderr)
+        print(f"error: --seeds are integers, r<integer>, l<integer> or w<integer> ({exc})",
+              file=sys.stderr)
         return 2
     if not seeds or args.budget < 1 or not args.tol >= 0:
         print("error: --seeds must name one seed, --budget be >= 1 and --tol >= 0", file=sys.stderr)

@@ -24,10 +24,12 @@ and re-simulated, not searched again. Per budget it prints:
 
 A seed written ``rN`` starts its searches from uniform random actions (seed N) with the cold
 step size instead of the box centre: the reward may have more than one basin, and the best of
-searches from one start does not show it. A seed written ``wN`` starts them from the actions
-of ``--warm-from DIR`` (an ``optimum.npz`` of the figure set, e.g. another ``--best-out``) with
-the fit's warm step size: e.g. the optimum of R_sigma (below) searched from the noise-free
-optimum, pooled with cold searches in one ``--save`` folder.
+searches from one start does not show it. ``lN`` starts them, with the cold step size, at the
+command that holds each goal on Listing's plane (B and k at the box centre). A seed written
+``wN`` starts them from the actions of ``--warm-from DIR`` (an ``optimum.npz`` of the figure
+set, e.g. another ``--best-out``) with the fit's warm step size: e.g. the optimum of R_sigma
+(below) searched from the noise-free optimum, pooled with cold searches in one ``--save``
+folder.
 
 ``--fresh K`` (with ``--fresh-sigma S`` for a noise-free search) also scores the per-saccade
 best at ``--budget`` in R_sigma on K antithetic draws no search used (noise seed
@@ -73,9 +75,11 @@ def action_at(opt: optimal.Optimum, budget: int) -> np.ndarray:
 def parse_seed(token: str) -> tuple[int, str]:
     """(number, start): ``"3"``: seed 3 from the box centre (the fit's cold start, start
     ``""``); ``"r3"``: from uniform random actions, with the cold step size (another basin of
-    the reward); ``"w3"``: from ``--warm-from``'s actions, with the warm step size."""
+    the reward); ``"l3"``: from each goal's equilibrium on Listing's plane
+    (:func:`eyesim.fit.listing_start`), with the cold step size; ``"w3"``: from
+    ``--warm-from``'s actions, with the warm step size."""
     token = token.strip()
-    start = token[0] if token[:1] in ("r", "w") else ""
+    start = token[0] if token[:1] in ("r", "l", "w") else ""
     return int(token[len(start):]), start
 
 
@@ -142,6 +146,9 @@ def searched(task, figs, fc, budget: int, marks: list[int], seed: str,
     if start == "r":  # from random actions, with the cold step size (not a warm start's)
         x0 = np.random.default_rng([number, 99]).uniform(-1.0, 1.0, (len(figs), task.act_dim))
         search = replace(search, warm_sigma0=search.cma.sigma0)
+    elif start == "l":  # from the goals' equilibria on Listing's plane, cold step size
+        x0 = fit.listing_start(getattr(task, "task", task), figs)
+        search = replace(search, warm_sigma0=search.cma.sigma0)
     elif start == "w":  # from --warm-from, with the warm step size
         x0 = np.asarray(warm, dtype=float)
     opts = fit.optimum(task, figs, search, x0=x0, seed=number)
@@ -152,7 +159,7 @@ def searched(task, figs, fc, budget: int, marks: list[int], seed: str,
         save.mkdir(parents=True, exist_ok=True)
         np.savez(path, names=np.array(figs.names), marks=np.array(marks), budget=budget,
                  actions=acts, budget_limited=limited, seconds=seconds, noise=noise,
-                 **({"x0": x0} if start == "w" else {}))
+                 **({"x0": x0} if start in ("l", "w") else {}))
     return acts, limited, seconds
 
 
@@ -194,7 +201,8 @@ def main(argv=None) -> int:
                     help="smaller budgets read off the same searches (comma-separated)")
     ap.add_argument("--seeds", default="0,1,2",
                     help="comma-separated; rN: seed N from uniform random actions, not the "
-                         "box centre")
+                         "box centre; lN: from each goal's equilibrium on Listing's plane; wN: "
+                         "from --warm-from")
     ap.add_argument("--tol", type=float, default=0.005,
                     help="relative shortfall below the best found that counts as behind")
     ap.add_argument("--save", type=Path, default=None)
@@ -211,10 +219,10 @@ def main(argv=None) -> int:
     try:
         marks = sorted({int(m) for m in args.marks.split(",") if m} | {args.budget})
         seeds = [s.strip() for s in args.seeds.split(",") if s.strip()]
-        random_start = {s: parse_seed(s)[1] == "r" for s in seeds}
+        start_of = {s: parse_seed(s)[1] for s in seeds}
     except ValueError as exc:
-        print(f"error: --marks are comma-separated integers, --seeds integers, r<integer> "
-              f"or w<integer> ({exc})", file=sys.stderr)
+        print(f"error: --marks are comma-separated integers, --seeds integers, r<integer>, "
+              f"l<integer> or w<integer> ({exc})", file=sys.stderr)
         return 2
     if any(parse_seed(s)[1] == "w" for s in seeds) and args.warm_from is None:
         print("error: a wN seed starts from --warm-from, which is not given", file=sys.stderr)
@@ -290,7 +298,7 @@ def main(argv=None) -> int:
         print(f"per-saccade best at {args.budget} held by: " + ", ".join(
             f"seed {s} {int(n)}" for s, n in zip(seeds, np.bincount(
                 last.argmax(axis=0), minlength=len(seeds)), strict=True)))
-        kinds = [[i for i, s in enumerate(seeds) if random_start[s] == r] for r in (False, True)]
+        kinds = [[i for i, s in enumerate(seeds) if start_of[s] == k] for k in ("", "r")]
         if all(kinds):  # both starts: what each kind finds that the other misses
             bc, br = (last[k].max(axis=0) for k in kinds)
             for who, a, b in (("random starts", br, bc), ("the box centre", bc, br)):

@@ -85,6 +85,15 @@ def listing_starts(task: SaccadeTask, gaze_deg, iterations: int = 6,
                               settle_s, tol_deg)
 
 
+def listing_start(task: SaccadeTask, saccades) -> np.ndarray:
+    """(N, A) actions whose step ends each saccade's command at the motor angles that hold
+    its goal at rest on Listing's plane (``D``, :func:`listing_starts`), with B and k at the
+    box centre: a cold CMA-ES start that is already accurate (3-motor plants only)."""
+    u, _ = listing_starts(task, saccades.goal_deg)
+    mid, _ = task.action_to_params(np.zeros((len(u), task.act_dim)))
+    return task.params_to_action(mid["B"], u, mid["k"])
+
+
 def equilibrium_motors(task: SaccadeTask, rotvec_deg, iterations: int = 6,
                        settle_s: float = 4.0, tol_deg: float = 0.02
                        ) -> tuple[np.ndarray, np.ndarray]:

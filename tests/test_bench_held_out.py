@@ -130,3 +130,33 @@ def test_fresh_draws_score_the_optimum_on_noise_no_search_used(tmp_path):
     # the same computation in one process (same batch, one thread): equal to rounding
     np.testing.assert_allclose(doc["fresh"]["reward_sigma"], want, rtol=1e-12)
     assert not np.allclose(want, other)  # other draws give another R_sigma
+
+
+def test_a_listing_start_seed_starts_at_each_goals_equilibrium(tmp_path, capsys):
+    """lN: CMA-ES starts at the command whose step holds the goal at rest on Listing's plane
+    (B and k at the box centre), with the cold step size."""
+    assert held_out.main([*ARGV, "--seeds", "l0", "--save", str(tmp_path)]) == 0
+    assert "seed l0:" in capsys.readouterr().out
+    env_cfg, _ = compose_fit(["reward=human"])
+    from dataclasses import replace
+
+    from eyesim.env import equilibrium_quat
+    from eyesim.rotations import quat_to_rotvec
+
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        held = fit.held_out_set(task)
+        with np.load(tmp_path / "held_out" / "budget_sl0.npz") as z:
+            x0 = z["x0"]
+        np.testing.assert_array_equal(x0, fit.listing_start(task, held))
+        params, _ = task.action_to_params(x0)
+        mid, _ = task.action_to_params(np.zeros_like(x0))
+        np.testing.assert_allclose(params["B"], mid["B"], rtol=1e-12)
+        np.testing.assert_allclose(params["k"], mid["k"], rtol=1e-12)
+        # motors held at D settle the eye at the goal with no torsion (listing_starts' own
+        # tolerance is 0.02 deg; a 4 s settle leaves well under that)
+        rest = np.degrees(quat_to_rotvec(equilibrium_quat(params["D"], task.rollout, 4.0)))
+        np.testing.assert_allclose(rest[:, 1:], held.goal_deg, atol=0.05)
+        np.testing.assert_allclose(rest[:, 0], 0.0, atol=0.05)
+    finally:
+        task.rollout.close()
