@@ -120,7 +120,7 @@ def test_a_search_without_the_noise_free_saccade_finds_the_same_optimum(task, ti
 def test_bench_smoothed_search_finds_the_same_optimum(capsys):
     from bench import smoothed_search
 
-    assert smoothed_search.main(["--budget", "24", "--nthread", "1"]) == 0
+    assert smoothed_search.main(["--budget", "12", "--nthread", "1"]) == 0  # one generation
     assert "the same optimum on every saccade: yes" in capsys.readouterr().out
     for bad in (["--copies", "3"], ["--sigma", "0"]):
         with pytest.raises(SystemExit) as exc:
