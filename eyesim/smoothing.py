@@ -64,14 +64,20 @@ class SmoothedTask:
 
     def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
         """The noise-free action's result with its reward replaced by ``R_sigma``."""
+        res, r_sigma = self._simulate(action, (quat0, omega0, u0_deg, goal_deg), True)
+        return replace(_select(res, slice(0, len(r_sigma))), reward=r_sigma)
+
+    def _simulate(self, action, starts, noise_free: bool) -> tuple[SaccadeResult, np.ndarray]:
+        """One batched step of each action's ``copies`` noisy versions, after the actions
+        themselves when ``noise_free``: (the batch's result, ``R_sigma`` (N,))."""
         action = np.asarray(action, dtype=float)
         n, k = len(action), len(self.xi)
         noisy = perturb(action, self.sigma, self.xi).reshape(k * n, self.act_dim)
-        starts = [np.asarray(v, dtype=float) for v in (quat0, omega0, u0_deg, goal_deg)]
-        res = self.task.step(np.concatenate([action, noisy]),
-                             *(np.concatenate([v] * (k + 1)) for v in starts))
-        noise_free = _select(res, slice(0, n))
-        return replace(noise_free, reward=res.reward.reshape(k + 1, n)[1:].mean(axis=0))
+        rows = k + 1 if noise_free else k
+        starts = [np.asarray(v, dtype=float) for v in starts]
+        res = self.task.step(np.concatenate([action, noisy]) if noise_free else noisy,
+                             *(np.concatenate([v] * rows) for v in starts))
+        return res, res.reward.reshape(rows, n)[rows - k:].mean(axis=0)
 
     def reward_only(self) -> _SearchView:
         """This task as a search sees it: the same ``R_sigma`` from the ``copies`` noisy
@@ -113,12 +119,7 @@ class _SearchView:
 
     def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
         s = self.smoothed
-        action = np.asarray(action, dtype=float)
-        n, k = len(action), len(s.xi)
-        noisy = perturb(action, s.sigma, s.xi).reshape(k * n, s.act_dim)
-        starts = [np.asarray(v, dtype=float) for v in (quat0, omega0, u0_deg, goal_deg)]
-        res = s.task.step(noisy, *(np.concatenate([v] * k) for v in starts))
-        params, n_clipped = s.task.action_to_params(action)
-        first = _select(res, slice(0, n))
-        return replace(first, reward=res.reward.reshape(k, n).mean(axis=0), params=params,
+        res, r_sigma = s._simulate(action, (quat0, omega0, u0_deg, goal_deg), False)
+        params, n_clipped = s.task.action_to_params(np.asarray(action, dtype=float))
+        return replace(_select(res, slice(0, len(r_sigma))), reward=r_sigma, params=params,
                        n_clipped=n_clipped)
