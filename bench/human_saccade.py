@@ -1,0 +1,188 @@
+"""The nearest human saccade to each saccade of the fit's figure set, and what a reward charges
+for it (:mod:`eyesim.human_saccade`; docs/fit.md, "Is a human saccade in the command space").
+
+CMA-ES searches ``R - penalty * distance`` per saccade, with ``distance`` the sum of the
+per-saccade band distances (peak speed, duration, skewness, accuracy, overshoot, torsion and
+straightness). With ``--against DIR`` (a figure-set optimum of the same reward, e.g.
+``bench.optimum_budget --best-out DIR``) every search starts at that optimum's action and the
+table gives the reward's optimum beside the human saccade: its distance, the reward both get
+(the price of being human) and the weighted costs that make up the price.
+
+    python -m bench.human_saccade [--preset human] [--budget 2000] [--penalty 10] [--seed 0]
+        [--against DIR] [--only I,J,...] [--out DIR] [--nthread N] [HYDRA OVERRIDES]
+
+``--out DIR`` writes ``DIR/optimum.npz`` (the human saccades' actions and their reward R) and
+``DIR/human_saccade.json`` (the table, the scores, what was run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from eyesim import fit, human_saccade, optimal
+from eyesim.env import SaccadeTask
+from eyesim.jsonio import jsonable, write_json
+from eyesim.optimal import SaccadeSet
+
+RESULT_FILE = "human_saccade.json"
+
+
+def subset(saccades: SaccadeSet, idx: list[int]) -> SaccadeSet:
+    return SaccadeSet(names=[saccades.names[i] for i in idx],
+                      **{k: getattr(saccades, k)[idx]
+                         for k in ("quat0", "omega0", "u0_deg", "goal_deg")})
+
+
+def parse_only(text: str | None, n: int) -> list[int]:
+    if not text:
+        return list(range(n))
+    idx = [int(s) for s in text.split(",") if s.strip()]
+    bad = [i for i in idx if not 0 <= i < n]
+    if bad or not idx:
+        raise ValueError(f"--only takes indices 0..{n - 1} of the figure set, got {text!r}")
+    return idx
+
+
+def outside(terms: dict[str, np.ndarray], i: int) -> str:
+    """The terms of saccade ``i`` outside their band, with their distance."""
+    return ", ".join(f"{k} {terms[k][i]:.2f}" for k in human_saccade.TERMS
+                     if terms[k][i] > 0) or "none"
+
+
+def table(names, amp, dist_h, terms_h, r_h, dist_o=None, r_o=None) -> str:
+    head = "| saccade | A (deg) | distance | outside |  R |"
+    rule = "|---|---|---|---|---|"
+    if r_o is not None:
+        head = ("| saccade | A (deg) | optimum: distance | human: distance | human: outside | "
+                "optimum R | human R | price |")
+        rule = "|---|---|---|---|---|---|---|---|"
+    lines = [head, rule]
+    for i, n in enumerate(names):
+        if r_o is None:
+            lines.append(f"| {n} | {amp[i]:.1f} | {dist_h[i]:.3f} | {outside(terms_h, i)} | "
+                         f"{r_h[i]:.4f} |")
+        else:
+            lines.append(f"| {n} | {amp[i]:.1f} | {dist_o[i]:.2f} | {dist_h[i]:.3f} | "
+                         f"{outside(terms_h, i)} | {r_o[i]:.4f} | {r_h[i]:.4f} | "
+                         f"{(r_o[i] - r_h[i]) / abs(r_o[i]):+.0%} |")
+    return "\n".join(lines)
+
+
+def weighted_costs(task: SaccadeTask, res) -> dict[str, np.ndarray]:
+    """Each cost times its weight (N,): the reward is minus their sum."""
+    return {k: task.reward.weights[k] * np.asarray(res.costs[k], dtype=float)
+            for k in task.reward.weights}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="human", help="conf/reward/<preset>.yaml")
+    ap.add_argument("--budget", type=int, default=2000, help="evaluations per saccade")
+    ap.add_argument("--penalty", type=float, default=human_saccade.DEFAULT_PENALTY,
+                    help="reward units per unit of distance")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--against", type=Path, default=None, metavar="DIR",
+                    help="a figure-set optimum (DIR/optimum.npz) of the same reward: the "
+                         "searches start at it and the table compares with it")
+    ap.add_argument("--only", default=None, help="indices into the figure set (default all)")
+    ap.add_argument("--out", type=Path, default=None, help="write DIR/optimum.npz and "
+                    f"DIR/{RESULT_FILE}")
+    ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
+    ap.add_argument("overrides", nargs="*")
+    args = ap.parse_args(argv)
+    from hydra.errors import HydraException
+
+    from agents.fit import _commit, compose_fit, load_optima, write_actions
+
+    if args.seed < 0 or not (np.isfinite(args.penalty) and args.penalty > 0):
+        print("error: --seed must be >= 0 and --penalty a number > 0", file=sys.stderr)
+        return 2
+    if args.against is not None and not (args.against / "optimum.npz").is_file():
+        print(f"error: --against {args.against}: no optimum.npz there", file=sys.stderr)
+        return 2
+    try:
+        env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
+        cma = replace(fc.search(args.budget).cma, budget=args.budget, seed=args.seed)
+    except (ValueError, HydraException) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
+    try:
+        full = fit.figure_set(task)
+        try:
+            idx = parse_only(args.only, len(full))
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        fs = subset(full, idx)
+        x0 = opt_res = None
+        if args.against is not None:
+            got = load_optima(args.against, full.names)
+            if got is None:
+                print(f"error: --against {args.against}: its optimum.npz is not of this "
+                      f"figure set", file=sys.stderr)
+                return 2
+            x0 = got[idx]
+            opt_res = fs.step(task, x0)
+        htask = human_saccade.HumanSaccadeTask(task, args.penalty)
+        search = fit.FitSearch(cma=cma, warm_sigma0=cma.sigma0)
+        with optimal._progress(True, len(fs) * args.budget, "human saccades") as bar:
+            found = fit.optimum(htask, fs, search, x0=x0, seed=args.seed,
+                                on_evaluations=bar.update)
+        act = np.stack([o.action for o in found])
+        res = fs.step(task, act)
+    finally:
+        task.rollout.close()
+    thr = task.config.weights.duration_threshold_deg_s
+    amp, _ = human_saccade.intended(fs.quat0, fs.goal_deg)
+    terms_h = human_saccade.terms(res, fs.quat0, fs.goal_deg, thr)
+    dist_h = np.sum(list(terms_h.values()), axis=0)
+    dist_o = None if opt_res is None else human_saccade.distance(opt_res, fs.quat0,
+                                                                 fs.goal_deg, thr)
+    print(f"\nreward={' '.join([args.preset, *args.overrides])}: the nearest human saccade, "
+          f"{args.budget} evaluations, penalty {args.penalty:g}, seed {args.seed}"
+          + ("" if x0 is None else f", from {args.against}") + "\n")
+    print(table(fs.names, amp, dist_h, terms_h, res.reward, dist_o,
+                None if opt_res is None else opt_res.reward))
+    n_human = int(np.sum(dist_h == 0))
+    print(f"\nhuman by every band: {n_human} of {len(fs)}"
+          + ("" if dist_o is None else f" (the optimum: {int(np.sum(dist_o == 0))})")
+          + f"; mean R {res.reward.mean():.4f}"
+          + ("" if opt_res is None else f" against the optimum's {opt_res.reward.mean():.4f}"))
+    doc = {"command": "python -m bench.human_saccade " + shlex.join(argv or sys.argv[1:]),
+           "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
+           "budget": args.budget, "penalty": args.penalty, "seed": args.seed,
+           "names": fs.names, "amplitude_deg": amp, "distance": dist_h,
+           "terms": terms_h, "values": human_saccade.values(res, thr), "reward": res.reward,
+           "weighted_costs": weighted_costs(task, res)}
+    if opt_res is not None:
+        wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
+        print("\nthe price by cost (mean weighted cost, human saccade minus optimum): "
+              + ", ".join(f"{k} {np.mean(wc_h[k] - wc_o[k]):+.4f}" for k in wc_h))
+        doc.update(against=str(args.against), optimum_distance=dist_o,
+                   optimum_reward=opt_res.reward, optimum_weighted_costs=wc_o)
+    if len(fs) == len(full):
+        score = fit.result_score(task, fs, res)["human_likeness"]
+        line = f"\nS of the human saccades {score['score']:.2f}"
+        doc["score"] = score
+        if opt_res is not None:
+            so = fit.result_score(task, fs, opt_res)["human_likeness"]
+            doc["optimum_score"] = so
+            line += f" (the optimum's {so['score']:.2f})"
+        print(line + "; terms outside: " + (", ".join(
+            f"{k} {v:.2f}" for k, v in score["terms"].items() if v > 0) or "none"))
+    if args.out is not None:
+        path = write_actions(args.out, fs.names, act, res.reward)
+        write_json(args.out / RESULT_FILE, jsonable(doc), indent=1)
+        print(f"\nwrote {path} and {args.out / RESULT_FILE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
