@@ -9,7 +9,12 @@ table gives the reward's optimum beside the human saccade: its distance, the rew
 (the price of being human) and the weighted costs that make up the price.
 
     python -m bench.human_saccade [--preset human] [--budget 2000] [--penalty 10] [--seed 0]
-        [--against DIR] [--only I,J,...] [--out DIR] [--nthread N] [HYDRA OVERRIDES]
+        [--against DIR] [--only I,J,...] [--pool DIR,DIR,...] [--out DIR] [--nthread N]
+        [HYDRA OVERRIDES]
+
+``--pool`` searches nothing: it takes, per saccade, the nearest of the human saccades that
+earlier runs wrote (``--out``; the smallest distance, then the higher reward) and prints the
+same table for them.
 
 ``--out DIR`` writes ``DIR/optimum.npz`` (the human saccades' actions and their reward R) and
 ``DIR/human_saccade.json`` (the table, the scores, what was run).
@@ -74,6 +79,27 @@ def table(names, amp, dist_h, terms_h, r_h, dist_o=None, r_o=None) -> str:
     return "\n".join(lines)
 
 
+def pooled(htask, saccades: SaccadeSet, dirs: list[Path], load_optima) -> np.ndarray | None:
+    """Per saccade, the action of ``dirs``' runs with the smallest distance, then the
+    higher reward (their ``optimum.npz``; all of ``saccades``), or None after an error line."""
+    found = []
+    for d in dirs:
+        a = load_optima(d, saccades.names)
+        if a is None:
+            print(f"error: --pool {d}: no optimum.npz of these saccades there", file=sys.stderr)
+            return None
+        found.append(a)
+    if not found:
+        print("error: --pool names no directory", file=sys.stderr)
+        return None
+    res = [saccades.step(htask.task, a) for a in found]
+    dist = np.stack([human_saccade.distance(r, saccades.quat0, saccades.goal_deg,
+                                            htask.threshold_deg_s) for r in res])
+    rew = np.stack([r.reward for r in res])
+    best = np.lexsort((-rew, dist), axis=0)[0]  # smallest distance, then the higher reward
+    return np.stack([found[j][i] for i, j in enumerate(best)])
+
+
 def weighted_costs(task: SaccadeTask, res) -> dict[str, np.ndarray]:
     """Each cost times its weight (N,): the reward is minus their sum."""
     return {k: task.reward.weights[k] * np.asarray(res.costs[k], dtype=float)
@@ -91,6 +117,8 @@ def main(argv=None) -> int:
                     help="a figure-set optimum (DIR/optimum.npz) of the same reward: the "
                          "searches start at it and the table compares with it")
     ap.add_argument("--only", default=None, help="indices into the figure set (default all)")
+    ap.add_argument("--pool", default=None, metavar="DIR,DIR",
+                    help="no search: the per-saccade nearest of these runs' human saccades")
     ap.add_argument("--out", type=Path, default=None, help="write DIR/optimum.npz and "
                     f"DIR/{RESULT_FILE}")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads (default all)")
@@ -131,11 +159,17 @@ def main(argv=None) -> int:
             x0 = got[idx]
             opt_res = fs.step(task, x0)
         htask = human_saccade.HumanSaccadeTask(task, args.penalty)
-        search = fit.FitSearch(cma=cma, warm_sigma0=cma.sigma0)
-        with optimal._progress(True, len(fs) * args.budget, "human saccades") as bar:
-            found = fit.optimum(htask, fs, search, x0=x0, seed=args.seed,
-                                on_evaluations=bar.update)
-        act = np.stack([o.action for o in found])
+        if args.pool is not None:
+            act = pooled(htask, fs, [Path(d) for d in args.pool.split(",") if d.strip()],
+                         load_optima)
+            if act is None:
+                return 2
+        else:
+            search = fit.FitSearch(cma=cma, warm_sigma0=cma.sigma0)
+            with optimal._progress(True, len(fs) * args.budget, "human saccades") as bar:
+                found = fit.optimum(htask, fs, search, x0=x0, seed=args.seed,
+                                    on_evaluations=bar.update)
+            act = np.stack([o.action for o in found])
         res = fs.step(task, act)
     finally:
         task.rollout.close()
@@ -146,7 +180,8 @@ def main(argv=None) -> int:
     dist_o = None if opt_res is None else human_saccade.distance(opt_res, fs.quat0,
                                                                  fs.goal_deg, thr)
     print(f"\nreward={' '.join([args.preset, *args.overrides])}: the nearest human saccade, "
-          f"{args.budget} evaluations, penalty {args.penalty:g}, seed {args.seed}"
+          + (f"pooled from {args.pool}" if args.pool is not None else
+             f"{args.budget} evaluations, seed {args.seed}") + f", penalty {args.penalty:g}"
           + ("" if x0 is None else f", from {args.against}") + "\n")
     print(table(fs.names, amp, dist_h, terms_h, res.reward, dist_o,
                 None if opt_res is None else opt_res.reward))
@@ -157,7 +192,8 @@ def main(argv=None) -> int:
           + ("" if opt_res is None else f" against the optimum's {opt_res.reward.mean():.4f}"))
     doc = {"command": "python -m bench.human_saccade " + shlex.join(argv or sys.argv[1:]),
            "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
-           "budget": args.budget, "penalty": args.penalty, "seed": args.seed,
+           "budget": None if args.pool else args.budget, "pool": args.pool,
+           "penalty": args.penalty, "seed": args.seed,
            "names": fs.names, "amplitude_deg": amp, "distance": dist_h,
            "terms": terms_h, "values": human_saccade.values(res, thr), "reward": res.reward,
            "weighted_costs": weighted_costs(task, res)}

@@ -107,6 +107,27 @@ def test_cli_compares_with_an_optimum_and_writes_what_it_found(task, figures, tm
     assert (tmp_path / "out" / OPTIMA_FILE).is_file()
 
 
+def test_pool_takes_each_saccades_nearest(task, figures, tmp_path, capsys):
+    idx = [figures.names.index(n) for n in ("primary (20, 0)", "primary (7, 7)", "primary (0, 5)")]
+    sub = bench_hs.subset(figures, idx)
+    rng = np.random.default_rng(1)
+    runs = [np.zeros((3, task.act_dim)), rng.uniform(-1, 1, (3, task.act_dim)),
+            rng.uniform(-0.5, 0.5, (3, task.act_dim))]
+    for j, a in enumerate(runs):
+        write_actions(tmp_path / f"r{j}", sub.names, a, np.zeros(3))
+    pool = ",".join(str(tmp_path / f"r{j}") for j in range(3))
+    argv = ["--nthread", "1", "--only", ",".join(map(str, idx)), "--pool", pool,
+            "--out", str(tmp_path / "out")]
+    assert bench_hs.main(argv) == 0
+    got = load_optima(tmp_path / "out", sub.names)
+    dist = np.stack([hs.distance(sub.step(task, a), sub.quat0, sub.goal_deg) for a in runs])
+    for i in range(3):  # each saccade's action is the run's with the smallest distance
+        j = int(np.argmin(dist[:, i]))
+        np.testing.assert_array_equal(got[i], runs[j][i])
+    assert "pooled from" in capsys.readouterr().out
+    assert bench_hs.main([*argv[:4], "--pool", str(tmp_path)]) == 2  # no optimum.npz there
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--only", "99"], "--only"),
     (["--against", "nowhere"], "no optimum.npz"),
