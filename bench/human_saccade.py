@@ -36,6 +36,9 @@ from eyesim.jsonio import jsonable, write_json
 from eyesim.optimal import SaccadeSet
 
 RESULT_FILE = "human_saccade.json"
+FIGURE_FILE = "human_saccade.png"
+#: the saccades whose speed profiles the figure draws (when in the set)
+PROFILES = ("primary (5, 0)", "primary (20, 0)", "primary (0, 10)")
 
 
 def subset(saccades: SaccadeSet, idx: list[int]) -> SaccadeSet:
@@ -104,6 +107,51 @@ def weighted_costs(task: SaccadeTask, res) -> dict[str, np.ndarray]:
     """Each cost times its weight (N,): the reward is minus their sum."""
     return {k: task.reward.weights[k] * np.asarray(res.costs[k], dtype=float)
             for k in task.reward.weights}
+
+
+def figure(saccades: SaccadeSet, res, opt_res, path: Path) -> Path:
+    """Three panels: peak speed over the main-sequence envelope, the 2-D paths of the
+    obliques, speed profiles of :data:`PROFILES`; the human saccades solid, the optimum's
+    (``opt_res``, may be None) grey."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from eyesim.metrics import speed
+
+    fig = Figure(figsize=(13, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(1, 3)
+    amp, ob = human_saccade.intended(saccades.quat0, saccades.goal_deg)
+    a = np.linspace(0.5, 60, 200)
+    lo, hi = human_saccade.bands(a, np.zeros_like(a, bool))["peak_velocity"]
+    ax[0].fill_between(a, lo, hi, color="tab:green", alpha=0.15, label="human envelope")
+    pairs = [("human saccade", res, "tab:blue", "-")]
+    if opt_res is not None:
+        pairs.insert(0, ("optimum", opt_res, "0.55", "--"))
+    for label, r, c, _ in pairs:
+        ax[0].plot(amp, r.metrics["peak_velocity_deg_s"], "o", color=c, ms=4, label=label)
+    ax[0].set(xlabel="amplitude (deg)", ylabel="peak speed (deg/s)", title="main sequence")
+    ax[0].legend(fontsize=8)
+    for i in np.flatnonzero(ob):
+        for _, r, c, ls in pairs:
+            p = r.trajectory.rotvec_deg[i, :, 1:3]
+            ax[1].plot(p[:, 0], p[:, 1], ls, color=c, lw=1)
+        ax[1].plot(*saccades.goal_deg[i], "x", color="k", ms=5)
+    ax[1].set(xlabel="r_y (deg)", ylabel="r_z (deg)", aspect="equal",
+              title="obliques (grey dashed: optimum)")
+    shown = [n for n in PROFILES if n in saccades.names]
+    for j, n in enumerate(shown):
+        i = saccades.names.index(n)
+        for label, r, c, ls in pairs:
+            t = 1e3 * r.trajectory.t
+            v = np.degrees(speed(r.trajectory.omega[i]))
+            ax[2].plot(t, v, ls, color=f"C{j}", lw=1.2 if c != "0.55" else 0.9,
+                       label=f"{n} ({label})")
+    ax[2].set(xlim=(0, 250), xlabel="time (ms)", ylabel="speed (deg/s)",
+              title="speed profiles (dashed: optimum)")
+    ax[2].legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    return path
 
 
 def main(argv=None) -> int:
@@ -216,7 +264,8 @@ def main(argv=None) -> int:
     if args.out is not None:
         path = write_actions(args.out, fs.names, act, res.reward)
         write_json(args.out / RESULT_FILE, jsonable(doc), indent=1)
-        print(f"\nwrote {path} and {args.out / RESULT_FILE}")
+        png = figure(fs, res, opt_res, args.out / FIGURE_FILE)
+        print(f"\nwrote {path}, {args.out / RESULT_FILE} and {png}")
     return 0
 
 

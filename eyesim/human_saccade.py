@@ -9,7 +9,11 @@ that is human by every per-saccade band of the score (docs/score.md) at once?
 * velocity-threshold duration inside ``D0 + d A`` over the bands of D0 and d;
 * skewness in the small-saccade band for A <= 10 deg, in the large one for A >= 50 deg;
 * accuracy, overshoot and transient torsion within the score's limits;
-* for an oblique, a straight path (max deviation / amplitude <= 0.1, issue 24's target).
+* for an oblique, a straight path (max deviation / amplitude <= 0.1, issue 24's target);
+* an end: the gaze moves at most the accuracy limit (0.64 deg) after the speed first falls
+  back below the threshold. Without it a search games the threshold as the ``movement``
+  duration can be gamed (issue 24): a small saccade stops short, its threshold duration and
+  skewness human, and creeps the rest of the way at or under 30 deg/s.
 
 A is the intended amplitude (start gaze to goal), so the bands do not move with the saccade's
 own error. :class:`HumanSaccadeTask` wraps a task so that its reward is
@@ -34,12 +38,15 @@ from eyesim.metrics import speed
 
 #: the per-saccade terms, in the order of :func:`terms`
 TERMS = ("peak_velocity", "duration", "skewness", "accuracy", "overshoot", "torsion",
-         "straightness")
+         "straightness", "drift")
 #: straightness of an oblique (max deviation / amplitude): issue 24's target (no human band)
 STRAIGHTNESS_LIMIT = 0.1
 #: a saccade counts as oblique when both components of start -> goal exceed this (deg), as
 #: :func:`eyesim.fit.saccades_score` counts them
 OBLIQUE_MIN_DEG = 1.0
+#: how far the gaze may move after the velocity offset (deg): this project's tolerance (the
+#: score's accuracy limit reused), not a published band; a human saccade ends abruptly
+DRIFT_LIMIT_DEG = analysis.SCORE_ACCURACY_LIMIT_DEG
 #: reward units per unit of distance: far above any saccade's reward (-0.05 to -1 at the
 #: weights this project ships), so a search ranks by distance first and by reward only among
 #: saccades equally near
@@ -68,6 +75,7 @@ def bands(amplitude_deg, oblique) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         "overshoot": (zero, zero + analysis.SCORE_OVERSHOOT_LIMIT_PCT),
         "torsion": (zero, zero + hb["transient_torsion_deg"][1]),
         "straightness": (np.where(ob, 0.0, nan), np.where(ob, STRAIGHTNESS_LIMIT, nan)),
+        "drift": (zero, zero + DRIFT_LIMIT_DEG),
     }
 
 
@@ -90,10 +98,12 @@ def intended(quat0, goal_deg) -> tuple[np.ndarray, np.ndarray]:
 
 def values(res: SaccadeResult, threshold_deg_s: float = 30.0) -> dict[str, np.ndarray]:
     """Every term's value (N,) for one batch result: peak speed deg/s, duration ms (velocity
-    threshold), skewness, accuracy deg, overshoot %, transient torsion deg, straightness."""
+    threshold), skewness, accuracy deg, overshoot %, transient torsion deg, straightness,
+    drift deg (:func:`drift`)."""
     traj, met = res.trajectory, res.metrics
     spd = np.degrees(speed(traj.omega))
     return {
+        "drift": drift(traj.t, traj.rotvec_deg[..., 1:3], spd, threshold_deg_s),
         "peak_velocity": np.asarray(met["peak_velocity_deg_s"], dtype=float),
         "duration": 1e3 * analysis.velocity_threshold_duration(traj.t, spd, threshold_deg_s),
         "skewness": analysis.skewness(traj.t, spd, threshold_deg_s),
@@ -102,6 +112,20 @@ def values(res: SaccadeResult, threshold_deg_s: float = 30.0) -> dict[str, np.nd
         "torsion": np.asarray(met["torsion_transient_deg"], dtype=float),
         "straightness": analysis.straightness(traj),
     }
+
+
+def drift(t, gaze_deg, speed_deg_s, threshold_deg_s: float = 30.0) -> np.ndarray:
+    """(N,) distance (deg) from the gaze (N, T, 2) at the first velocity offset
+    (:func:`eyesim.analysis.threshold_crossings`, interpolated) to the final gaze; NaN where
+    the speed never rises above the threshold or never falls back."""
+    t = np.asarray(t, dtype=float)
+    g = np.asarray(gaze_deg, dtype=float)
+    _, off = analysis.threshold_crossings(t, speed_deg_s, threshold_deg_s)
+    out = np.full(len(g), np.nan)
+    for i in np.flatnonzero(np.isfinite(off)):
+        at = [np.interp(off[i], t, g[i, :, j]) for j in range(2)]
+        out[i] = float(np.hypot(*(g[i, -1] - at)))
+    return out
 
 
 def terms(res: SaccadeResult, quat0, goal_deg,

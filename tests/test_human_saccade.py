@@ -54,6 +54,17 @@ def test_band_distances_as_the_score_counts_them():
             analysis.band_distance(x, 0.4, 0.5))
 
 
+def test_drift_is_the_movement_after_the_velocity_offset():
+    t = np.linspace(0.0, 0.4, 401)  # 1 ms steps
+    # 4 deg at 100 deg/s (0-40 ms), then 1 deg more at 20 deg/s, under the threshold (40-90 ms)
+    x = np.clip(100 * t, 0, 4) + np.clip(20 * (t - 0.04), 0, 1)
+    gaze = np.stack([x, np.zeros_like(x)], axis=-1)[None]
+    spd = np.gradient(x, t)[None]
+    assert hs.drift(t, gaze, spd, 30.0)[0] == pytest.approx(1.0, abs=0.03)
+    assert hs.drift(t, gaze, spd, 10.0)[0] == pytest.approx(0.0, abs=1e-9)  # one movement
+    assert np.isnan(hs.drift(t, gaze, spd, 150.0)[0])  # never above the threshold
+
+
 def test_the_task_charges_the_distance_and_keeps_the_rest(task, figures):
     rng = np.random.default_rng(0)
     act = rng.uniform(-1, 1, (4, task.act_dim))
@@ -105,6 +116,7 @@ def test_cli_compares_with_an_optimum_and_writes_what_it_found(task, figures, tm
                   - 1e-12)
     assert "human by every band:" in out and "the price by cost" in out
     assert (tmp_path / "out" / OPTIMA_FILE).is_file()
+    assert (tmp_path / "out" / bench_hs.FIGURE_FILE).stat().st_size > 10_000
 
 
 def test_pool_takes_each_saccades_nearest(task, figures, tmp_path, capsys):
