@@ -63,13 +63,23 @@ def outside(terms: dict[str, np.ndarray], i: int) -> str:
                      if terms[k][i] > 0) or "none"
 
 
-def table(names, amp, dist_h, terms_h, r_h, dist_o=None, r_o=None) -> str:
+def cheaper_in(costs_h: dict, costs_o: dict, i: int, rtol: float = 1e-3) -> str:
+    """The costs (unweighted) in which saccade ``i``'s human saccade is cheaper than the
+    optimum by more than ``rtol`` of the larger; "none" means the optimum is no worse in any,
+    so no weighting of them (the same beta and pulse) ranks this human saccade above it."""
+    names = [k for k in costs_h
+             if costs_o[k][i] - costs_h[k][i] > rtol * max(abs(costs_o[k][i]), abs(costs_h[k][i]))]
+    return ", ".join(names) or "none"
+
+
+def table(names, amp, dist_h, terms_h, r_h, dist_o=None, r_o=None, costs_h=None,
+          costs_o=None) -> str:
     head = "| saccade | A (deg) | distance | outside |  R |"
     rule = "|---|---|---|---|---|"
     if r_o is not None:
         head = ("| saccade | A (deg) | optimum: distance | human: distance | human: outside | "
-                "optimum R | human R | price |")
-        rule = "|---|---|---|---|---|---|---|---|"
+                "optimum R | human R | price | human cheaper in |")
+        rule = "|---|---|---|---|---|---|---|---|---|"
     lines = [head, rule]
     for i, n in enumerate(names):
         if r_o is None:
@@ -78,7 +88,8 @@ def table(names, amp, dist_h, terms_h, r_h, dist_o=None, r_o=None) -> str:
         else:
             lines.append(f"| {n} | {amp[i]:.1f} | {dist_o[i]:.2f} | {dist_h[i]:.3f} | "
                          f"{outside(terms_h, i)} | {r_o[i]:.4f} | {r_h[i]:.4f} | "
-                         f"{(r_o[i] - r_h[i]) / abs(r_o[i]):+.0%} |")
+                         f"{(r_o[i] - r_h[i]) / abs(r_o[i]):+.0%} | "
+                         f"{cheaper_in(costs_h, costs_o, i)} |")
     return "\n".join(lines)
 
 
@@ -232,7 +243,8 @@ def main(argv=None) -> int:
              f"{args.budget} evaluations, seed {args.seed}") + f", penalty {args.penalty:g}"
           + ("" if x0 is None else f", from {args.against}") + "\n")
     print(table(fs.names, amp, dist_h, terms_h, res.reward, dist_o,
-                None if opt_res is None else opt_res.reward))
+                None if opt_res is None else opt_res.reward, res.costs,
+                None if opt_res is None else opt_res.costs))
     n_human = int(np.sum(dist_h == 0))
     print(f"\nhuman by every band: {n_human} of {len(fs)}"
           + ("" if dist_o is None else f" (the optimum: {int(np.sum(dist_o == 0))})")
@@ -246,6 +258,11 @@ def main(argv=None) -> int:
            "terms": terms_h, "values": human_saccade.values(res, thr), "reward": res.reward,
            "weighted_costs": weighted_costs(task, res)}
     if opt_res is not None:
+        dominated = [i for i in range(len(fs)) if dist_h[i] == 0
+                     and cheaper_in(res.costs, opt_res.costs, i) == "none"]
+        print(f"human saccades no cheaper than the optimum in any cost: {len(dominated)} of "
+              f"{n_human}")
+        doc["dominated"] = [fs.names[i] for i in dominated]
         wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
         print("\nthe price by cost (mean weighted cost, human saccade minus optimum): "
               + ", ".join(f"{k} {np.mean(wc_h[k] - wc_o[k]):+.4f}" for k in wc_h))

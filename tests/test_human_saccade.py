@@ -150,3 +150,10 @@ def test_bad_input_stops_with_an_error_line(argv, message, capsys):
     assert bench_hs.main(["--budget", "24", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.startswith("error: ") and "Traceback" not in err
+
+
+def test_cheaper_in_names_the_costs_a_weighting_could_favour():
+    h = {"energy": np.array([1.0, 2.0]), "force": np.array([0.5, 0.5])}
+    o = {"energy": np.array([2.0, 2.0]), "force": np.array([0.4, 0.5 + 1e-6])}
+    assert bench_hs.cheaper_in(h, o, 0) == "energy"
+    assert bench_hs.cheaper_in(h, o, 1) == "none"  # within rtol: no weighting favours it
