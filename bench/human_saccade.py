@@ -258,10 +258,12 @@ def main(argv=None) -> int:
            "terms": terms_h, "values": human_saccade.values(res, thr), "reward": res.reward,
            "weighted_costs": weighted_costs(task, res)}
     if opt_res is not None:
-        dominated = [i for i in range(len(fs)) if dist_h[i] == 0
-                     and cheaper_in(res.costs, opt_res.costs, i) == "none"]
-        print(f"human saccades no cheaper than the optimum in any cost: {len(dominated)} of "
-              f"{n_human}")
+        changed = [i for i in range(len(fs)) if dist_h[i] == 0 and dist_o[i] > 0]
+        dominated = [i for i in changed if cheaper_in(res.costs, opt_res.costs, i) == "none"]
+        print(f"human saccades where the optimum is not human: {len(changed)}; of them no "
+              f"cheaper than the optimum in any cost: {len(dominated)}"
+              + ("" if not dominated else " (" + ", ".join(fs.names[i] for i in dominated)
+                 + ")"))
         doc["dominated"] = [fs.names[i] for i in dominated]
         wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
         print("\nthe price by cost (mean weighted cost, human saccade minus optimum): "
