@@ -175,6 +175,9 @@ def main(argv=None) -> int:
     ap.add_argument("--against", type=Path, default=None, metavar="DIR",
                     help="a figure-set optimum (DIR/optimum.npz) of the same reward: the "
                          "searches start at it and the table compares with it")
+    ap.add_argument("--cost", default=None, metavar="NAME",
+                    help="search the human saccade cheapest in this one cost of the reward "
+                         "(weighted), not the one the whole reward prefers")
     ap.add_argument("--only", default=None, help="indices into the figure set (default all)")
     ap.add_argument("--pool", default=None, metavar="DIR,DIR",
                     help="no search: the per-saccade nearest of these runs' human saccades")
@@ -217,7 +220,11 @@ def main(argv=None) -> int:
                 return 2
             x0 = got[idx]
             opt_res = fs.step(task, x0)
-        htask = human_saccade.HumanSaccadeTask(task, args.penalty)
+        try:
+            htask = human_saccade.HumanSaccadeTask(task, args.penalty, args.cost)
+        except ValueError as exc:
+            print(f"error: --cost: {exc}", file=sys.stderr)
+            return 2
         if args.pool is not None:
             act = pooled(htask, fs, [Path(d) for d in args.pool.split(",") if d.strip()],
                          load_optima)
@@ -241,7 +248,8 @@ def main(argv=None) -> int:
     print(f"\nreward={' '.join([args.preset, *args.overrides])}: the nearest human saccade, "
           + (f"pooled from {args.pool}" if args.pool is not None else
              f"{args.budget} evaluations, seed {args.seed}") + f", penalty {args.penalty:g}"
-          + ("" if x0 is None else f", from {args.against}") + "\n")
+          + ("" if x0 is None else f", from {args.against}")
+          + ("" if args.cost is None else f"; searched: the cheapest in {args.cost}") + "\n")
     print(table(fs.names, amp, dist_h, terms_h, res.reward, dist_o,
                 None if opt_res is None else opt_res.reward, res.costs,
                 None if opt_res is None else opt_res.costs))
@@ -253,7 +261,7 @@ def main(argv=None) -> int:
     doc = {"command": "python -m bench.human_saccade " + shlex.join(argv or sys.argv[1:]),
            "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
            "budget": None if args.pool else args.budget, "pool": args.pool,
-           "penalty": args.penalty, "seed": args.seed,
+           "penalty": args.penalty, "seed": args.seed, "cost": args.cost,
            "names": fs.names, "amplitude_deg": amp, "distance": dist_h,
            "terms": terms_h, "values": human_saccade.values(res, thr), "reward": res.reward,
            "weighted_costs": weighted_costs(task, res)}
@@ -266,6 +274,14 @@ def main(argv=None) -> int:
                  + ")"))
         doc["dominated"] = [fs.names[i] for i in dominated]
         wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
+        if args.cost is not None:
+            c_h, c_o = np.asarray(res.costs[args.cost]), np.asarray(opt_res.costs[args.cost])
+            below = [i for i in changed if c_o[i] - c_h[i] > 1e-3 * max(abs(c_o[i]), abs(c_h[i]))]
+            print(f"\n{args.cost} (unweighted), where the optimum is not human: "
+                  + ", ".join(f"{fs.names[i]} {c_h[i]:.4g} / {c_o[i]:.4g}" for i in changed)
+                  + f" (human / optimum); human cheaper: {len(below)} of {len(changed)}"
+                  + ("" if not below else " (" + ", ".join(fs.names[i] for i in below) + ")"))
+            doc["cheaper_in_cost"] = [fs.names[i] for i in below]
         print("\nthe price by cost (mean weighted cost, human saccade minus optimum): "
               + ", ".join(f"{k} {np.mean(wc_h[k] - wc_o[k]):+.4f}" for k in wc_h))
         doc.update(against=str(args.against), optimum_distance=dist_o,

@@ -145,12 +145,20 @@ class HumanSaccadeTask:
     """A :class:`eyesim.env.SaccadeTask` whose reward is ``R - penalty * distance`` (module
     docstring); everything else in its result (trajectory, costs, metrics, parameters) is the
     task's own, so an optimum of it scores as any optimum does (:func:`eyesim.fit.optimum_score`).
+
+    With ``cost`` (a term of the task's reward) ``R`` is that one weighted cost, negated: the
+    search then finds the human saccade cheapest in it. If even that one costs more than a
+    non-human saccade does, in every cost, no weighting of the costs ranks any human saccade
+    above that one (for the duration cost, whatever beta: it grows with t_d for every beta).
     """
 
-    def __init__(self, task, penalty: float = DEFAULT_PENALTY):
+    def __init__(self, task, penalty: float = DEFAULT_PENALTY, cost: str | None = None):
         if not (np.isfinite(penalty) and penalty > 0):
             raise ValueError(f"penalty must be a finite number > 0, got {penalty}")
-        self.task, self.penalty = task, float(penalty)
+        if cost is not None and cost not in task.reward.weights:
+            raise ValueError(f"cost {cost!r} is not a term of this reward; its terms: "
+                             f"{list(task.reward.weights)}")
+        self.task, self.penalty, self.cost = task, float(penalty), cost
         self.act_dim = task.act_dim
         self.threshold_deg_s = task.config.weights.duration_threshold_deg_s
 
@@ -160,4 +168,6 @@ class HumanSaccadeTask:
     def step(self, action, quat0, omega0, u0_deg, goal_deg) -> SaccadeResult:
         res = self.task.step(action, quat0, omega0, u0_deg, goal_deg)
         dist = distance(res, quat0, goal_deg, self.threshold_deg_s)
-        return replace(res, reward=res.reward - self.penalty * dist)
+        r = res.reward if self.cost is None else (
+            -self.task.reward.weights[self.cost] * np.asarray(res.costs[self.cost], dtype=float))
+        return replace(res, reward=r - self.penalty * dist)

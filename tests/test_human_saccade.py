@@ -76,8 +76,14 @@ def test_the_task_charges_the_distance_and_keeps_the_rest(task, figures):
     np.testing.assert_allclose(charged.reward, plain.reward - 3.0 * dist, rtol=1e-12)
     np.testing.assert_array_equal(charged.trajectory.quat, plain.trajectory.quat)
     assert charged.costs.keys() == plain.costs.keys()
+    one = sub.step(hs.HumanSaccadeTask(task, penalty=3.0, cost="energy"), act)
+    np.testing.assert_allclose(  # one weighted cost in place of the reward
+        one.reward, -task.reward.weights["energy"] * plain.costs["energy"] - 3.0 * dist,
+        rtol=1e-12)
     with pytest.raises(ValueError, match="penalty"):
         hs.HumanSaccadeTask(task, penalty=0.0)
+    with pytest.raises(ValueError, match="not a term"):
+        hs.HumanSaccadeTask(task, cost="endpoint_variance")
 
 
 def test_a_search_comes_nearer_a_human_saccade(task, figures):
