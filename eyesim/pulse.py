@@ -18,7 +18,7 @@ With all parameters scalar they return ``t``'s shape; with a scalar ``t`` they r
 the parameters' shape ``(..., M)``.
 
 Other shapes (``env.pulse``, :data:`PULSE_SHAPES`): gamma pulses ``A t^n exp(-n B t / 2)``
-of order 3 and 4, with the same peak time ``2/B`` and a faster decay (the paper's open
+of order 3, 4, 6 and 8, with the same peak time ``2/B`` and a faster decay (the paper's open
 problem, Sec. VI-A), each with its closed-form command, velocity and energy.
 """
 
@@ -213,11 +213,14 @@ def _gamma_shape(name: str, order: int) -> PulseShape:
 
 
 #: ``env.pulse`` choices: the paper's ``A t^2 e^{-Bt}`` (eqs. 3-5, the default) and gamma
-#: pulses of order 3 and 4 with the same peak time 2/B and a 1.5x / 2x faster decay.
+#: pulses of order 3, 4, 6 and 8 with the same peak time 2/B and a 1.5x / 2x / 3x / 4x faster
+#: decay (the higher the order, the narrower the burst about its peak).
 PULSE_SHAPES: dict[str, PulseShape] = {
     "paper": PulseShape("paper", 2, pulse, pulse_step, pulse_step_velocity, pulse_step_energy),
     "gamma3": _gamma_shape("gamma3", 3),
     "gamma4": _gamma_shape("gamma4", 4),
+    "gamma6": _gamma_shape("gamma6", 6),
+    "gamma8": _gamma_shape("gamma8", 8),
 }
 
 
