@@ -47,6 +47,8 @@ OBLIQUE_MIN_DEG = 1.0
 #: how far the gaze may move after the velocity offset (deg): this project's tolerance (the
 #: score's accuracy limit reused), not a published band; a human saccade ends abruptly
 DRIFT_LIMIT_DEG = analysis.SCORE_ACCURACY_LIMIT_DEG
+#: tolerance of the skewness bands' amplitude limits (deg)
+AMPLITUDE_TOL_DEG = 0.01
 #: reward units per unit of distance: far above any saccade's reward (-0.05 to -1 at the
 #: weights this project ships), so a search ranks by distance first and by reward only among
 #: saccades equally near
@@ -63,7 +65,9 @@ def bands(amplitude_deg, oblique) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     (v_lo, v_hi), (c_lo, c_hi) = hb["vmax_deg_s"], hb["c_deg"]
     (d0_lo, d0_hi), (d_lo, d_hi) = hb["d0_ms"], hb["d_ms_per_deg"]
     nan = np.full_like(a, np.nan)
-    small, large = a <= 10.0, a >= 50.0
+    # the score's A <= 10 and A >= 50 deg, with a tolerance: an eccentric start is a settled
+    # equilibrium found by Newton's method, 1e-4 deg from its nominal gaze
+    small, large = a <= 10.0 + AMPLITUDE_TOL_DEG, a >= 50.0 - AMPLITUDE_TOL_DEG
     sk_lo = np.where(small, hb["skewness_small"][0], np.where(large, hb["skewness_large"][0], nan))
     sk_hi = np.where(small, hb["skewness_small"][1], np.where(large, hb["skewness_large"][1], nan))
     zero = np.zeros_like(a)

@@ -40,6 +40,8 @@ def test_bands_follow_the_scores_bands():
     lo, hi = b["skewness"]  # small, none between 10 and 50 deg, large
     assert (lo[0], hi[0]) == hb["skewness_small"] and (lo[2], hi[2]) == hb["skewness_large"]
     assert np.isnan(lo[1]) and np.isnan(hi[3])
+    near = hs.bands([10.0 + 1e-4, 50.0 - 1e-4], [False, False])["skewness"][0]
+    assert np.isfinite(near).all()  # an eccentric start's 1e-4 deg keeps its band
     lo, hi = b["straightness"]  # obliques only
     assert np.isnan(hi[:3]).all() and hi[3] == hs.STRAIGHTNESS_LIMIT
 
