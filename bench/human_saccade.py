@@ -29,8 +29,9 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from eyesim import fit, human_saccade, optimal
+from eyesim import fit, human_saccade
 from eyesim.env import SaccadeTask
 from eyesim.jsonio import jsonable, write_json
 from eyesim.optimal import SaccadeSet
@@ -232,7 +233,8 @@ def main(argv=None) -> int:
                 return 2
         else:
             search = fit.FitSearch(cma=cma, warm_sigma0=cma.sigma0)
-            with optimal._progress(True, len(fs) * args.budget, "human saccades") as bar:
+            with tqdm(total=len(fs) * args.budget, desc="human saccades", unit="eval",
+                      unit_scale=True, file=sys.stdout, dynamic_ncols=True) as bar:
                 found = fit.optimum(htask, fs, search, x0=x0, seed=args.seed,
                                     on_evaluations=bar.update)
             act = np.stack([o.action for o in found])
@@ -273,6 +275,11 @@ def main(argv=None) -> int:
               + ("" if not dominated else " (" + ", ".join(fs.names[i] for i in dominated)
                  + ")"))
         doc["dominated"] = [fs.names[i] for i in dominated]
+        if changed:
+            price = (opt_res.reward[changed] - res.reward[changed]) / np.abs(
+                opt_res.reward[changed])
+            print(f"their price (reward below the optimum's): median {np.median(price):+.0%}, "
+                  f"{np.min(price):+.0%} to {np.max(price):+.0%}")
         wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
         if args.cost is not None:
             c_h, c_o = np.asarray(res.costs[args.cost]), np.asarray(opt_res.costs[args.cost])
