@@ -292,6 +292,7 @@ def main(argv=None) -> int:
         print("\nthe price by cost (mean weighted cost, human saccade minus optimum): "
               + ", ".join(f"{k} {np.mean(wc_h[k] - wc_o[k]):+.4f}" for k in wc_h))
         doc.update(against=str(args.against), optimum_distance=dist_o,
+                   optimum_values=human_saccade.values(opt_res, thr),
                    optimum_reward=opt_res.reward, optimum_weighted_costs=wc_o)
     if len(fs) == len(full):
         score = fit.result_score(task, fs, res)["human_likeness"]
