@@ -1,23 +1,25 @@
 """The nearest human saccade to each saccade of the fit's figure set, and what a reward charges
-for it (:mod:`eyesim.human_saccade`; docs/fit.md, "Is a human saccade in the command space").
+for it (:mod:`eyesim.human_saccade`; docs/human_saccade.md).
 
 CMA-ES searches ``R - penalty * distance`` per saccade, with ``distance`` the sum of the
-per-saccade band distances (peak speed, duration, skewness, accuracy, overshoot, torsion and
-straightness). With ``--against DIR`` (a figure-set optimum of the same reward, e.g.
+per-saccade band distances (peak speed, duration, skewness, accuracy, overshoot, torsion,
+straightness and drift). With ``--against DIR`` (a figure-set optimum of the same reward, e.g.
 ``bench.optimum_budget --best-out DIR``) every search starts at that optimum's action and the
 table gives the reward's optimum beside the human saccade: its distance, the reward both get
-(the price of being human) and the weighted costs that make up the price.
+(the price of being human), the costs the human saccade is cheaper in, and the weighted costs
+that make up the price.
 
     python -m bench.human_saccade [--preset human] [--budget 2000] [--penalty 10] [--seed 0]
-        [--against DIR] [--only I,J,...] [--pool DIR,DIR,...] [--out DIR] [--nthread N]
-        [HYDRA OVERRIDES]
+        [--against DIR] [--cost NAME] [--only I,J,...] [--pool DIR,DIR,...] [--out DIR]
+        [--nthread N] [HYDRA OVERRIDES]
 
-``--pool`` searches nothing: it takes, per saccade, the nearest of the human saccades that
-earlier runs wrote (``--out``; the smallest distance, then the higher reward) and prints the
-same table for them.
+``--cost NAME`` searches the human saccade cheapest in that one cost of the reward instead of
+the one the whole reward prefers. ``--pool`` searches nothing: it takes, per saccade, the
+nearest of the human saccades that earlier runs wrote (``--out``; the smallest distance, then
+the higher reward) and prints the same table for them.
 
-``--out DIR`` writes ``DIR/optimum.npz`` (the human saccades' actions and their reward R) and
-``DIR/human_saccade.json`` (the table, the scores, what was run).
+``--out DIR`` writes ``DIR/optimum.npz`` (the human saccades' actions and their reward R),
+``DIR/human_saccade.json`` (the table, the scores, what was run) and ``DIR/human_saccade.png``.
 """
 
 from __future__ import annotations
