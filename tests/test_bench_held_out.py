@@ -132,6 +132,7 @@ def test_fresh_draws_score_the_optimum_on_noise_no_search_used(tmp_path):
     assert not np.allclose(want, other)  # other draws give another R_sigma
 
 
+@pytest.mark.slow  # 10-30 s: keeps make test under 5 min on 2 cores
 def test_a_listing_start_seed_starts_at_each_goals_equilibrium(tmp_path, capsys):
     """lN: CMA-ES starts at the command whose step holds the goal at rest on Listing's plane
     (B and k at the box centre), with the cold step size."""

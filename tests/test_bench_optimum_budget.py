@@ -35,6 +35,7 @@ def test_a_smaller_budget_is_the_same_search_stopped_earlier():
         task.rollout.close()
 
 
+@pytest.mark.slow  # 10-30 s: keeps make test under 5 min on 2 cores
 def test_cli_prints_every_mark_and_reads_its_searches_back(tmp_path, capsys):
     argv = ["--budget", "24", "--marks", "12", "--seeds", "0,1", "--nthread", "1",
             "--save", str(tmp_path)]
