@@ -66,12 +66,20 @@ def outside(terms: dict[str, np.ndarray], i: int) -> str:
                      if terms[k][i] > 0) or "none"
 
 
-def cheaper_in(costs_h: dict, costs_o: dict, i: int, rtol: float = 1e-3) -> str:
-    """The costs (unweighted) in which saccade ``i``'s human saccade is cheaper than the
-    optimum by more than ``rtol`` of the larger; "none" means the optimum is no worse in any,
-    so no weighting of them (the same beta and pulse) ranks this human saccade above it."""
-    names = [k for k in costs_h
-             if costs_o[k][i] - costs_h[k][i] > rtol * max(abs(costs_o[k][i]), abs(costs_h[k][i]))]
+#: a human saccade is cheaper than the optimum in a cost by more than this share of the larger
+CHEAPER_RTOL = 1e-3
+
+
+def cheaper(c_h: float, c_o: float, rtol: float = CHEAPER_RTOL) -> bool:
+    """``c_h`` below ``c_o`` by more than ``rtol`` of the larger magnitude."""
+    return c_o - c_h > rtol * max(abs(c_o), abs(c_h))
+
+
+def cheaper_in(costs_h: dict, costs_o: dict, i: int, rtol: float = CHEAPER_RTOL) -> str:
+    """The costs (unweighted) in which saccade ``i``'s human saccade is :func:`cheaper` than
+    the optimum; "none" means the optimum is no worse in any, so no weighting of them (the
+    same beta and pulse) ranks this human saccade above it."""
+    names = [k for k in costs_h if cheaper(costs_h[k][i], costs_o[k][i], rtol)]
     return ", ".join(names) or "none"
 
 
@@ -285,7 +293,7 @@ def main(argv=None) -> int:
         wc_h, wc_o = doc["weighted_costs"], weighted_costs(task, opt_res)
         if args.cost is not None:
             c_h, c_o = np.asarray(res.costs[args.cost]), np.asarray(opt_res.costs[args.cost])
-            below = [i for i in changed if c_o[i] - c_h[i] > 1e-3 * max(abs(c_o[i]), abs(c_h[i]))]
+            below = [i for i in changed if cheaper(c_h[i], c_o[i])]
             print(f"\n{args.cost} (unweighted), where the optimum is not human: "
                   + ", ".join(f"{fs.names[i]} {c_h[i]:.4g} / {c_o[i]:.4g}" for i in changed)
                   + f" (human / optimum); human cheaper: {len(below)} of {len(changed)}"

@@ -274,10 +274,7 @@ def saccades_score(task: SaccadeTask, saccades: SaccadeSet, traj: Trajectory,
                                     task.config.weights.duration_threshold_deg_s)
     rows = fig11_rows(saccades)
     cc = coupling(traj[rows], saccades.goal_deg[rows], FIG11_HORIZONTAL_DEG)
-    g = saccades.goal_deg
-    start = np.degrees(rotations.quat_to_rotvec(saccades.quat0))[:, 1:3]
-    d = g - start
-    oblique = (np.abs(d[:, 0]) > 1) & (np.abs(d[:, 1]) > 1)
+    oblique = saccades.oblique
     straight = analysis.straightness(traj[np.flatnonzero(oblique)]) if oblique.any() else []
     figures = jsonable(figures)
     return {

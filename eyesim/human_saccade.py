@@ -32,7 +32,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from eyesim import analysis, rotations
+from eyesim import analysis, optimal
 from eyesim.env import SaccadeResult
 from eyesim.metrics import speed
 
@@ -41,9 +41,6 @@ TERMS = ("peak_velocity", "duration", "skewness", "accuracy", "overshoot", "tors
          "straightness", "drift")
 #: straightness of an oblique (max deviation / amplitude): issue 24's target (no human band)
 STRAIGHTNESS_LIMIT = 0.1
-#: a saccade counts as oblique when both components of start -> goal exceed this (deg), as
-#: :func:`eyesim.fit.saccades_score` counts them
-OBLIQUE_MIN_DEG = 1.0
 #: how far the gaze may move after the velocity offset (deg): this project's tolerance (the
 #: score's accuracy limit reused), not a published band; a human saccade ends abruptly
 DRIFT_LIMIT_DEG = analysis.SCORE_ACCURACY_LIMIT_DEG
@@ -94,10 +91,11 @@ def band_distances(x, low, high) -> np.ndarray:
 
 
 def intended(quat0, goal_deg) -> tuple[np.ndarray, np.ndarray]:
-    """(amplitude (N,) deg, oblique (N,) bool) of start gaze -> goal, axis * angle."""
-    start = np.degrees(rotations.quat_to_rotvec(np.asarray(quat0, dtype=float)))[:, 1:3]
-    d = np.asarray(goal_deg, dtype=float) - start
-    return np.linalg.norm(d, axis=1), np.all(np.abs(d) > OBLIQUE_MIN_DEG, axis=1)
+    """(amplitude (N,) deg, oblique (N,) bool) of start gaze -> goal, axis * angle
+    (:func:`eyesim.optimal.goal_displacement_deg`, :func:`eyesim.optimal.is_oblique`, as the
+    score counts obliques)."""
+    d = optimal.goal_displacement_deg(quat0, goal_deg)
+    return np.linalg.norm(d, axis=1), optimal.is_oblique(d)
 
 
 def values(res: SaccadeResult, threshold_deg_s: float = 30.0) -> dict[str, np.ndarray]:
@@ -106,10 +104,12 @@ def values(res: SaccadeResult, threshold_deg_s: float = 30.0) -> dict[str, np.nd
     drift deg (:func:`drift`)."""
     traj, met = res.trajectory, res.metrics
     spd = np.degrees(speed(traj.omega))
+    # the crossings of analysis.velocity_threshold_duration, once for duration and drift
+    onset, offset = analysis.threshold_crossings(traj.t, spd, threshold_deg_s)
     return {
-        "drift": drift(traj.t, traj.rotvec_deg[..., 1:3], spd, threshold_deg_s),
+        "drift": _drift_after(traj.t, traj.rotvec_deg[..., 1:3], offset),
         "peak_velocity": np.asarray(met["peak_velocity_deg_s"], dtype=float),
-        "duration": 1e3 * analysis.velocity_threshold_duration(traj.t, spd, threshold_deg_s),
+        "duration": 1e3 * (offset - onset),
         "skewness": analysis.skewness(traj.t, spd, threshold_deg_s),
         "accuracy": np.asarray(met["accuracy_error_deg"], dtype=float),
         "overshoot": np.asarray(met["overshoot_pct"], dtype=float),
@@ -122,14 +122,22 @@ def drift(t, gaze_deg, speed_deg_s, threshold_deg_s: float = 30.0) -> np.ndarray
     """(N,) distance (deg) from the gaze (N, T, 2) at the first velocity offset
     (:func:`eyesim.analysis.threshold_crossings`, interpolated) to the final gaze; NaN where
     the speed never rises above the threshold or never falls back."""
+    _, offset = analysis.threshold_crossings(t, speed_deg_s, threshold_deg_s)
+    return _drift_after(t, gaze_deg, offset)
+
+
+def _drift_after(t, gaze_deg, offset) -> np.ndarray:
+    """:func:`drift` from the offset times (N,) (NaN: none): the gaze at each offset,
+    linearly interpolated on the grid ``t``, to the final gaze."""
     t = np.asarray(t, dtype=float)
     g = np.asarray(gaze_deg, dtype=float)
-    _, off = analysis.threshold_crossings(t, speed_deg_s, threshold_deg_s)
-    out = np.full(len(g), np.nan)
-    for i in np.flatnonzero(np.isfinite(off)):
-        at = [np.interp(off[i], t, g[i, :, j]) for j in range(2)]
-        out[i] = float(np.hypot(*(g[i, -1] - at)))
-    return out
+    ok = np.isfinite(offset)
+    off = np.where(ok, offset, t[0])
+    k = np.clip(np.searchsorted(t, off, side="right"), 1, len(t) - 1)
+    frac = ((off - t[k - 1]) / (t[k] - t[k - 1]))[:, None]
+    rows = np.arange(len(g))
+    at = g[rows, k - 1] + frac * (g[rows, k] - g[rows, k - 1])
+    return np.where(ok, np.linalg.norm(g[:, -1] - at, axis=-1), np.nan)
 
 
 def terms(res: SaccadeResult, quat0, goal_deg,

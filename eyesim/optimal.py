@@ -332,6 +332,23 @@ def _search(task, quat0, omega0, u0_deg, goal_deg, cfg: CMAConfig, x0, seed):
 # ---------------------------------------------------------------------------------------
 
 
+#: a saccade counts as oblique when both components of its start -> goal displacement exceed
+#: this (deg): the obliques the score's straightness and the human bands read
+OBLIQUE_MIN_DEG = 1.0
+
+
+def goal_displacement_deg(quat0, goal_deg) -> np.ndarray:
+    """(N, 2) goal minus start gaze (r_y, r_z) of start orientations ``quat0`` (N, 4), deg
+    axis * angle."""
+    start = np.degrees(rotations.quat_to_rotvec(np.asarray(quat0, dtype=float)))[:, 1:3]
+    return np.asarray(goal_deg, dtype=float) - start
+
+
+def is_oblique(displacement_deg) -> np.ndarray:
+    """(N,) both components of :func:`goal_displacement_deg` above :data:`OBLIQUE_MIN_DEG`."""
+    return np.all(np.abs(np.asarray(displacement_deg, dtype=float)) > OBLIQUE_MIN_DEG, axis=1)
+
+
 @dataclass
 class SaccadeSet:
     """Start states and goals of a fixed set of saccades (arrays over the set)."""
@@ -351,8 +368,12 @@ class SaccadeSet:
     @property
     def amplitude_deg(self) -> np.ndarray:
         """(N,) distance of each goal from its start gaze (r_y, r_z), deg axis * angle."""
-        start = np.degrees(rotations.quat_to_rotvec(self.quat0))[:, 1:3]
-        return np.linalg.norm(self.goal_deg - start, axis=1)
+        return np.linalg.norm(goal_displacement_deg(self.quat0, self.goal_deg), axis=1)
+
+    @property
+    def oblique(self) -> np.ndarray:
+        """(N,) :func:`is_oblique` of each saccade's start -> goal displacement."""
+        return is_oblique(goal_displacement_deg(self.quat0, self.goal_deg))
 
     def step(self, task: SaccadeTask, action) -> SaccadeResult:
         return task.step(action, self.quat0, self.omega0, self.u0_deg, self.goal_deg)
