@@ -1,0 +1,151 @@
+"""Reward weights under which given human saccades are optimal: inverse optimal control by
+constraint generation (issue 24, item 1; docs/ioc.md).
+
+:mod:`eyesim.fit` searches the weights by the score of their optimum, a black box to Optuna.
+:mod:`eyesim.human_saccade` found, on eye3 with a narrow burst, a nearly human saccade for
+almost every saccade of the figure set. This module asks for the weights that make those
+*demonstrations* optimal, using that the reward is linear in its weights (eq. 7):
+``R_w(x) = -sum_k w_k C_k(x)``.
+
+For demonstrations ``h_i`` and, per saccade, a growing set of non-human alternatives ``a``
+(the optima of earlier weightings), :func:`solve_weights` solves the linear programme
+
+    minimise   sum_i xi_i / s_i  +  prox * sum_k |m_k - m_k'| / m_k'
+    subject to sum_k w0_k m_k (C_k(h_i) - C_k(a)) <= xi_i      for every i and a,
+               xi_i >= 0,  lo_k <= m_k <= hi_k,  m_accuracy = 1,
+
+over multipliers ``m`` of a reference weighting ``w0`` (``w = w0 * m``): each slack ``xi_i`` is
+how much reward the demonstration lies below its best alternative, relative to that saccade's
+reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The proximal term (``m'``:
+the last weighting) keeps one round's step from jumping to a vertex of the box. Then the
+optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its non-human saccades
+are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006, "Maximum margin
+planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship learning via
+inverse reinforcement learning", ICML). A round is judged by what the fit judges: the score S
+of its optimum (:func:`eyesim.fit.result_score`), not by the programme's objective.
+
+The duration cost (eq. 10) is not linear in beta, but a saccade's duration cost under another
+beta follows from its own (:func:`duration_at`), so beta is chosen from a grid: one programme
+per value.
+
+Only numpy, scipy and the simulation; the command is ``bench/ioc.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from eyesim.reward import COST_NAMES
+
+#: the weights the programme moves (multipliers of the reference); lambda_a is the scale
+FREE = ("lambda_e", "lambda_d", "lambda_f", "lambda_o")
+#: the weight of each cost of :data:`eyesim.reward.COST_NAMES`
+WEIGHT_OF = dict(zip(COST_NAMES, ("lambda_a", *FREE), strict=True))
+
+
+def cost_matrix(costs: dict) -> np.ndarray:
+    """(N, 5) unweighted costs in :data:`eyesim.reward.COST_NAMES` order."""
+    return np.column_stack([np.asarray(costs[k], dtype=float) for k in COST_NAMES])
+
+
+def duration_at(cost, beta_from: float, beta_to: float) -> np.ndarray:
+    """Eq. 10's duration cost ``1 - 1 / (1 + beta t_d)`` under ``beta_to`` from its value
+    ``cost`` under ``beta_from`` (the same t_d)."""
+    c = np.asarray(cost, dtype=float)
+    t_d = (1.0 / (1.0 - c) - 1.0) / beta_from
+    return 1.0 - 1.0 / (1.0 + beta_to * t_d)
+
+
+def with_beta(c: np.ndarray, beta_from: float, beta_to: float) -> np.ndarray:
+    """A :func:`cost_matrix` (..., 5) with its duration column moved to ``beta_to``."""
+    out = np.array(c, dtype=float, copy=True)
+    j = COST_NAMES.index("duration")
+    out[..., j] = duration_at(out[..., j], beta_from, beta_to)
+    return out
+
+
+@dataclass
+class Solution:
+    """One programme's answer: multipliers of the reference weights (5, COST_NAMES order),
+    the slack per demonstration (N,), the objective and the active constraints."""
+
+    multipliers: np.ndarray
+    slack: np.ndarray
+    objective: float
+    n_constraints: int
+
+    def weights(self, w0: dict) -> dict:
+        """The weights ``lambda_*`` (``w0``'s times the multipliers)."""
+        return {WEIGHT_OF[k]: float(w0[WEIGHT_OF[k]] * m)
+                for k, m in zip(COST_NAMES, self.multipliers, strict=True)}
+
+
+def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0: dict, scale: np.ndarray,
+                  bounds: dict, previous: np.ndarray | None = None,
+                  prox: float = 0.0) -> Solution:
+    """The linear programme of the module docstring.
+
+    ``c_demo`` (N, 5) the demonstrations' costs, ``c_alt`` per saccade an (M_i, 5) array of
+    its alternatives' costs (M_i may be 0), ``w0`` the reference weights by name, ``scale``
+    (N,) > 0 the reward scale of each saccade, ``bounds`` ``{lambda_*: (lo, hi)}`` on the free
+    weights (absolute units), ``previous`` (5,) the last multipliers for the proximal term.
+    """
+    from scipy.optimize import linprog
+
+    c_demo = np.asarray(c_demo, dtype=float)
+    n = len(c_demo)
+    if len(c_alt) != n or len(scale) != n:
+        raise ValueError(f"{n} demonstrations, {len(c_alt)} alternative sets, {len(scale)} "
+                         f"scales")
+    scale = np.asarray(scale, dtype=float)
+    if not np.all(np.isfinite(scale) & (scale > 0)):
+        raise ValueError("every reward scale must be finite and > 0")
+    w_ref = np.array([w0[WEIGHT_OF[k]] for k in COST_NAMES], dtype=float)
+    free = [j for j, k in enumerate(COST_NAMES) if WEIGHT_OF[k] in FREE]
+    nf = len(free)
+    prev = np.ones(5) if previous is None else np.asarray(previous, dtype=float)
+    # variables: m (nf free multipliers), xi (n), t (nf: |m - prev| for the proximal term)
+    nv = nf + n + nf
+    rows, rhs = [], []
+    for i in range(n):
+        alt = np.atleast_2d(np.asarray(c_alt[i], dtype=float)).reshape(-1, 5)
+        for a in alt:
+            d = w_ref * (c_demo[i] - a)  # weighted cost difference at multiplier 1
+            row = np.zeros(nv)
+            row[:nf] = d[free]
+            row[nf + i] = -1.0
+            rows.append(row)
+            rhs.append(-d[0])  # lambda_a's column: multiplier fixed at 1
+    for q, j in enumerate(free):  # t_q >= +-(m_q - prev_q)
+        for sign in (1.0, -1.0):
+            row = np.zeros(nv)
+            row[q] = sign
+            row[nf + n + q] = -1.0
+            rows.append(row)
+            rhs.append(sign * prev[j])
+    cost = np.concatenate([np.zeros(nf), 1.0 / scale,
+                           prox / np.maximum(prev[free], 1e-12)])
+    box = []
+    for j in free:
+        lo, hi = bounds[WEIGHT_OF[COST_NAMES[j]]]
+        if not (0 <= lo <= hi and np.isfinite(hi)):
+            raise ValueError(f"bad bounds {WEIGHT_OF[COST_NAMES[j]]}: ({lo}, {hi})")
+        box.append((lo / w_ref[j], hi / w_ref[j]))
+    box += [(0, None)] * n + [(0, None)] * nf
+    out = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=box, method="highs")
+    if out.status != 0:
+        raise RuntimeError(f"the weight programme failed: {out.message}")
+    m = np.ones(5)
+    m[free] = out.x[:nf]
+    xi = out.x[nf:nf + n]
+    return Solution(multipliers=m, slack=xi, objective=float(np.sum(xi / scale)),
+                    n_constraints=len(rows) - 2 * nf)
+
+
+def price(r_demo, r_opt) -> np.ndarray:
+    """(N,) the demonstrations' reward below the optimum's, relative to the optimum's
+    magnitude (0 where the demonstration is no worse)."""
+    r_demo, r_opt = np.asarray(r_demo, dtype=float), np.asarray(r_opt, dtype=float)
+    return np.maximum(r_opt - r_demo, 0.0) / np.abs(r_opt)

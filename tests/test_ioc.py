@@ -1,0 +1,170 @@
+"""eyesim.ioc: the weight programme of inverse optimal control (docs/ioc.md)."""
+
+import numpy as np
+import pytest
+
+from eyesim import ioc
+from eyesim.reward import COST_NAMES, duration_cost
+
+W0 = {"lambda_a": 100.0, "lambda_e": 1e-6, "lambda_d": 1.0, "lambda_f": 2.0, "lambda_o": 1.0}
+BOUNDS = {"lambda_e": (1e-8, 1e-4), "lambda_d": (0.1, 10.0), "lambda_f": (0.01, 20.0),
+          "lambda_o": (0.0, 4.0)}
+
+
+def weighted(c, w):
+    return c @ np.array([w[ioc.WEIGHT_OF[k]] for k in COST_NAMES])
+
+
+def pool(rng, n_sacc=6, m=40):
+    """Per saccade ``m`` candidate cost vectors, each cost weighted near 1 at W0's scale."""
+    scale = np.array([1.0 / W0[ioc.WEIGHT_OF[k]] for k in COST_NAMES])
+    return rng.uniform(0.0, 1.0, (n_sacc, m, 5)) * scale * 0.05
+
+
+def test_duration_at_moves_beta_for_the_same_duration():
+    t = np.array([0.05, 0.2, 0.9])
+    np.testing.assert_allclose(ioc.duration_at(duration_cost(t, 0.6), 0.6, 4.0),
+                               duration_cost(t, 4.0), rtol=1e-12)
+    c = np.tile(np.arange(5.0), (3, 1))
+    c[:, 2] = duration_cost(t, 2.0)
+    out = ioc.with_beta(c, 2.0, 0.5)
+    np.testing.assert_allclose(out[:, 2], duration_cost(t, 0.5), rtol=1e-12)
+    np.testing.assert_array_equal(np.delete(out, 2, axis=1), np.delete(c, 2, axis=1))
+
+
+def test_programme_recovers_weights_under_which_the_demonstrations_are_optimal():
+    """Demonstrations chosen as the best candidates under hidden weights w*: the programme
+    finds weights (from W0, which ranks them otherwise) under which every demonstration beats
+    every alternative, i.e. zero slack; the proximal term does not stop it."""
+    rng = np.random.default_rng(0)
+    cand = pool(rng)
+    w_star = {**W0, "lambda_e": 2e-5, "lambda_d": 0.2, "lambda_f": 0.05, "lambda_o": 3.0}
+    best = np.argmin(weighted(cand, w_star), axis=1)
+    rows = np.arange(len(cand))
+    c_demo = cand[rows, best]
+    alts = [np.delete(cand[i], best[i], axis=0) for i in rows]
+    # W0 does not rank the demonstrations first: the problem is not trivial
+    assert np.any(weighted(cand, W0).argmin(axis=1) != best)
+    scale = np.abs(weighted(c_demo, W0))
+    sol = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, prox=0.01)
+    w = sol.weights(W0)
+    assert w["lambda_a"] == W0["lambda_a"]
+    assert sol.objective < 1e-9 and np.all(sol.slack < 1e-9)
+    for i in rows:
+        assert weighted(c_demo[i], w) <= weighted(alts[i], w).min() + 1e-9
+    for k, (lo, hi) in BOUNDS.items():
+        assert lo * (1 - 1e-9) <= w[k] <= hi * (1 + 1e-9)
+
+
+def test_programme_slack_is_the_relative_reward_lost_when_no_weighting_helps():
+    """An alternative cheaper than the demonstration in every cost: no weighting ranks the
+    demonstration first, and the slack is the loss at the weights the box allows least."""
+    c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.0]])
+    alt = c_demo * 0.5
+    sol = ioc.solve_weights(c_demo, [alt], W0, np.array([1.0]), BOUNDS)
+    lo = {k: b[0] for k, b in BOUNDS.items()}
+    # accuracy is fixed, every other weight goes to its lower bound
+    np.testing.assert_allclose(sol.slack[0], weighted(c_demo - alt, {**W0, **lo})[0],
+                               rtol=1e-6)
+    # no alternatives: nothing to beat, zero slack, the proximal term holds the weights
+    sol = ioc.solve_weights(c_demo, [np.zeros((0, 5))], W0, np.array([1.0]), BOUNDS,
+                            prox=0.1)
+    assert sol.objective == 0 and np.allclose(sol.multipliers, 1.0)
+
+
+def test_programme_refuses_bad_input():
+    c = np.ones((2, 5))
+    with pytest.raises(ValueError, match="scales"):
+        ioc.solve_weights(c, [c[:1]], W0, np.ones(2), BOUNDS)
+    with pytest.raises(ValueError, match="> 0"):
+        ioc.solve_weights(c, [c[:1], c[:1]], W0, np.array([1.0, 0.0]), BOUNDS)
+    with pytest.raises(ValueError, match="bad bounds lambda_d"):
+        ioc.solve_weights(c, [c[:1], c[:1]], W0, np.ones(2),
+                          {**BOUNDS, "lambda_d": (2.0, 1.0)})
+
+
+def test_price_is_relative_and_never_negative():
+    np.testing.assert_allclose(ioc.price([-0.11, -0.05], [-0.1, -0.1]), [0.1, 0.0])
+
+
+# ---------------------------------------------------------------- the command (bench.ioc)
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """Two saccades of the figure set and demonstration actions for them in a DIR."""
+    from dataclasses import replace
+
+    from agents.fit import compose_fit, write_actions
+    from bench.human_saccade import subset
+    from eyesim import fit
+    from eyesim.env import SaccadeTask
+
+    env_cfg, _ = compose_fit(["reward=human"])
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        full = fit.figure_set(task)
+    finally:
+        task.rollout.close()
+    idx = [full.names.index("primary (20, 0)"), full.names.index("primary (0, 5)")]
+    demos = tmp_path_factory.mktemp("demos")
+    act = np.zeros((len(full), task.act_dim))
+    act[idx[1], :] = 0.3
+    write_actions(demos, full.names, act, np.zeros(len(full)))
+    return {"idx": idx, "demos": demos, "sub": subset(full, idx), "act": act[idx]}
+
+
+def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
+    """Each round's weights are the programme's answer to the rounds before (recomputed here
+    from the state it wrote), and a second call with more rounds keeps the finished ones."""
+    import json
+
+    from bench import ioc as bench_ioc
+
+    out = tmp_path / "out"
+    argv = ["--demos", str(small["demos"]), "--out", str(out), "--only",
+            ",".join(map(str, small["idx"])), "--any-demos", "--budget", "24",
+            "--nthread", "1", "--betas", "1,2.905"]
+    assert bench_ioc.main([*argv, "--rounds", "2"]) == 0
+    first = bench_ioc.load_state(out)
+    assert len(first["beta"]) == 2
+    # round 1 ran the weights round 0's programme chose, and they are its answer
+    np.testing.assert_array_equal(first["weights"][1], first["next_weights"][0])
+    assert first["weights"][1][-1] in (1.0, 2.905)
+    assert bench_ioc.main([*argv, "--rounds", "3"]) == 0
+    assert "resuming" in capsys.readouterr().out
+    again = bench_ioc.load_state(out)
+    assert len(again["beta"]) == 3
+    for k in ("weights", "actions", "costs", "next_weights"):
+        np.testing.assert_array_equal(again[k][:2], first[k][:2])
+    doc = json.loads((out / bench_ioc.RESULT_FILE).read_text())
+    assert [r["round"] for r in doc["rounds"]] == [0, 1, 2]
+    assert doc["demonstrations"] == small["sub"].names
+    # every round's optimum is no worse than the demonstrations under that round's weights
+    # (they are among its warm-start candidates; round 0 searched from them)
+    for r in range(3):
+        assert np.all(again["reward"][r] >= again["demo_reward"][r] - 1e-12)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--rounds", "0"], "--rounds"),
+    (["--only", "99"], "--only"),
+    (["--betas", "1,-2"], "--betas"),
+    (["fit.nosuchkey=1"], "nosuchkey"),
+])
+def test_cli_refuses_bad_input(small, tmp_path, extra, message, capsys):
+    from bench import ioc as bench_ioc
+
+    argv = ["--demos", str(small["demos"]), "--out", str(tmp_path / "o"), "--budget", "24"]
+    assert bench_ioc.main([*argv, *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.startswith("error: ") and "Traceback" not in err
+    assert bench_ioc.main(["--demos", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "no optimum.npz" in capsys.readouterr().err
+
+
+def test_cli_needs_a_human_demonstration(small, tmp_path, capsys):
+    from bench import ioc as bench_ioc
+
+    argv = ["--demos", str(small["demos"]), "--out", str(tmp_path / "o"), "--only",
+            ",".join(map(str, small["idx"])), "--budget", "24", "--nthread", "1"]
+    assert bench_ioc.main(argv) == 2  # zero actions are no human saccades
+    assert "none of its saccades is human" in capsys.readouterr().err
