@@ -26,7 +26,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,35 +36,57 @@ from eyesim import fit, human_saccade, ioc
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeTask
 from eyesim.jsonio import jsonable, write_json
+from eyesim.reward import COST_NAMES
 
 STATE_FILE = "ioc_state.npz"
 RESULT_FILE = "ioc.json"
 
 
-def fit_bounds(fit_yaml: Path) -> dict[str, tuple[float, float]]:
-    """``make fit``'s bounds (lo, hi) of every free weight (:data:`eyesim.ioc.FREE`)."""
+#: the config key of each of the paper's costs' weights; a registered cost's is extra.<name>
+LAMBDA = dict(zip(COST_NAMES, ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o"),
+                  strict=True))
+#: the files whose sweeper params bound the weights (make fit's, and the noise fit's extra)
+BOUND_FILES = ("fit.yaml", "fit_noise.yaml")
+
+
+def weight_key(cost: str) -> str:
+    """``reward.<this>`` sets the weight of ``cost``."""
+    return LAMBDA.get(cost, f"extra.{cost}")
+
+
+def fit_bounds(conf_dir: Path, costs) -> np.ndarray:
+    """(K, 2) bounds (lo, hi) of each cost's weight from ``make fit``'s search space
+    (:data:`BOUND_FILES`); the fixed cost's row is (nan, nan). ValueError naming a weight the
+    files do not bound."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.core.override_parser.types import IntervalSweep
     from omegaconf import OmegaConf
 
-    params = OmegaConf.load(fit_yaml).hydra.sweeper.params
-    out = {}
-    for name in ioc.FREE:
-        text = params.get(f"reward.{name}")
-        if text is None:
-            raise ValueError(f"{fit_yaml}: no search bounds for reward.{name}")
-        (o,) = OverridesParser.create().parse_overrides([f"reward.{name}={text}"])
+    params = {}
+    for name in BOUND_FILES:
+        params |= dict(OmegaConf.load(conf_dir / name).hydra.sweeper.get("params") or {})
+    out = np.full((len(costs), 2), np.nan)
+    for j, c in enumerate(costs):
+        if c == ioc.FIXED:
+            continue
+        key = f"reward.{weight_key(c)}"
+        if key not in params:
+            raise ValueError(f"no search bounds for {key} in conf/{' or conf/'.join(BOUND_FILES)}")
+        (o,) = OverridesParser.create().parse_overrides([f"{key}={params[key]}"])
         v = o.value()
         if not isinstance(v, IntervalSweep):
-            raise ValueError(f"{fit_yaml}: reward.{name} is not an interval ({text})")
-        out[name] = (float(v.start), float(v.end))
+            raise ValueError(f"{key} is not an interval in make fit's search ({params[key]})")
+        out[j] = (float(v.start), float(v.end))
     return out
 
 
 def parse_betas(text: str | None, beta0: float) -> list[float]:
     if not text:
         return [beta0]
-    betas = [float(s) for s in text.split(",") if s.strip()]
+    try:
+        betas = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        betas = []
     if not betas or not all(np.isfinite(b) and b > 0 for b in betas):
         raise ValueError(f"--betas takes numbers > 0 (1/s), got {text!r}")
     return betas
@@ -86,20 +108,29 @@ def save_state(out: Path, state: dict) -> None:
     write_atomic(out / STATE_FILE, save, mkdir=True)
 
 
-def next_weights(c_demo, beta_demo, state, w0, scale, bounds, betas, prox, previous):
-    """The programme over every beta of ``betas``: (weights dict incl. beta, objective,
-    slack) of the best, the alternatives being every round's non-human optima."""
+def with_weights(weights, costs, w, beta: float):
+    """``weights`` (:class:`eyesim.reward.RewardWeights`) with each cost's weight from ``w``
+    (K,) and ``beta``."""
+    paper = {LAMBDA[c]: float(x) for c, x in zip(costs, w, strict=True) if c in LAMBDA}
+    extra = {c: float(x) for c, x in zip(costs, w, strict=True) if c not in LAMBDA}
+    return replace(weights, **paper, beta=float(beta), extra={**weights.extra, **extra})
+
+
+def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox, previous):
+    """The programme over every beta of ``betas``, the alternatives being every round's
+    non-human optima: (weights (K,), beta, objective) of the best."""
     best = None
+    fixed = list(costs).index(ioc.FIXED)
     for beta in betas:
-        c_h = ioc.with_beta(c_demo, beta_demo, beta)
+        c_h = ioc.with_beta(c_demo, beta_demo, beta, costs)
         alts = []
         for i in range(len(c_h)):
-            rows = [ioc.with_beta(state["costs"][r, i], state["beta"][r], beta)
+            rows = [ioc.with_beta(state["costs"][r, i], state["beta"][r], beta, costs)
                     for r in range(len(state["beta"])) if state["distance"][r, i] > 0]
-            alts.append(np.array(rows).reshape(-1, 5))
-        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, previous, prox)
-        if best is None or sol.objective < best[1]:
-            best = ({**sol.weights(w0), "beta": beta}, sol.objective, sol.slack)
+            alts.append(np.array(rows).reshape(-1, len(costs)))
+        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox)
+        if best is None or sol.objective < best[2]:
+            best = (sol.weights, beta, sol.objective)
     return best
 
 
@@ -126,7 +157,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from hydra.errors import HydraException
 
-    from agents.fit import CONF_DIR, _commit, compose_fit, load_optima
+    from agents.fit import CONF_DIR, OPTIMA_FILE, _commit, compose_fit, load_optima
     from bench.human_saccade import parse_only, subset
 
     if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0):
@@ -134,20 +165,30 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     for flag, d in (("--demos", args.demos), ("--against", args.against)):
-        if d is not None and not (d / "optimum.npz").is_file():
-            print(f"error: {flag} {d}: no optimum.npz there", file=sys.stderr)
+        if d is not None and not (d / OPTIMA_FILE).is_file():
+            print(f"error: {flag} {d}: no {OPTIMA_FILE} there", file=sys.stderr)
             return 2
     try:
         env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
         search = fc.search(args.budget)
-        bounds = fit_bounds(CONF_DIR / "fit.yaml")
         betas = parse_betas(args.betas, env_cfg.weights.beta)
     except (ValueError, HydraException) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    w_ref = asdict(env_cfg.weights)
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     try:
+        costs = list(task.reward.weights)  # the paper's five, then the registered extras
+        w_ref = np.array([task.reward.weights[c] for c in costs], dtype=float)
+        try:
+            bounds = fit_bounds(CONF_DIR, costs)
+            if not np.all(w_ref > 0):
+                raise ValueError("every weight of the reference reward must be > 0 (the "
+                                 "programme moves multipliers of it): "
+                                 + ", ".join(f"{weight_key(c)}={x:g}"
+                                             for c, x in zip(costs, w_ref, strict=True)))
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         full = fit.figure_set(task)
         try:
             idx = parse_only(args.only, len(full))
@@ -155,20 +196,17 @@ def main(argv=None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         fs = subset(full, idx)
-        demos = load_optima(args.demos, full.names)
-        if demos is None:
-            print(f"error: --demos {args.demos}: its optimum.npz is not of this figure set",
-                  file=sys.stderr)
-            return 2
-        demos = demos[idx]
-        opt0 = None
-        if args.against is not None:
-            opt0 = load_optima(args.against, full.names)
-            if opt0 is None:
-                print(f"error: --against {args.against}: not of this figure set",
+        loaded = {}
+        for flag, d in (("--demos", args.demos), ("--against", args.against)):
+            if d is None:
+                continue
+            got = load_optima(d, full.names)
+            if got is None:
+                print(f"error: {flag} {d}: its optimum.npz is not of this figure set",
                       file=sys.stderr)
                 return 2
-            opt0 = opt0[idx]
+            loaded[flag] = got[idx]
+        demos, opt0 = loaded["--demos"], loaded.get("--against")
         thr = env_cfg.weights.duration_threshold_deg_s
         res_h = fs.step(task, demos)
     finally:
@@ -180,27 +218,28 @@ def main(argv=None) -> int:
     if len(use) == 0:
         print(f"error: --demos {args.demos}: none of its saccades is human", file=sys.stderr)
         return 2
-    c_demo = ioc.cost_matrix(res_h.costs)[use]
+    c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
     scale = np.abs(res_h.reward[use])  # the reference reward of each demonstration
     state = load_state(args.out)
-    if state is not None and list(state["names"]) != list(fs.names):
-        print(f"error: --out {args.out}: its state is of another figure set", file=sys.stderr)
+    if state is not None and (list(state["names"]) != list(fs.names)
+                              or list(state["cost_names"]) != costs):
+        print(f"error: --out {args.out}: its state is of another figure set or reward",
+              file=sys.stderr)
         return 2
-    print(f"{len(use)} of {len(fs)} demonstrations are human: {', '.join(fs.names[i] for i in use)}"
-          if len(use) < len(fs) else f"all {len(fs)} demonstrations are human")
+    print(f"{len(use)} of {len(fs)} demonstrations are human"
+          + ("" if len(use) == len(fs) else
+             "; left out: " + ", ".join(n for i, n in enumerate(fs.names) if not human[i])))
     done = 0 if state is None else len(state["beta"])
     rows = [round_row(state, r, use) for r in range(done)]
     if done:
         print(f"resuming {args.out}: {done} rounds done")
-    left = args.rounds - done
-    with tqdm(total=max(left, 0) * len(fs) * args.budget, desc="ioc", unit="eval",
-              unit_scale=True, file=sys.stdout, dynamic_ncols=True) as bar:
+    with tqdm(total=max(args.rounds - done, 0) * len(fs) * args.budget, desc="ioc",
+              unit="eval", unit_scale=True, file=sys.stdout, dynamic_ncols=True) as bar:
         for r in range(done, args.rounds):
-            w = ({k: w_ref[k] for k in (*ioc.WEIGHT_OF.values(), "beta")} if r == 0 else
-                 {k: float(state["next_weights"][-1][j]) for j, k in
-                  enumerate((*ioc.WEIGHT_OF.values(), "beta"))})
+            w, beta = ((w_ref, env_cfg.weights.beta) if r == 0 else
+                       (state["next_weights"][-1], float(state["next_beta"][-1])))
             task = SaccadeTask(replace(env_cfg, nthread=args.nthread,
-                                       weights=replace(env_cfg.weights, **w)))
+                                       weights=with_weights(env_cfg.weights, costs, w, beta)))
             try:
                 if r == 0 and opt0 is not None:
                     act = opt0
@@ -217,38 +256,38 @@ def main(argv=None) -> int:
                          if len(fs) == len(full) else {"score": float("nan"), "terms": {}})
             finally:
                 task.rollout.close()
-            dist = human_saccade.distance(res, fs.quat0, fs.goal_deg, thr)
-            new = {"actions": act[None], "costs": ioc.cost_matrix(res.costs)[None],
-                   "beta": np.array([w["beta"]]), "distance": dist[None],
-                   "reward": res.reward[None], "demo_reward": r_demo[None],
-                   "weights": np.array([[w[k] for k in (*ioc.WEIGHT_OF.values(), "beta")]]),
-                   "score": np.array([score["score"]]),
-                   "term_values": np.array([list(score["terms"].values())], dtype=float)}
-            state = new | {"names": np.array(fs.names),
-                           "term_names": np.array(list(score["terms"]))} if state is None else {
-                **state, **{k: np.concatenate([state[k], v]) for k, v in new.items()}}
-            prev = np.array([w[ioc.WEIGHT_OF[k]] / w_ref[ioc.WEIGHT_OF[k]]
-                             for k in ioc.COST_NAMES])
-            w_next, obj, _ = next_weights(c_demo, w_ref["beta"], state, w_ref, scale, bounds,
-                                          betas, args.prox, prev)
-            nw = np.array([[w_next[k] for k in (*ioc.WEIGHT_OF.values(), "beta")]])
-            state["next_weights"] = nw if r == 0 else np.concatenate([state["next_weights"], nw])
-            state["objective"] = np.concatenate([state.get("objective", np.zeros(0)), [obj]])
-            save_state(args.out, state)
-            row = round_row(state, r, use)
-            rows.append(row)
-            tqdm.write(line(row))
+            new = {"actions": act, "costs": ioc.cost_matrix(res.costs, costs),
+                   "beta": beta, "weights": w,
+                   "distance": human_saccade.distance(res, fs.quat0, fs.goal_deg, thr),
+                   "reward": res.reward, "demo_reward": r_demo, "score": score["score"],
+                   "term_values": np.array(list(score["terms"].values()), dtype=float)}
+            if state is None:
+                state = {"names": np.array(fs.names), "cost_names": np.array(costs),
+                         "term_names": np.array(list(score["terms"]))}
+            for k, v in new.items():
+                state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
+            w_next, b_next, obj = next_weights(c_demo, env_cfg.weights.beta, state, costs,
+                                               w_ref, scale, bounds, betas, args.prox, w)
+            for k, v in (("next_weights", w_next), ("next_beta", b_next), ("objective", obj)):
+                state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
+            save_state(args.out, state)  # the round is kept from here on
+            rows.append(round_row(state, r, use))
+            tqdm.write(line(rows[-1]))
     sc = state["score"][:args.rounds]
     best = int(np.nanargmin(sc)) if np.isfinite(sc).any() else len(sc) - 1
     doc = {"command": "python -m bench.ioc " + shlex.join(argv or sys.argv[1:]),
            "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
-           "budget": args.budget, "betas": betas, "prox": args.prox, "bounds": bounds,
-           "demonstrations": [fs.names[i] for i in use], "rounds": rows, "best_round": best}
+           "budget": args.budget, "betas": betas, "prox": args.prox,
+           "bounds": {weight_key(c): b for c, b in zip(costs, bounds.tolist(), strict=True)
+                      if c != ioc.FIXED},
+           "demonstrations": [fs.names[i] for i in use], "rounds": rows[:args.rounds],
+           "best_round": best}
     write_json(args.out / RESULT_FILE, jsonable(doc), indent=1)
-    print("\n" + table(rows))
+    print("\n" + table(rows[:args.rounds]))
     b = rows[best]
-    print(f"\nbest round {best}: S {b['score']:.2f}; reproduce its weights with: "
-          + " ".join(f"reward.{k}={v:.4g}" for k, v in b["weights"].items() if k != "lambda_a")
+    print(f"\nbest round {best}: S {b['score']:.2f}; its reward: reward={args.preset} "
+          + " ".join(f"reward.{k}={v:.4g}" for k, v in b["weights"].items()
+                     if k != LAMBDA[ioc.FIXED])
           + (" " + " ".join(args.overrides) if args.overrides else ""))
     print(f"wrote {args.out / RESULT_FILE} and {args.out / STATE_FILE}")
     return 0
@@ -256,17 +295,17 @@ def main(argv=None) -> int:
 
 def round_row(state: dict, r: int, use) -> dict:
     """Round ``r`` of ``state`` as ``ioc.json`` holds it (``use``: the demonstrations)."""
-    names = (*ioc.WEIGHT_OF.values(), "beta")
     pr = ioc.price(state["demo_reward"][r][use], state["reward"][r][use])
-    row = {"round": r, "weights": dict(zip(names, map(float, state["weights"][r]), strict=True)),
-           "score": float(state["score"][r]),
-           "n_human": int(np.sum(state["distance"][r] == 0)),
-           "n": int(state["distance"].shape[1]),
-           "price_median": float(np.median(pr)), "price_max": float(np.max(pr)),
-           "objective": float(state["objective"][r])}
-    row["terms"] = {str(k): float(v) for k, v in
-                    zip(state["term_names"], state["term_values"][r], strict=True) if v > 0}
-    return row
+    w = {weight_key(str(c)): float(x) for c, x in zip(state["cost_names"], state["weights"][r],
+                                                      strict=True)}
+    return {"round": r, "weights": {**w, "beta": float(state["beta"][r])},
+            "score": float(state["score"][r]),
+            "n_human": int(np.sum(state["distance"][r] == 0)),
+            "n": int(state["distance"].shape[1]),
+            "price_median": float(np.median(pr)), "price_max": float(np.max(pr)),
+            "objective": float(state["objective"][r]),
+            "terms": {str(k): float(v) for k, v in
+                      zip(state["term_names"], state["term_values"][r], strict=True) if v > 0}}
 
 
 def line(row: dict) -> str:
@@ -274,21 +313,19 @@ def line(row: dict) -> str:
     return (f"round {row['round']}: S {row['score']:.2f}, human {row['n_human']}/{row['n']}, "
             f"demo price median {row['price_median']:.1%} max {row['price_max']:.1%}; "
             + " ".join(f"{k} {v:.3g}" for k, v in w.items()) + "; terms: "
-            + (", ".join(f"{k} {v:.2f}" for k, v in row.get("terms", {}).items()) or "none"))
+            + (", ".join(f"{k} {v:.2f}" for k, v in row["terms"].items()) or "none"))
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| round | lambda_e | lambda_d | lambda_f | lambda_o | beta | S | human optima | "
-            "demo price (median, max) | terms outside |")
-    out = [head, "|" + "---|" * 10]
+    keys = [k for k in rows[0]["weights"] if k != LAMBDA[ioc.FIXED]]
+    out = ["| round | " + " | ".join(keys) + " | S | human optima | demo price (median, max) "
+           "| LP objective | terms outside |", "|" + "---|" * (len(keys) + 6)]
     for r in rows:
-        w = r["weights"]
-        out.append(f"| {r['round']} | {w['lambda_e']:.3g} | {w['lambda_d']:.3g} | "
-                   f"{w['lambda_f']:.3g} | {w['lambda_o']:.3g} | {w['beta']:.3g} | "
-                   f"{r['score']:.2f} | {r['n_human']}/{r['n']} | {r['price_median']:.1%}, "
-                   f"{r['price_max']:.1%} | "
-                   + (", ".join(f"{k} {v:.2f}" for k, v in r.get("terms", {}).items())
-                      or "none") + " |")
+        out.append(f"| {r['round']} | " + " | ".join(f"{r['weights'][k]:.3g}" for k in keys)
+                   + f" | {r['score']:.2f} | {r['n_human']}/{r['n']} | "
+                   f"{r['price_median']:.1%}, {r['price_max']:.1%} | {r['objective']:.3g} | "
+                   + (", ".join(f"{k} {v:.2f}" for k, v in r["terms"].items()) or "none")
+                   + " |")
     return "\n".join(out)
 
 

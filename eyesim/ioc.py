@@ -12,12 +12,13 @@ For demonstrations ``h_i`` and, per saccade, a growing set of non-human alternat
 
     minimise   sum_i xi_i / s_i  +  prox * sum_k |m_k - m_k'| / m_k'
     subject to sum_k w0_k m_k (C_k(h_i) - C_k(a)) <= xi_i      for every i and a,
-               xi_i >= 0,  lo_k <= m_k <= hi_k,  m_accuracy = 1,
+               xi_i >= 0,  lo_k <= w0_k m_k <= hi_k,  m_accuracy = 1,
 
 over multipliers ``m`` of a reference weighting ``w0`` (``w = w0 * m``): each slack ``xi_i`` is
 how much reward the demonstration lies below its best alternative, relative to that saccade's
-reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The proximal term (``m'``:
-the last weighting) keeps one round's step from jumping to a vertex of the box. Then the
+reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The costs are any of the
+reward's (the paper's five, and registered ones such as ``endpoint_variance``). The proximal
+term (``m'``: the last weighting) keeps one round's step from jumping to a vertex of the box. Then the
 optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its non-human saccades
 are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006, "Maximum margin
 planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship learning via
@@ -39,15 +40,13 @@ import numpy as np
 
 from eyesim.reward import COST_NAMES
 
-#: the weights the programme moves (multipliers of the reference); lambda_a is the scale
-FREE = ("lambda_e", "lambda_d", "lambda_f", "lambda_o")
-#: the weight of each cost of :data:`eyesim.reward.COST_NAMES`
-WEIGHT_OF = dict(zip(COST_NAMES, ("lambda_a", *FREE), strict=True))
+#: the cost whose weight stays fixed: lambda_a is the scale, as in the fit
+FIXED = "accuracy"
 
 
-def cost_matrix(costs: dict) -> np.ndarray:
-    """(N, 5) unweighted costs in :data:`eyesim.reward.COST_NAMES` order."""
-    return np.column_stack([np.asarray(costs[k], dtype=float) for k in COST_NAMES])
+def cost_matrix(costs: dict, names=COST_NAMES) -> np.ndarray:
+    """(N, K) unweighted costs, the columns in ``names`` order."""
+    return np.column_stack([np.asarray(costs[k], dtype=float) for k in names])
 
 
 def duration_at(cost, beta_from: float, beta_to: float) -> np.ndarray:
@@ -58,90 +57,89 @@ def duration_at(cost, beta_from: float, beta_to: float) -> np.ndarray:
     return 1.0 - 1.0 / (1.0 + beta_to * t_d)
 
 
-def with_beta(c: np.ndarray, beta_from: float, beta_to: float) -> np.ndarray:
-    """A :func:`cost_matrix` (..., 5) with its duration column moved to ``beta_to``."""
+def with_beta(c: np.ndarray, beta_from: float, beta_to: float, names=COST_NAMES) -> np.ndarray:
+    """A :func:`cost_matrix` (..., K) with its duration column moved to ``beta_to``."""
     out = np.array(c, dtype=float, copy=True)
-    j = COST_NAMES.index("duration")
+    j = list(names).index("duration")
     out[..., j] = duration_at(out[..., j], beta_from, beta_to)
     return out
 
 
 @dataclass
 class Solution:
-    """One programme's answer: multipliers of the reference weights (5, COST_NAMES order),
-    the slack per demonstration (N,), the objective and the active constraints."""
+    """One programme's answer: the weights (K,) (the reference's times the multipliers), the
+    slack per demonstration (N,) and the objective (sum of slack / scale)."""
 
+    weights: np.ndarray
     multipliers: np.ndarray
     slack: np.ndarray
     objective: float
     n_constraints: int
 
-    def weights(self, w0: dict) -> dict:
-        """The weights ``lambda_*`` (``w0``'s times the multipliers)."""
-        return {WEIGHT_OF[k]: float(w0[WEIGHT_OF[k]] * m)
-                for k, m in zip(COST_NAMES, self.multipliers, strict=True)}
 
-
-def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0: dict, scale: np.ndarray,
-                  bounds: dict, previous: np.ndarray | None = None,
-                  prox: float = 0.0) -> Solution:
+def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0, scale, bounds,
+                  fixed: int = 0, previous=None, prox: float = 0.0) -> Solution:
     """The linear programme of the module docstring.
 
-    ``c_demo`` (N, 5) the demonstrations' costs, ``c_alt`` per saccade an (M_i, 5) array of
-    its alternatives' costs (M_i may be 0), ``w0`` the reference weights by name, ``scale``
-    (N,) > 0 the reward scale of each saccade, ``bounds`` ``{lambda_*: (lo, hi)}`` on the free
-    weights (absolute units), ``previous`` (5,) the last multipliers for the proximal term.
+    ``c_demo`` (N, K) the demonstrations' costs, ``c_alt`` per saccade an (M_i, K) array of
+    its alternatives' costs (M_i may be 0), ``w0`` (K,) > 0 the reference weights, ``scale``
+    (N,) > 0 the reward scale of each saccade, ``bounds`` (K, 2) the (lo, hi) of every weight
+    (absolute units; the ``fixed`` column's are ignored: its weight stays ``w0``'s),
+    ``previous`` (K,) the last weights for the proximal term (default ``w0``).
     """
     from scipy.optimize import linprog
 
     c_demo = np.asarray(c_demo, dtype=float)
-    n = len(c_demo)
+    n, k = c_demo.shape
+    scale = np.asarray(scale, dtype=float)
     if len(c_alt) != n or len(scale) != n:
         raise ValueError(f"{n} demonstrations, {len(c_alt)} alternative sets, {len(scale)} "
                          f"scales")
-    scale = np.asarray(scale, dtype=float)
     if not np.all(np.isfinite(scale) & (scale > 0)):
         raise ValueError("every reward scale must be finite and > 0")
-    w_ref = np.array([w0[WEIGHT_OF[k]] for k in COST_NAMES], dtype=float)
-    free = [j for j, k in enumerate(COST_NAMES) if WEIGHT_OF[k] in FREE]
+    w0 = np.asarray(w0, dtype=float)
+    bounds = np.asarray(bounds, dtype=float).reshape(k, 2)
+    if not np.all(np.isfinite(w0) & (w0 > 0)):
+        raise ValueError("every reference weight must be finite and > 0")
+    free = [j for j in range(k) if j != fixed]
+    for j in free:
+        lo, hi = bounds[j]
+        if not (0 <= lo <= hi and np.isfinite(hi)):
+            raise ValueError(f"bad bounds of weight {j}: ({lo}, {hi})")
+    prev = w0 if previous is None else np.asarray(previous, dtype=float)
     nf = len(free)
-    prev = np.ones(5) if previous is None else np.asarray(previous, dtype=float)
-    # variables: m (nf free multipliers), xi (n), t (nf: |m - prev| for the proximal term)
+    # variables: m (nf multipliers of w0), xi (n), t (nf: |m - prev / w0| for the proximal term)
     nv = nf + n + nf
     rows, rhs = [], []
     for i in range(n):
-        alt = np.atleast_2d(np.asarray(c_alt[i], dtype=float)).reshape(-1, 5)
-        for a in alt:
-            d = w_ref * (c_demo[i] - a)  # weighted cost difference at multiplier 1
+        for a in np.asarray(c_alt[i], dtype=float).reshape(-1, k):
+            d = w0 * (c_demo[i] - a)  # weighted cost difference at multiplier 1
             row = np.zeros(nv)
             row[:nf] = d[free]
             row[nf + i] = -1.0
             rows.append(row)
-            rhs.append(-d[0])  # lambda_a's column: multiplier fixed at 1
-    for q, j in enumerate(free):  # t_q >= +-(m_q - prev_q)
+            rhs.append(-d[fixed])  # the fixed weight's multiplier is 1
+    m_prev = prev[free] / w0[free]
+    for q in range(nf):  # t_q >= +-(m_q - m_prev_q)
         for sign in (1.0, -1.0):
             row = np.zeros(nv)
             row[q] = sign
             row[nf + n + q] = -1.0
             rows.append(row)
-            rhs.append(sign * prev[j])
-    cost = np.concatenate([np.zeros(nf), 1.0 / scale,
-                           prox / np.maximum(prev[free], 1e-12)])
-    box = []
-    for j in free:
-        lo, hi = bounds[WEIGHT_OF[COST_NAMES[j]]]
-        if not (0 <= lo <= hi and np.isfinite(hi)):
-            raise ValueError(f"bad bounds {WEIGHT_OF[COST_NAMES[j]]}: ({lo}, {hi})")
-        box.append((lo / w_ref[j], hi / w_ref[j]))
-    box += [(0, None)] * n + [(0, None)] * nf
-    out = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=box, method="highs")
+            rhs.append(sign * m_prev[q])
+    objective = np.concatenate([np.zeros(nf), 1.0 / scale,
+                                prox / np.maximum(m_prev, 1e-12)])
+    box = [(bounds[j, 0] / w0[j], bounds[j, 1] / w0[j]) for j in free]
+    box += [(0, None)] * (n + nf)
+    out = linprog(objective, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=box,
+                  method="highs")
     if out.status != 0:
         raise RuntimeError(f"the weight programme failed: {out.message}")
-    m = np.ones(5)
+    m = np.ones(k)
     m[free] = out.x[:nf]
     xi = out.x[nf:nf + n]
-    return Solution(multipliers=m, slack=xi, objective=float(np.sum(xi / scale)),
-                    n_constraints=len(rows) - 2 * nf)
+    return Solution(weights=w0 * m, multipliers=m, slack=xi,
+                    objective=float(np.sum(xi / scale)), n_constraints=len(rows) - 2 * nf)
 
 
 def price(r_demo, r_opt) -> np.ndarray:

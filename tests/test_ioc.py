@@ -4,21 +4,20 @@ import numpy as np
 import pytest
 
 from eyesim import ioc
-from eyesim.reward import COST_NAMES, duration_cost
+from eyesim.reward import duration_cost
 
-W0 = {"lambda_a": 100.0, "lambda_e": 1e-6, "lambda_d": 1.0, "lambda_f": 2.0, "lambda_o": 1.0}
-BOUNDS = {"lambda_e": (1e-8, 1e-4), "lambda_d": (0.1, 10.0), "lambda_f": (0.01, 20.0),
-          "lambda_o": (0.0, 4.0)}
+#: the paper's weights (COST_NAMES order) and make fit's bounds (accuracy's ignored)
+W0 = np.array([100.0, 1e-6, 1.0, 2.0, 1.0])
+BOUNDS = np.array([[np.nan, np.nan], [1e-8, 1e-4], [0.1, 10.0], [0.01, 20.0], [0.0, 4.0]])
 
 
 def weighted(c, w):
-    return c @ np.array([w[ioc.WEIGHT_OF[k]] for k in COST_NAMES])
+    return c @ w
 
 
 def pool(rng, n_sacc=6, m=40):
     """Per saccade ``m`` candidate cost vectors, each cost weighted near 1 at W0's scale."""
-    scale = np.array([1.0 / W0[ioc.WEIGHT_OF[k]] for k in COST_NAMES])
-    return rng.uniform(0.0, 1.0, (n_sacc, m, 5)) * scale * 0.05
+    return rng.uniform(0.0, 1.0, (n_sacc, m, 5)) / W0 * 0.05
 
 
 def test_duration_at_moves_beta_for_the_same_duration():
@@ -38,7 +37,7 @@ def test_programme_recovers_weights_under_which_the_demonstrations_are_optimal()
     every alternative, i.e. zero slack; the proximal term does not stop it."""
     rng = np.random.default_rng(0)
     cand = pool(rng)
-    w_star = {**W0, "lambda_e": 2e-5, "lambda_d": 0.2, "lambda_f": 0.05, "lambda_o": 3.0}
+    w_star = np.array([100.0, 2e-5, 0.2, 0.05, 3.0])
     best = np.argmin(weighted(cand, w_star), axis=1)
     rows = np.arange(len(cand))
     c_demo = cand[rows, best]
@@ -47,13 +46,13 @@ def test_programme_recovers_weights_under_which_the_demonstrations_are_optimal()
     assert np.any(weighted(cand, W0).argmin(axis=1) != best)
     scale = np.abs(weighted(c_demo, W0))
     sol = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, prox=0.01)
-    w = sol.weights(W0)
-    assert w["lambda_a"] == W0["lambda_a"]
+    w = sol.weights
+    assert w[0] == W0[0]
     assert sol.objective < 1e-9 and np.all(sol.slack < 1e-9)
     for i in rows:
         assert weighted(c_demo[i], w) <= weighted(alts[i], w).min() + 1e-9
-    for k, (lo, hi) in BOUNDS.items():
-        assert lo * (1 - 1e-9) <= w[k] <= hi * (1 + 1e-9)
+    for (lo, hi), x in zip(BOUNDS[1:], w[1:], strict=True):
+        assert lo * (1 - 1e-9) <= x <= hi * (1 + 1e-9)
 
 
 def test_programme_slack_is_the_relative_reward_lost_when_no_weighting_helps():
@@ -62,10 +61,9 @@ def test_programme_slack_is_the_relative_reward_lost_when_no_weighting_helps():
     c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.0]])
     alt = c_demo * 0.5
     sol = ioc.solve_weights(c_demo, [alt], W0, np.array([1.0]), BOUNDS)
-    lo = {k: b[0] for k, b in BOUNDS.items()}
+    lo = np.concatenate([W0[:1], BOUNDS[1:, 0]])
     # accuracy is fixed, every other weight goes to its lower bound
-    np.testing.assert_allclose(sol.slack[0], weighted(c_demo - alt, {**W0, **lo})[0],
-                               rtol=1e-6)
+    np.testing.assert_allclose(sol.slack[0], weighted(c_demo - alt, lo)[0], rtol=1e-6)
     # no alternatives: nothing to beat, zero slack, the proximal term holds the weights
     sol = ioc.solve_weights(c_demo, [np.zeros((0, 5))], W0, np.array([1.0]), BOUNDS,
                             prox=0.1)
@@ -78,9 +76,12 @@ def test_programme_refuses_bad_input():
         ioc.solve_weights(c, [c[:1]], W0, np.ones(2), BOUNDS)
     with pytest.raises(ValueError, match="> 0"):
         ioc.solve_weights(c, [c[:1], c[:1]], W0, np.array([1.0, 0.0]), BOUNDS)
-    with pytest.raises(ValueError, match="bad bounds lambda_d"):
-        ioc.solve_weights(c, [c[:1], c[:1]], W0, np.ones(2),
-                          {**BOUNDS, "lambda_d": (2.0, 1.0)})
+    bad = BOUNDS.copy()
+    bad[2] = (2.0, 1.0)
+    with pytest.raises(ValueError, match="bad bounds of weight 2"):
+        ioc.solve_weights(c, [c[:1], c[:1]], W0, np.ones(2), bad)
+    with pytest.raises(ValueError, match="reference weight"):
+        ioc.solve_weights(c, [c[:1], c[:1]], W0 * 0, np.ones(2), BOUNDS)
 
 
 def test_price_is_relative_and_never_negative():
@@ -128,12 +129,12 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     assert len(first["beta"]) == 2
     # round 1 ran the weights round 0's programme chose, and they are its answer
     np.testing.assert_array_equal(first["weights"][1], first["next_weights"][0])
-    assert first["weights"][1][-1] in (1.0, 2.905)
+    assert first["beta"][1] == first["next_beta"][0] and first["beta"][1] in (1.0, 2.905)
     assert bench_ioc.main([*argv, "--rounds", "3"]) == 0
     assert "resuming" in capsys.readouterr().out
     again = bench_ioc.load_state(out)
     assert len(again["beta"]) == 3
-    for k in ("weights", "actions", "costs", "next_weights"):
+    for k in ("weights", "beta", "actions", "costs", "next_weights"):
         np.testing.assert_array_equal(again[k][:2], first[k][:2])
     doc = json.loads((out / bench_ioc.RESULT_FILE).read_text())
     assert [r["round"] for r in doc["rounds"]] == [0, 1, 2]
