@@ -18,7 +18,8 @@ over multipliers ``m`` of a reference weighting ``w0`` (``w = w0 * m``): each sl
 how much reward the demonstration lies below its best alternative, relative to that saccade's
 reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The costs are any of the
 reward's (the paper's five, and registered ones such as ``endpoint_variance``). The proximal
-term (``m'``: the last weighting) keeps one round's step from jumping to a vertex of the box. Then the
+term (``m'``: the last weighting) keeps one round's step from jumping to a vertex of the
+box. Then the
 optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its non-human saccades
 are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006, "Maximum margin
 planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship learning via
