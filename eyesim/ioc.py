@@ -19,12 +19,12 @@ how much reward the demonstration lies below its best alternative, relative to t
 reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The costs are any of the
 reward's (the paper's five, and registered ones such as ``endpoint_variance``). The proximal
 term (``m'``: the last weighting) keeps one round's step from jumping to a vertex of the
-box. Then the
-optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its non-human saccades
-are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006, "Maximum margin
-planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship learning via
-inverse reinforcement learning", ICML). A round is judged by what the fit judges: the score S
-of its optimum (:func:`eyesim.fit.result_score`), not by the programme's objective.
+box. Then the optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its
+non-human saccades are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006,
+"Maximum margin planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship
+learning via inverse reinforcement learning", ICML). A round is judged by what the fit
+judges: the score S of its optimum (:func:`eyesim.fit.result_score`), not by the programme's
+objective.
 
 The duration cost (eq. 10) is not linear in beta, but a saccade's duration cost under another
 beta follows from its own (:func:`duration_at`), so beta is chosen from a grid: one programme
