@@ -113,6 +113,7 @@ def small(tmp_path_factory):
     return {"idx": idx, "demos": demos, "sub": subset(full, idx), "act": act[idx]}
 
 
+@pytest.mark.slow  # 10 s: three rounds of two saccades, and the figure set twice
 def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     """Each round's weights are the programme's answer to the rounds before (recomputed here
     from the state it wrote), and a second call with more rounds keeps the finished ones."""
@@ -147,14 +148,16 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, message", [
     (["--rounds", "0"], "--rounds"),
-    (["--only", "99"], "--only"),
     (["--betas", "1,-2"], "--betas"),
+    (["--betas", "fast"], "--betas"),
     (["fit.nosuchkey=1"], "nosuchkey"),
 ])
-def test_cli_refuses_bad_input(small, tmp_path, extra, message, capsys):
+def test_cli_refuses_bad_input_before_any_simulation(tmp_path, extra, message, capsys):
+    from agents.fit import write_actions
     from bench import ioc as bench_ioc
 
-    argv = ["--demos", str(small["demos"]), "--out", str(tmp_path / "o"), "--budget", "24"]
+    write_actions(tmp_path / "d", ["a"], np.zeros((1, 9)), np.zeros(1))
+    argv = ["--demos", str(tmp_path / "d"), "--out", str(tmp_path / "o"), "--budget", "24"]
     assert bench_ioc.main([*argv, *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and err.startswith("error: ") and "Traceback" not in err
@@ -162,10 +165,14 @@ def test_cli_refuses_bad_input(small, tmp_path, extra, message, capsys):
     assert "no optimum.npz" in capsys.readouterr().err
 
 
-def test_cli_needs_a_human_demonstration(small, tmp_path, capsys):
+@pytest.mark.slow  # 4 s: the figure set twice
+def test_cli_refuses_demonstrations_it_cannot_use(small, tmp_path, capsys):
     from bench import ioc as bench_ioc
 
-    argv = ["--demos", str(small["demos"]), "--out", str(tmp_path / "o"), "--only",
-            ",".join(map(str, small["idx"])), "--budget", "24", "--nthread", "1"]
-    assert bench_ioc.main(argv) == 2  # zero actions are no human saccades
+    argv = ["--demos", str(small["demos"]), "--out", str(tmp_path / "o"), "--budget", "24",
+            "--nthread", "1"]
+    assert bench_ioc.main([*argv, "--only", "99"]) == 2
+    assert "--only" in capsys.readouterr().err
+    # zero actions are no human saccades
+    assert bench_ioc.main([*argv, "--only", ",".join(map(str, small["idx"]))]) == 2
     assert "none of its saccades is human" in capsys.readouterr().err
