@@ -10,7 +10,7 @@ least reward to their alternatives. The rounds go on to ``--rounds``; a killed r
 from its last finished round (``DIR/ioc_state.npz``, written atomically).
 
     python -m bench.ioc --demos DIR --out OUT [--preset human] [--rounds 8] [--budget 1500]
-        [--betas 1,2.905,6] [--prox 0.05] [--seed 0] [--against OPT] [--nthread N]
+        [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--seed 0] [--against OPT] [--nthread N]
         [HYDRA OVERRIDES]
 
 ``--demos DIR`` is a ``bench.human_saccade --out`` of the same plant and pulse (its
@@ -116,7 +116,8 @@ def with_weights(weights, costs, w, beta: float):
     return replace(weights, **paper, beta=float(beta), extra={**weights.extra, **extra})
 
 
-def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox, previous):
+def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox, previous,
+                 trust=None):
     """The programme over every beta of ``betas``, the alternatives being every round's
     non-human optima: (weights (K,), beta, objective) of the best."""
     best = None
@@ -128,7 +129,7 @@ def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox
             rows = [ioc.with_beta(state["costs"][r, i], state["beta"][r], beta, costs)
                     for r in range(len(state["beta"])) if state["distance"][r, i] > 0]
             alts.append(np.array(rows).reshape(-1, len(costs)))
-        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox)
+        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox, trust)
         if best is None or sol.objective < best[2]:
             best = (sol.weights, beta, sol.objective)
     return best
@@ -145,6 +146,8 @@ def main(argv=None) -> int:
     ap.add_argument("--betas", default=None, help="beta grid, 1/s (default: the preset's)")
     ap.add_argument("--prox", type=float, default=0.05,
                     help="weight of the proximal term (relative steps of the weights)")
+    ap.add_argument("--trust", type=float, default=3.0,
+                    help="each round moves every weight by at most this factor (> 1)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--against", type=Path, default=None, metavar="OPT",
                     help="round 0's optimum (OPT/optimum.npz), not searched")
@@ -160,9 +163,10 @@ def main(argv=None) -> int:
     from agents.fit import CONF_DIR, OPTIMA_FILE, _commit, compose_fit, load_optima
     from bench.human_saccade import parse_only, subset
 
-    if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0):
-        print("error: --rounds must be >= 1, --seed >= 0 and --prox a number >= 0",
-              file=sys.stderr)
+    if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0) \
+            or not (np.isfinite(args.trust) and args.trust > 1):
+        print("error: --rounds must be >= 1, --seed >= 0, --prox a number >= 0 and --trust a "
+              "factor > 1", file=sys.stderr)
         return 2
     for flag, d in (("--demos", args.demos), ("--against", args.against)):
         if d is not None and not (d / OPTIMA_FILE).is_file():
@@ -226,7 +230,8 @@ def main(argv=None) -> int:
         print(f"error: --out {args.out}: its state is of another figure set or reward",
               file=sys.stderr)
         return 2
-    print(f"{len(use)} of {len(fs)} demonstrations are human"
+    print(f"demonstrations: all {len(fs)} (--any-demos)" if args.any_demos else
+          f"{len(use)} of {len(fs)} demonstrations are human"
           + ("" if len(use) == len(fs) else
              "; left out: " + ", ".join(n for i, n in enumerate(fs.names) if not human[i])))
     done = 0 if state is None else len(state["beta"])
@@ -267,7 +272,8 @@ def main(argv=None) -> int:
             for k, v in new.items():
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             w_next, b_next, obj = next_weights(c_demo, env_cfg.weights.beta, state, costs,
-                                               w_ref, scale, bounds, betas, args.prox, w)
+                                               w_ref, scale, bounds, betas, args.prox, w,
+                                               args.trust)
             for k, v in (("next_weights", w_next), ("next_beta", b_next), ("objective", obj)):
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             save_state(args.out, state)  # the round is kept from here on
@@ -277,7 +283,7 @@ def main(argv=None) -> int:
     best = int(np.nanargmin(sc)) if np.isfinite(sc).any() else len(sc) - 1
     doc = {"command": "python -m bench.ioc " + shlex.join(argv or sys.argv[1:]),
            "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
-           "budget": args.budget, "betas": betas, "prox": args.prox,
+           "budget": args.budget, "betas": betas, "prox": args.prox, "trust": args.trust,
            "bounds": {weight_key(c): b for c, b in zip(costs, bounds.tolist(), strict=True)
                       if c != ioc.FIXED},
            "demonstrations": [fs.names[i] for i in use], "rounds": rows[:args.rounds],

@@ -79,14 +79,17 @@ class Solution:
 
 
 def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0, scale, bounds,
-                  fixed: int = 0, previous=None, prox: float = 0.0) -> Solution:
+                  fixed: int = 0, previous=None, prox: float = 0.0,
+                  trust: float | None = None) -> Solution:
     """The linear programme of the module docstring.
 
     ``c_demo`` (N, K) the demonstrations' costs, ``c_alt`` per saccade an (M_i, K) array of
     its alternatives' costs (M_i may be 0), ``w0`` (K,) > 0 the reference weights, ``scale``
     (N,) > 0 the reward scale of each saccade, ``bounds`` (K, 2) the (lo, hi) of every weight
     (absolute units; the ``fixed`` column's are ignored: its weight stays ``w0``'s),
-    ``previous`` (K,) the last weights for the proximal term (default ``w0``).
+    ``previous`` (K,) the last weights for the proximal term (default ``w0``); ``trust`` > 1
+    keeps every weight within that factor of ``previous`` (a trust region: one round's
+    handful of alternatives cannot send the weights to a corner of the box).
     """
     from scipy.optimize import linprog
 
@@ -130,7 +133,13 @@ def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0, scale, bounds
             rhs.append(sign * m_prev[q])
     objective = np.concatenate([np.zeros(nf), 1.0 / scale,
                                 prox / np.maximum(m_prev, 1e-12)])
-    box = [(bounds[j, 0] / w0[j], bounds[j, 1] / w0[j]) for j in free]
+    if trust is not None and not (np.isfinite(trust) and trust > 1):
+        raise ValueError(f"trust must be a factor > 1, got {trust}")
+    lo, hi = bounds[free, 0] / w0[free], bounds[free, 1] / w0[free]
+    if trust is not None:  # within the factor of the last weights, and inside the box
+        lo = np.minimum(np.maximum(lo, m_prev / trust), hi)
+        hi = np.maximum(np.minimum(hi, m_prev * trust), lo)
+    box = list(zip(lo, hi, strict=True))
     box += [(0, None)] * (n + nf)
     out = linprog(objective, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=box,
                   method="highs")

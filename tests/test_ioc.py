@@ -70,6 +70,27 @@ def test_programme_slack_is_the_relative_reward_lost_when_no_weighting_helps():
     assert sol.objective == 0 and np.allclose(sol.multipliers, 1.0)
 
 
+def test_trust_region_keeps_each_weight_within_its_factor():
+    """Demonstrations that only much lower weights would make optimal: with a trust region
+    the weights move by at most its factor from the last ones, and no further than the box."""
+    rng = np.random.default_rng(0)
+    cand = pool(rng)
+    w_star = np.array([100.0, 1e-8, 0.1, 0.01, 0.0])  # the box's corner
+    best = np.argmin(weighted(cand, w_star), axis=1)
+    rows = np.arange(len(cand))
+    c_demo, alts = cand[rows, best], [np.delete(cand[i], best[i], axis=0) for i in rows]
+    scale = np.abs(weighted(c_demo, W0))
+    free = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS)
+    sol = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, trust=2.0)
+    m = sol.weights[1:] / W0[1:]
+    assert np.all(m >= 0.5 - 1e-9) and np.all(m <= 2.0 + 1e-9)
+    assert sol.objective >= free.objective - 1e-12
+    m_free = free.weights[1:] / W0[1:]
+    assert np.any((m_free < 0.5) | (m_free > 2.0))  # unconstrained, they move further
+    with pytest.raises(ValueError, match="trust"):
+        ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, trust=1.0)
+
+
 def test_programme_refuses_bad_input():
     c = np.ones((2, 5))
     with pytest.raises(ValueError, match="scales"):
@@ -148,6 +169,7 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, message", [
     (["--rounds", "0"], "--rounds"),
+    (["--trust", "0.5"], "--trust"),
     (["--betas", "1,-2"], "--betas"),
     (["--betas", "fast"], "--betas"),
     (["fit.nosuchkey=1"], "nosuchkey"),
