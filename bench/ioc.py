@@ -40,6 +40,8 @@ from eyesim.reward import COST_NAMES
 
 STATE_FILE = "ioc_state.npz"
 RESULT_FILE = "ioc.json"
+FIGURE_FILE = "ioc.png"
+BEST_DIR = "best"  # OUT/best/optimum.npz: the best round's optimum
 
 
 #: the config key of each of the paper's costs' weights; a registered cost's is extra.<name>
@@ -160,7 +162,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from hydra.errors import HydraException
 
-    from agents.fit import CONF_DIR, OPTIMA_FILE, _commit, compose_fit, load_optima
+    from agents.fit import (
+        CONF_DIR,
+        OPTIMA_FILE,
+        _commit,
+        compose_fit,
+        load_optima,
+        write_actions,
+    )
     from bench.human_saccade import parse_only, subset
 
     if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0) \
@@ -289,13 +298,17 @@ def main(argv=None) -> int:
            "demonstrations": [fs.names[i] for i in use], "rounds": rows[:args.rounds],
            "best_round": best}
     write_json(args.out / RESULT_FILE, jsonable(doc), indent=1)
+    best_dir = write_actions(args.out / BEST_DIR, fs.names, state["actions"][best],
+                             state["reward"][best]).parent
+    png = figure(rows[:args.rounds], args.out / FIGURE_FILE)
     print("\n" + table(rows[:args.rounds]))
     b = rows[best]
     print(f"\nbest round {best}: S {b['score']:.2f}; its reward: reward={args.preset} "
           + " ".join(f"reward.{k}={v:.4g}" for k, v in b["weights"].items()
                      if k != LAMBDA[ioc.FIXED])
           + (" " + " ".join(args.overrides) if args.overrides else ""))
-    print(f"wrote {args.out / RESULT_FILE} and {args.out / STATE_FILE}")
+    print(f"wrote {args.out / RESULT_FILE}, {png}, {args.out / STATE_FILE} and the best "
+          f"round's optimum {best_dir / OPTIMA_FILE}")
     return 0
 
 
@@ -320,6 +333,34 @@ def line(row: dict) -> str:
             f"demo price median {row['price_median']:.1%} max {row['price_max']:.1%}; "
             + " ".join(f"{k} {v:.3g}" for k, v in w.items()) + "; terms: "
             + (", ".join(f"{k} {v:.2f}" for k, v in row["terms"].items()) or "none"))
+
+
+def figure(rows: list[dict], path: Path) -> Path:
+    """Two panels over the rounds: S of the optimum and how many of its saccades are human;
+    each free weight relative to round 0's (log scale)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(1, 2)
+    r = [row["round"] for row in rows]
+    ax[0].plot(r, [row["score"] for row in rows], "o-", color="k", label="S of the optimum")
+    ax[0].axhline(3.0, color="tab:green", ls=":", lw=1, label="issue 24's target S <= 3")
+    ax[0].set(xlabel="round", ylabel="S", title="the optimum of each round's weights")
+    twin = ax[0].twinx()
+    twin.plot(r, [row["n_human"] for row in rows], "s--", color="tab:blue", ms=4)
+    twin.set_ylabel("human saccades in it", color="tab:blue")
+    ax[0].legend(fontsize=8)
+    keys = [k for k in rows[0]["weights"] if k != LAMBDA[ioc.FIXED]]
+    for k in keys:
+        ax[1].plot(r, [row["weights"][k] / rows[0]["weights"][k] if rows[0]["weights"][k]
+                       else np.nan for row in rows], "o-", ms=3, label=k)
+    ax[1].set(xlabel="round", ylabel="weight / round 0's", yscale="log",
+              title="the weights (lambda_a fixed)")
+    ax[1].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    return path
 
 
 def table(rows: list[dict]) -> str:

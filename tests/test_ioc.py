@@ -140,6 +140,7 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     from the state it wrote), and a second call with more rounds keeps the finished ones."""
     import json
 
+    from agents.fit import load_optima
     from bench import ioc as bench_ioc
 
     out = tmp_path / "out"
@@ -161,6 +162,9 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     doc = json.loads((out / bench_ioc.RESULT_FILE).read_text())
     assert [r["round"] for r in doc["rounds"]] == [0, 1, 2]
     assert doc["demonstrations"] == small["sub"].names
+    best = load_optima(out / bench_ioc.BEST_DIR, small["sub"].names)
+    np.testing.assert_array_equal(best, again["actions"][doc["best_round"]])
+    assert (out / bench_ioc.FIGURE_FILE).stat().st_size > 10_000
     # every round's optimum is no worse than the demonstrations under that round's weights
     # (they are among its warm-start candidates; round 0 searched from them)
     for r in range(3):
