@@ -340,6 +340,7 @@ def figure(rows: list[dict], path: Path) -> Path:
     each free weight relative to round 0's (log scale)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(10, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
@@ -359,6 +360,8 @@ def figure(rows: list[dict], path: Path) -> Path:
     ax[1].set(xlabel="round", ylabel="weight / round 0's", yscale="log",
               title="the weights (lambda_a fixed)")
     ax[1].legend(fontsize=8)
+    for a in ax:
+        a.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.savefig(path, dpi=110)
     return path
 
