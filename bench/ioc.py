@@ -10,7 +10,7 @@ least reward to their alternatives. The rounds go on to ``--rounds``; a killed r
 from its last finished round (``DIR/ioc_state.npz``, written atomically).
 
     python -m bench.ioc --demos DIR --out OUT [--preset human] [--rounds 8] [--budget 1500]
-        [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--seed 0] [--against OPT] [--nthread N]
+        [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--margin 0] [--seed 0] [--against OPT] [--nthread N]
         [HYDRA OVERRIDES]
 
 ``--demos DIR`` is a ``bench.human_saccade --out`` of the same plant and pulse (its
@@ -119,19 +119,21 @@ def with_weights(weights, costs, w, beta: float):
 
 
 def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox, previous,
-                 trust=None):
+                 trust=None, margin=0.0):
     """The programme over every beta of ``betas``, the alternatives being every round's
     non-human optima: (weights (K,), beta, objective) of the best."""
     best = None
     fixed = list(costs).index(ioc.FIXED)
     for beta in betas:
         c_h = ioc.with_beta(c_demo, beta_demo, beta, costs)
-        alts = []
+        alts, dist = [], []
         for i in range(len(c_h)):
-            rows = [ioc.with_beta(state["costs"][r, i], state["beta"][r], beta, costs)
-                    for r in range(len(state["beta"])) if state["distance"][r, i] > 0]
-            alts.append(np.array(rows).reshape(-1, len(costs)))
-        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox, trust)
+            kept = [r for r in range(len(state["beta"])) if state["distance"][r, i] > 0]
+            alts.append(np.array([ioc.with_beta(state["costs"][r, i], state["beta"][r], beta,
+                                                costs) for r in kept]).reshape(-1, len(costs)))
+            dist.append(state["distance"][kept, i])
+        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox, trust,
+                                margin, dist)
         if best is None or sol.objective < best[2]:
             best = (sol.weights, beta, sol.objective)
     return best
@@ -150,6 +152,9 @@ def main(argv=None) -> int:
                     help="weight of the proximal term (relative steps of the weights)")
     ap.add_argument("--trust", type=float, default=3.0,
                     help="each round moves every weight by at most this factor (> 1)")
+    ap.add_argument("--margin", type=float, default=0.0,
+                    help="each non-human alternative must lose by this share of the "
+                         "demonstration's cost per unit of its distance (at most 1)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--against", type=Path, default=None, metavar="OPT",
                     help="round 0's optimum (OPT/optimum.npz), not searched")
@@ -173,9 +178,10 @@ def main(argv=None) -> int:
     from bench.human_saccade import parse_only, subset
 
     if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0) \
-            or not (np.isfinite(args.trust) and args.trust > 1):
-        print("error: --rounds must be >= 1, --seed >= 0, --prox a number >= 0 and --trust a "
-              "factor > 1", file=sys.stderr)
+            or not (np.isfinite(args.trust) and args.trust > 1) \
+            or not (np.isfinite(args.margin) and args.margin >= 0):
+        print("error: --rounds must be >= 1, --seed >= 0, --prox and --margin numbers >= 0 "
+              "and --trust a factor > 1", file=sys.stderr)
         return 2
     for flag, d in (("--demos", args.demos), ("--against", args.against)):
         if d is not None and not (d / OPTIMA_FILE).is_file():
@@ -232,7 +238,7 @@ def main(argv=None) -> int:
         print(f"error: --demos {args.demos}: none of its saccades is human", file=sys.stderr)
         return 2
     c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
-    scale = np.abs(res_h.reward[use])  # the reference reward of each demonstration
+    scale = np.abs(res_h.reward[use])  # each demonstration's cost under the reference
     state = load_state(args.out)
     if state is not None and (list(state["names"]) != list(fs.names)
                               or list(state["cost_names"]) != costs):
@@ -282,7 +288,7 @@ def main(argv=None) -> int:
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             w_next, b_next, obj = next_weights(c_demo, env_cfg.weights.beta, state, costs,
                                                w_ref, scale, bounds, betas, args.prox, w,
-                                               args.trust)
+                                               args.trust, args.margin)
             for k, v in (("next_weights", w_next), ("next_beta", b_next), ("objective", obj)):
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             save_state(args.out, state)  # the round is kept from here on
@@ -293,6 +299,7 @@ def main(argv=None) -> int:
     doc = {"command": "python -m bench.ioc " + shlex.join(argv or sys.argv[1:]),
            "commit": _commit(), "preset": args.preset, "overrides": args.overrides,
            "budget": args.budget, "betas": betas, "prox": args.prox, "trust": args.trust,
+           "margin": args.margin,
            "bounds": {weight_key(c): b for c, b in zip(costs, bounds.tolist(), strict=True)
                       if c != ioc.FIXED},
            "demonstrations": [fs.names[i] for i in use], "rounds": rows[:args.rounds],

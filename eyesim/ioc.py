@@ -11,15 +11,22 @@ For demonstrations ``h_i`` and, per saccade, a growing set of non-human alternat
 (the optima of earlier weightings), :func:`solve_weights` solves the linear programme
 
     minimise   sum_i xi_i / s_i  +  prox * sum_k |m_k - m_k'| / m_k'
-    subject to sum_k w0_k m_k (C_k(h_i) - C_k(a)) <= xi_i      for every i and a,
-               xi_i >= 0,  lo_k <= w0_k m_k <= hi_k,  m_accuracy = 1,
+    subject to sum_k w0_k m_k (C_k(h_i) - C_k(a)) + mu min(d_a, 1) s_i <= xi_i   (every i, a),
+               sum_i sum_k w0_k m_k C_k(h_i) / s_i = N,        xi_i >= 0,
+               lo_k m_a <= w0_k m_k <= hi_k m_a,
 
 over multipliers ``m`` of a reference weighting ``w0`` (``w = w0 * m``): each slack ``xi_i`` is
-how much reward the demonstration lies below its best alternative, relative to that saccade's
-reward scale ``s_i``; ``lambda_a`` stays the scale, as in the fit. The costs are any of the
-reward's (the paper's five, and registered ones such as ``endpoint_variance``). The proximal
-term (``m'``: the last weighting) keeps one round's step from jumping to a vertex of the
-box. Then the optimum of the new weighting is searched (:func:`eyesim.fit.optimum`); its
+how much reward the demonstration lies below its best alternative, relative to ``s_i``, its
+cost under ``w0``. The equality fixes the weights' scale by the demonstrations' own cost
+(:func:`solve_weights` says why not by ``lambda_a``); the answer is then scaled back to
+``lambda_a`` = the reference's, as in the fit, and the box holds at that scale. The costs
+are any of the reward's (the paper's five, and registered ones such as
+``endpoint_variance``). The proximal term (``m'``: the last weighting) and a trust region
+keep one round's step from jumping to a vertex of the box. With a margin ``mu`` an
+alternative must lose to the demonstration by ``mu min(d_a, 1) s_i`` (``d_a`` its distance
+from the human bands): a weighting under which every saccade costs the same (accuracy alone,
+when all are accurate) ties them and no longer counts as a fit. Then the optimum of the new
+weighting is searched (:func:`eyesim.fit.optimum`); its
 non-human saccades are the next round's alternatives (Ratliff, Bagnell & Zinkevich 2006,
 "Maximum margin planning", ICML; the cutting-plane form of Abbeel & Ng 2004, "Apprenticeship
 learning via inverse reinforcement learning", ICML). A round is judged by what the fit
@@ -68,28 +75,37 @@ def with_beta(c: np.ndarray, beta_from: float, beta_to: float, names=COST_NAMES)
 
 @dataclass
 class Solution:
-    """One programme's answer: the weights (K,) (the reference's times the multipliers), the
-    slack per demonstration (N,) and the objective (sum of slack / scale)."""
+    """One programme's answer: the weights (K,), scaled so that the fixed one is the
+    reference's; each demonstration's loss (N,), the reward it lies below its best
+    alternative relative to its own cost (:func:`solve_weights`); their sum."""
 
     weights: np.ndarray
-    multipliers: np.ndarray
-    slack: np.ndarray
+    loss: np.ndarray
     objective: float
     n_constraints: int
 
 
 def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0, scale, bounds,
                   fixed: int = 0, previous=None, prox: float = 0.0,
-                  trust: float | None = None) -> Solution:
+                  trust: float | None = None, margin: float = 0.0,
+                  d_alt: list[np.ndarray] | None = None) -> Solution:
     """The linear programme of the module docstring.
 
     ``c_demo`` (N, K) the demonstrations' costs, ``c_alt`` per saccade an (M_i, K) array of
     its alternatives' costs (M_i may be 0), ``w0`` (K,) > 0 the reference weights, ``scale``
-    (N,) > 0 the reward scale of each saccade, ``bounds`` (K, 2) the (lo, hi) of every weight
-    (absolute units; the ``fixed`` column's are ignored: its weight stays ``w0``'s),
-    ``previous`` (K,) the last weights for the proximal term (default ``w0``); ``trust`` > 1
-    keeps every weight within that factor of ``previous`` (a trust region: one round's
-    handful of alternatives cannot send the weights to a corner of the box).
+    (N,) > 0 each demonstration's cost under ``w0`` (the magnitude of its reward), ``bounds``
+    (K, 2) the (lo, hi) of every weight when the ``fixed`` one is ``w0``'s (the fixed row is
+    ignored), ``previous`` (K,) the last weights (default ``w0``) for the proximal term and
+    ``trust`` > 1, which keeps every weight within that factor of ``previous`` (relative to
+    the fixed one: one round's handful of alternatives cannot send the weights to a corner).
+    ``margin`` (with ``d_alt``, per saccade the (M_i,) human distances of its alternatives)
+    asks each alternative to lose by ``margin min(d, 1)`` of the demonstration's cost.
+
+    The weights' scale is set by ``sum_i w.C(h_i) / scale_i = N`` (true at ``w0``), not by the
+    fixed weight: with the fixed weight held instead, shrinking every other weight shrinks
+    every loss with it, and the programme would drive them to the box's floor whatever the
+    demonstrations. The fixed weight is free inside the programme and the answer is scaled
+    back to it, which leaves every ranking of saccades as it is.
     """
     from scipy.optimize import linprog
 
@@ -110,46 +126,63 @@ def solve_weights(c_demo: np.ndarray, c_alt: list[np.ndarray], w0, scale, bounds
         lo, hi = bounds[j]
         if not (0 <= lo <= hi and np.isfinite(hi)):
             raise ValueError(f"bad bounds of weight {j}: ({lo}, {hi})")
-    prev = w0 if previous is None else np.asarray(previous, dtype=float)
-    nf = len(free)
-    # variables: m (nf multipliers of w0), xi (n), t (nf: |m - prev / w0| for the proximal term)
-    nv = nf + n + nf
-    rows, rhs = [], []
-    for i in range(n):
-        for a in np.asarray(c_alt[i], dtype=float).reshape(-1, k):
-            d = w0 * (c_demo[i] - a)  # weighted cost difference at multiplier 1
-            row = np.zeros(nv)
-            row[:nf] = d[free]
-            row[nf + i] = -1.0
-            rows.append(row)
-            rhs.append(-d[fixed])  # the fixed weight's multiplier is 1
-    m_prev = prev[free] / w0[free]
-    for q in range(nf):  # t_q >= +-(m_q - m_prev_q)
-        for sign in (1.0, -1.0):
-            row = np.zeros(nv)
-            row[q] = sign
-            row[nf + n + q] = -1.0
-            rows.append(row)
-            rhs.append(sign * m_prev[q])
-    objective = np.concatenate([np.zeros(nf), 1.0 / scale,
-                                prox / np.maximum(m_prev, 1e-12)])
     if trust is not None and not (np.isfinite(trust) and trust > 1):
         raise ValueError(f"trust must be a factor > 1, got {trust}")
-    lo, hi = bounds[free, 0] / w0[free], bounds[free, 1] / w0[free]
-    if trust is not None:  # within the factor of the last weights, and inside the box
-        lo = np.minimum(np.maximum(lo, m_prev / trust), hi)
-        hi = np.maximum(np.minimum(hi, m_prev * trust), lo)
-    box = list(zip(lo, hi, strict=True))
-    box += [(0, None)] * (n + nf)
-    out = linprog(objective, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=box,
-                  method="highs")
+    norm = w0 * np.sum(c_demo / scale[:, None], axis=0)  # (K,): sum_i w.C(h_i)/s_i = norm.m
+    prev = w0 if previous is None else np.asarray(previous, dtype=float)
+    m_prev = prev / w0
+    m_prev = m_prev * n / float(norm @ m_prev)  # the last weights at this programme's scale
+    # variables: m (k multipliers of w0), xi (n), t (k: |m - m_prev| for the proximal term)
+    nv = k + n + k
+    rows, rhs = [], []
+
+    def row(entries: dict[int, float]) -> np.ndarray:
+        r = np.zeros(nv)
+        for idx, v in entries.items():
+            r[idx] += v
+        return r
+
+    if margin and d_alt is None:
+        raise ValueError("a margin needs the alternatives' distances (d_alt)")
+    for i in range(n):
+        alt = np.asarray(c_alt[i], dtype=float).reshape(-1, k)
+        gap = (margin * np.minimum(np.asarray(d_alt[i], dtype=float), 1.0) * scale[i]
+               if margin else np.zeros(len(alt)))
+        for a, g in zip(alt, gap, strict=True):
+            r = np.zeros(nv)
+            r[:k] = w0 * (c_demo[i] - a)  # w.C(h_i) - w.C(a) + gap <= xi_i
+            r[k + i] = -1.0
+            rows.append(r)
+            rhs.append(-g)
+    n_alt = len(rows)
+    ratio_prev = m_prev / m_prev[fixed]
+    f = fixed
+    for j in free:
+        # the box at the fixed weight's reference value: lo_j <= w_j w0_f / w_f <= hi_j,
+        # i.e. lo_j m_f <= w0_j m_j <= hi_j m_f
+        lo, hi = bounds[j]
+        rows += [row({j: -w0[j], f: lo}), row({j: w0[j], f: -hi})]
+        rhs += [0.0, 0.0]
+        if trust is not None:  # m_j / m_f within the factor of the last weights' ratio
+            rows += [row({j: 1.0, f: -trust * ratio_prev[j]}),
+                     row({j: -1.0, f: ratio_prev[j] / trust})]
+            rhs += [0.0, 0.0]
+    for j in range(k):  # t_j >= +-(m_j - m_prev_j)
+        for sign in (1.0, -1.0):
+            rows.append(row({j: sign, k + n + j: -1.0}))
+            rhs.append(sign * m_prev[j])
+    objective = np.concatenate([np.zeros(k), 1.0 / scale, prox / np.maximum(m_prev, 1e-12)])
+    a_eq = np.concatenate([norm, np.zeros(n + k)])[None]
+    out = linprog(objective, A_ub=np.array(rows), b_ub=np.array(rhs), A_eq=a_eq, b_eq=[n],
+                  bounds=[(0, None)] * nv, method="highs")
     if out.status != 0:
         raise RuntimeError(f"the weight programme failed: {out.message}")
-    m = np.ones(k)
-    m[free] = out.x[:nf]
-    xi = out.x[nf:nf + n]
-    return Solution(weights=w0 * m, multipliers=m, slack=xi,
-                    objective=float(np.sum(xi / scale)), n_constraints=len(rows) - 2 * nf)
+    m = out.x[:k]
+    loss = out.x[k:k + n] / scale
+    w = w0 * m
+    w = w * (w0[fixed] / w[fixed])
+    w[fixed] = w0[fixed]
+    return Solution(weights=w, loss=loss, objective=float(np.sum(loss)), n_constraints=n_alt)
 
 
 def price(r_demo, r_opt) -> np.ndarray:

@@ -48,26 +48,48 @@ def test_programme_recovers_weights_under_which_the_demonstrations_are_optimal()
     sol = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, prox=0.01)
     w = sol.weights
     assert w[0] == W0[0]
-    assert sol.objective < 1e-9 and np.all(sol.slack < 1e-9)
+    assert sol.objective < 1e-9 and np.all(sol.loss < 1e-9)
     for i in rows:
         assert weighted(c_demo[i], w) <= weighted(alts[i], w).min() + 1e-9
     for (lo, hi), x in zip(BOUNDS[1:], w[1:], strict=True):
         assert lo * (1 - 1e-9) <= x <= hi * (1 + 1e-9)
 
 
-def test_programme_slack_is_the_relative_reward_lost_when_no_weighting_helps():
-    """An alternative cheaper than the demonstration in every cost: no weighting ranks the
-    demonstration first, and the slack is the loss at the weights the box allows least."""
-    c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.0]])
-    alt = c_demo * 0.5
-    sol = ioc.solve_weights(c_demo, [alt], W0, np.array([1.0]), BOUNDS)
-    lo = np.concatenate([W0[:1], BOUNDS[1:, 0]])
-    # accuracy is fixed, every other weight goes to its lower bound
-    np.testing.assert_allclose(sol.slack[0], weighted(c_demo - alt, lo)[0], rtol=1e-6)
-    # no alternatives: nothing to beat, zero slack, the proximal term holds the weights
-    sol = ioc.solve_weights(c_demo, [np.zeros((0, 5))], W0, np.array([1.0]), BOUNDS,
+def test_programme_loss_is_relative_to_the_demonstrations_cost():
+    """An alternative at half the demonstration's every cost beats it under every weighting by
+    half the demonstration's cost: the loss is 0.5 whatever the weights (the programme's scale
+    is the demonstrations' cost, so shrinking the weights does not shrink the loss)."""
+    c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.02]])
+    sol = ioc.solve_weights(c_demo, [c_demo * 0.5], W0, weighted(c_demo, W0), BOUNDS)
+    np.testing.assert_allclose(sol.loss, [0.5], rtol=1e-7)
+    assert sol.weights[0] == W0[0]
+    # no alternatives: nothing to beat, zero loss, the proximal term holds the weights
+    sol = ioc.solve_weights(c_demo, [np.zeros((0, 5))], W0, weighted(c_demo, W0), BOUNDS,
                             prox=0.1)
-    assert sol.objective == 0 and np.allclose(sol.multipliers, 1.0)
+    assert sol.objective == 0
+    np.testing.assert_allclose(sol.weights, W0, rtol=1e-9)
+
+
+@pytest.mark.parametrize("margin", [0.05, 0.5])
+def test_margin_asks_each_alternative_to_lose_by_its_distance(margin):
+    """Alternatives as accurate as the demonstrations, cheaper in energy and dearer in
+    duration: with a margin each must lose by margin x min(distance, 1) of the demonstration's
+    cost, at the programme's scale (the demonstrations' mean relative cost 1); what the
+    weights cannot win is the loss. A larger margin leaves some loss."""
+    c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.02], [2e-4, 2e3, 0.2, 0.03, 0.01]])
+    alts = [c_demo[i:i + 1] * np.array([1.0, 0.5, 1.5, 1.0, 1.0]) for i in range(2)]
+    scale = weighted(c_demo, W0)
+    d = [np.array([2.0]), np.array([0.5])]
+    sol = ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, margin=margin, d_alt=d)
+    w = sol.weights
+    kappa = len(c_demo) / np.sum(weighted(c_demo, w) / scale)  # back to the programme's scale
+    gain = np.array([kappa * (weighted(alts[i], w)[0] - weighted(c_demo[i], w))
+                     for i in range(2)]) / scale  # relative to each demonstration's cost
+    need = margin * np.minimum([2.0, 0.5], 1.0)
+    assert np.all(gain + sol.loss >= need - 1e-9)
+    assert (sol.objective > 1e-6) == (margin == 0.5)
+    with pytest.raises(ValueError, match="d_alt"):
+        ioc.solve_weights(c_demo, alts, W0, scale, BOUNDS, margin=0.05)
 
 
 def test_trust_region_keeps_each_weight_within_its_factor():
@@ -174,6 +196,7 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
 @pytest.mark.parametrize("extra, message", [
     (["--rounds", "0"], "--rounds"),
     (["--trust", "0.5"], "--trust"),
+    (["--margin", "-1"], "--margin"),
     (["--betas", "1,-2"], "--betas"),
     (["--betas", "fast"], "--betas"),
     (["fit.nosuchkey=1"], "nosuchkey"),
