@@ -10,8 +10,8 @@ least reward to their alternatives. The rounds go on to ``--rounds``; a killed r
 from its last finished round (``DIR/ioc_state.npz``, written atomically).
 
     python -m bench.ioc --demos DIR --out OUT [--preset human] [--rounds 8] [--budget 1500]
-        [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--margin 0] [--seed 0] [--against OPT] [--nthread N]
-        [HYDRA OVERRIDES]
+        [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--margin 0] [--seed 0] [--against OPT]
+        [--nthread N] [HYDRA OVERRIDES]
 
 ``--demos DIR`` is a ``bench.human_saccade --out`` of the same plant and pulse (its
 ``optimum.npz``): only its human saccades (distance 0) are demonstrations. ``--against OPT``
