@@ -162,6 +162,13 @@ def main(argv=None) -> int:
                     "S is scored on the whole set only)")
     ap.add_argument("--any-demos", action="store_true",
                     help="every saccade of --demos is a demonstration, human or not")
+    ap.add_argument("--least-loss", action="store_true",
+                    help="no search: the least loss any weighting in the box allows against "
+                         "OUT's alternatives, with this reward's costs (e.g. the noise cost "
+                         "added: reward.extra.endpoint_variance=W)")
+    ap.add_argument("--alternatives", default=None, metavar="DIR,DIR",
+                    help="with --least-loss: other runs' states whose optima are "
+                         "alternatives too")
     ap.add_argument("--nthread", type=int, default=None)
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
@@ -240,6 +247,8 @@ def main(argv=None) -> int:
     c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
     scale = np.abs(res_h.reward[use])  # each demonstration's cost under the reference
     state = load_state(args.out)
+    if args.least_loss:
+        return least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas)
     if state is not None and (list(state["names"]) != list(fs.names)
                               or list(state["cost_names"]) != costs):
         print(f"error: --out {args.out}: its state is of another figure set or reward",
@@ -316,6 +325,62 @@ def main(argv=None) -> int:
           + (" " + " ".join(args.overrides) if args.overrides else ""))
     print(f"wrote {args.out / RESULT_FILE}, {png}, {args.out / STATE_FILE} and the best "
           f"round's optimum {best_dir / OPTIMA_FILE}")
+    return 0
+
+
+def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas) -> int:
+    """``--least-loss``: every round's optimum in ``state`` simulated again under this reward
+    (its costs may be others than the rounds': the noise cost added, say), then the programme
+    per beta, with no proximal term and no trust region: the least total loss of the
+    demonstrations that any weighting in the box allows against those alternatives. More
+    alternatives can only raise it, so it is a floor for the loss against the true optima."""
+    dirs = [args.out] + [Path(d) for d in (args.alternatives or "").split(",") if d.strip()]
+    states = [state] + [load_state(d) for d in dirs[1:]]
+    bad = [str(d) for d, st in zip(dirs, states, strict=True)
+           if st is None or list(st["names"]) != list(fs.names)]
+    if bad:
+        print(f"error: --least-loss: no state of this figure set in {', '.join(bad)}",
+              file=sys.stderr)
+        return 2
+    actions = np.concatenate([st["actions"] for st in states])
+    distance = np.concatenate([st["distance"] for st in states])
+    task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
+    try:
+        res_h = fs.step(task, demos)
+        alts = [ioc.cost_matrix(fs.step(task, a).costs, costs) for a in actions]
+    finally:
+        task.rollout.close()
+    c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
+    scale = np.abs(res_h.reward[use])
+    beta0 = env_cfg.weights.beta
+    fixed = costs.index(ioc.FIXED)
+    print(f"\nthe least loss against the {len(alts)} rounds' non-human optima in "
+          f"{', '.join(map(str, dirs))}, margin {args.margin:g}, "
+          f"costs {', '.join(costs)} (sum over {len(use)} demonstrations of the reward each "
+          f"loses, relative to its cost):")
+    found = []
+    for beta in betas:
+        c_h = ioc.with_beta(c_demo, beta0, beta, costs)
+        alt_i, d_i = [], []
+        for i in use:
+            kept = [r for r in range(len(alts)) if distance[r, i] > 0]
+            alt_i.append(np.array([ioc.with_beta(alts[r][i], beta0, beta, costs)
+                                   for r in kept]).reshape(-1, len(costs)))
+            d_i.append(distance[kept, i])
+        sol = ioc.solve_weights(c_h, alt_i, w_ref, scale, bounds, fixed, margin=args.margin,
+                                d_alt=d_i)
+        found.append({"beta": beta, "objective": sol.objective,
+                      "mean_loss": float(np.mean(sol.loss)),
+                      "weights": {weight_key(c): float(x)
+                                  for c, x in zip(costs, sol.weights, strict=True)}})
+        print(f"  beta {beta:g}: {sol.objective:.3f} (mean {np.mean(sol.loss):.1%}, "
+              f"{int(np.sum(sol.loss > 1e-9))} demonstrations lose) at "
+              + " ".join(f"{k}={v:.3g}" for k, v in found[-1]["weights"].items()))
+    write_json(args.out / "least_loss.json", jsonable(
+        {"command": "python -m bench.ioc " + shlex.join(sys.argv[1:]), "costs": costs,
+         "overrides": args.overrides, "states": [str(d) for d in dirs], "rounds": len(alts),
+         "margin": args.margin,
+         "betas": found}), indent=1)
     return 0
 
 
