@@ -187,6 +187,12 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     best = load_optima(out / bench_ioc.BEST_DIR, small["sub"].names)
     np.testing.assert_array_equal(best, again["actions"][doc["best_round"]])
     assert (out / bench_ioc.FIGURE_FILE).stat().st_size > 10_000
+    # the least loss over the whole box is no more than the last round's, whose programme
+    # had the same alternatives but a trust region (the same process: the same costs)
+    assert bench_ioc.main([*argv, "--rounds", "3", "--least-loss"]) == 0
+    least = json.loads((out / "least_loss.json").read_text())
+    assert len(least["betas"]) == 2 and least["rounds"] == 3
+    assert min(b["objective"] for b in least["betas"]) <= again["objective"][-1] + 1e-9
     # every round's optimum is no worse than the demonstrations under that round's weights
     # (they are among its warm-start candidates; round 0 searched from them)
     for r in range(3):
