@@ -248,7 +248,8 @@ def main(argv=None) -> int:
     scale = np.abs(res_h.reward[use])  # each demonstration's cost under the reference
     state = load_state(args.out)
     if args.least_loss:
-        return least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas)
+        return least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas,
+                          argv)
     if state is not None and (list(state["names"]) != list(fs.names)
                               or list(state["cost_names"]) != costs):
         print(f"error: --out {args.out}: its state is of another figure set or reward",
@@ -328,7 +329,8 @@ def main(argv=None) -> int:
     return 0
 
 
-def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas) -> int:
+def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas,
+               argv=None) -> int:
     """``--least-loss``: every round's optimum in ``state`` simulated again under this reward
     (its costs may be others than the rounds': the noise cost added, say), then the programme
     per beta, with no proximal term and no trust region: the least total loss of the
@@ -377,7 +379,7 @@ def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas
               f"{int(np.sum(sol.loss > 1e-9))} demonstrations lose) at "
               + " ".join(f"{k}={v:.3g}" for k, v in found[-1]["weights"].items()))
     write_json(args.out / "least_loss.json", jsonable(
-        {"command": "python -m bench.ioc " + shlex.join(sys.argv[1:]), "costs": costs,
+        {"command": "python -m bench.ioc " + shlex.join(argv or sys.argv[1:]), "costs": costs,
          "overrides": args.overrides, "states": [str(d) for d in dirs], "rounds": len(alts),
          "margin": args.margin,
          "betas": found}), indent=1)
