@@ -48,7 +48,7 @@ import numpy as np
 
 from eyesim.reward import COST_NAMES
 
-#: the cost whose weight stays fixed: lambda_a is the scale, as in the fit
+#: the cost whose weight the answer is scaled back to (lambda_a = 100: the scale, as in the fit)
 FIXED = "accuracy"
 
 
