@@ -118,25 +118,27 @@ def with_weights(weights, costs, w, beta: float):
     return replace(weights, **paper, beta=float(beta), extra={**weights.extra, **extra})
 
 
-def next_weights(c_demo, beta_demo, state, costs, w0, scale, bounds, betas, prox, previous,
-                 trust=None, margin=0.0):
-    """The programme over every beta of ``betas``, the alternatives being every round's
-    non-human optima: (weights (K,), beta, objective) of the best."""
-    best = None
-    fixed = list(costs).index(ioc.FIXED)
+def programmes(c_demo, beta_demo, use, alt_costs, alt_beta, alt_distance, names, betas,
+               w0, scale, bounds, **solve) -> list[tuple[float, ioc.Solution]]:
+    """The programme once per beta of ``betas``: (beta, solution) each.
+
+    ``c_demo`` (len(use), K) the demonstrations' costs under ``beta_demo``, ``use`` the
+    saccade index of each; ``alt_costs`` (R, N, K) every round's optimum under ``alt_beta``
+    (R,), ``alt_distance`` (R, N) its human distance: demonstration ``j`` is held against the
+    rounds whose saccade ``use[j]`` was not human. ``solve``: :func:`eyesim.ioc.solve_weights`'s
+    keywords (previous, prox, trust, margin)."""
+    fixed = list(names).index(ioc.FIXED)
+    out = []
     for beta in betas:
-        c_h = ioc.with_beta(c_demo, beta_demo, beta, costs)
         alts, dist = [], []
-        for i in range(len(c_h)):
-            kept = [r for r in range(len(state["beta"])) if state["distance"][r, i] > 0]
-            alts.append(np.array([ioc.with_beta(state["costs"][r, i], state["beta"][r], beta,
-                                                costs) for r in kept]).reshape(-1, len(costs)))
-            dist.append(state["distance"][kept, i])
-        sol = ioc.solve_weights(c_h, alts, w0, scale, bounds, fixed, previous, prox, trust,
-                                margin, dist)
-        if best is None or sol.objective < best[2]:
-            best = (sol.weights, beta, sol.objective)
-    return best
+        for i in use:
+            kept = np.flatnonzero(alt_distance[:, i] > 0)
+            alts.append(np.array([ioc.with_beta(alt_costs[r, i], alt_beta[r], beta, names)
+                                  for r in kept]).reshape(-1, len(names)))
+            dist.append(alt_distance[kept, i])
+        out.append((beta, ioc.solve_weights(ioc.with_beta(c_demo, beta_demo, beta, names), alts,
+                                            w0, scale, bounds, fixed, d_alt=dist, **solve)))
+    return out
 
 
 def main(argv=None) -> int:
@@ -296,10 +298,13 @@ def main(argv=None) -> int:
                          "term_names": np.array(list(score["terms"]))}
             for k, v in new.items():
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
-            w_next, b_next, obj = next_weights(c_demo, env_cfg.weights.beta, state, costs,
-                                               w_ref, scale, bounds, betas, args.prox, w,
-                                               args.trust, args.margin)
-            for k, v in (("next_weights", w_next), ("next_beta", b_next), ("objective", obj)):
+            b_next, sol = min(programmes(
+                c_demo, env_cfg.weights.beta, use, state["costs"], state["beta"],
+                state["distance"], costs, betas, w_ref, scale, bounds, previous=w,
+                prox=args.prox, trust=args.trust, margin=args.margin),
+                key=lambda found: found[1].objective)
+            for k, v in (("next_weights", sol.weights), ("next_beta", b_next),
+                         ("objective", sol.objective)):
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             save_state(args.out, state)  # the round is kept from here on
             rows.append(round_row(state, r, use))
@@ -355,22 +360,14 @@ def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas
     c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
     scale = np.abs(res_h.reward[use])
     beta0 = env_cfg.weights.beta
-    fixed = costs.index(ioc.FIXED)
     print(f"\nthe least loss against the {len(alts)} rounds' non-human optima in "
           f"{', '.join(map(str, dirs))}, margin {args.margin:g}, "
           f"costs {', '.join(costs)} (sum over {len(use)} demonstrations of the reward each "
           f"loses, relative to its cost):")
     found = []
-    for beta in betas:
-        c_h = ioc.with_beta(c_demo, beta0, beta, costs)
-        alt_i, d_i = [], []
-        for i in use:
-            kept = [r for r in range(len(alts)) if distance[r, i] > 0]
-            alt_i.append(np.array([ioc.with_beta(alts[r][i], beta0, beta, costs)
-                                   for r in kept]).reshape(-1, len(costs)))
-            d_i.append(distance[kept, i])
-        sol = ioc.solve_weights(c_h, alt_i, w_ref, scale, bounds, fixed, margin=args.margin,
-                                d_alt=d_i)
+    for beta, sol in programmes(c_demo, beta0, use, np.stack(alts), np.full(len(alts), beta0),
+                                distance, costs, betas, w_ref, scale, bounds,
+                                margin=args.margin):
         found.append({"beta": beta, "objective": sol.objective,
                       "mean_loss": float(np.mean(sol.loss)),
                       "weights": {weight_key(c): float(x)

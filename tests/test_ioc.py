@@ -231,3 +231,22 @@ def test_cli_refuses_demonstrations_it_cannot_use(small, tmp_path, capsys):
     # zero actions are no human saccades
     assert bench_ioc.main([*argv, "--only", ",".join(map(str, small["idx"]))]) == 2
     assert "none of its saccades is human" in capsys.readouterr().err
+
+
+def test_each_demonstration_meets_its_own_saccades_alternatives():
+    """With saccade 0 left out of the demonstrations, the one demonstration (saccade 1) is
+    held against saccade 1's alternatives, not against the first saccade's: saccade 0's
+    alternative is cheaper than it in every cost, saccade 1's dearer."""
+    from bench.ioc import programmes
+
+    c_demo = np.array([[1e-4, 1e3, 0.1, 0.01, 0.02]])
+    alt = np.stack([c_demo * 0.5, c_demo * 2.0])[None]  # (R=1, N=2, K)
+    found = programmes(c_demo, 2.0, np.array([1]), alt, np.array([2.0]), np.ones((1, 2)),
+                       ioc.COST_NAMES, [2.0], W0, weighted(c_demo, W0), BOUNDS)
+    (beta, sol), = found
+    assert beta == 2.0 and sol.objective == 0 and sol.n_constraints == 1
+    # and a human alternative (distance 0) is no competitor
+    found = programmes(c_demo, 2.0, np.array([0]), alt, np.array([2.0]),
+                       np.array([[0.0, 1.0]]), ioc.COST_NAMES, [2.0], W0,
+                       weighted(c_demo, W0), BOUNDS)
+    assert found[0][1].n_constraints == 0
