@@ -60,6 +60,14 @@ def parse_only(text: str | None, n: int) -> list[int]:
     return idx
 
 
+def selected(task: SaccadeTask, only: str | None) -> tuple[SaccadeSet, list[int], SaccadeSet]:
+    """(the figure set, the indices ``--only`` names, their subset); ValueError naming
+    ``--only`` for indices outside it."""
+    full = fit.figure_set(task)
+    idx = parse_only(only, len(full))
+    return full, idx, subset(full, idx)
+
+
 def outside(terms: dict[str, np.ndarray], i: int) -> str:
     """The terms of saccade ``i`` outside their band, with their distance."""
     return ", ".join(f"{k} {terms[k][i]:.2f}" for k in human_saccade.TERMS
@@ -215,13 +223,11 @@ def main(argv=None) -> int:
         return 2
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     try:
-        full = fit.figure_set(task)
         try:
-            idx = parse_only(args.only, len(full))
+            full, idx, fs = selected(task, args.only)
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        fs = subset(full, idx)
         x0 = opt_res = None
         if args.against is not None:
             got = load_optima(args.against, full.names)

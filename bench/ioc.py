@@ -184,7 +184,7 @@ def main(argv=None) -> int:
         load_optima,
         write_actions,
     )
-    from bench.human_saccade import parse_only, subset
+    from bench.human_saccade import selected
 
     if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0) \
             or not (np.isfinite(args.trust) and args.trust > 1) \
@@ -217,13 +217,11 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        full = fit.figure_set(task)
         try:
-            idx = parse_only(args.only, len(full))
+            full, idx, fs = selected(task, args.only)
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        fs = subset(full, idx)
         loaded = {}
         for flag, d in (("--demos", args.demos), ("--against", args.against)):
             if d is None:
