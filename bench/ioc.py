@@ -9,16 +9,25 @@ per beta of ``--betas`` gives the next weighting, the one under which the demons
 least reward to their alternatives. The rounds go on to ``--rounds``; a killed run resumes
 from its last finished round (``DIR/ioc_state.npz``, written atomically).
 
+With ``--refresh N`` the demonstrations are not fixed: each round, after its optimum, the
+human saccades are searched again under the round's weights (``N`` evaluations per saccade,
+:class:`eyesim.human_saccade.HumanSaccadeTask`, warm-started from the current demonstrations
+and the round's optimum), and per saccade the better of old and new (nearer the bands, then
+the higher reward) is the demonstration from then on. That makes the rounds a
+difference-of-convex descent on what the fit wants, the reward the best human saccade loses
+to the optimum (docs/ioc.md, "Refreshing the demonstrations").
+
     python -m bench.ioc --demos DIR --out OUT [--preset human] [--rounds 8] [--budget 1500]
         [--betas 1,2.905,6] [--prox 0.05] [--trust 3] [--margin 0] [--seed 0] [--against OPT]
-        [--nthread N] [HYDRA OVERRIDES]
+        [--refresh N] [--nthread N] [HYDRA OVERRIDES]
 
 ``--demos DIR`` is a ``bench.human_saccade --out`` of the same plant and pulse (its
 ``optimum.npz``): only its human saccades (distance 0) are demonstrations. ``--against OPT``
 gives round 0's optimum instead of searching it (an optimum of the reference weighting,
 e.g. ``bench.optimum_budget --best-out``). The free weights' bounds are ``make fit``'s
 (``conf/fit.yaml``). ``OUT/ioc.json`` holds every round: weights, S and its terms, how many
-optima are human, the demonstrations' price.
+optima are human, the demonstrations' price; with ``--refresh``, ``OUT/demos/optimum.npz``
+holds the last round's demonstrations.
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ STATE_FILE = "ioc_state.npz"
 RESULT_FILE = "ioc.json"
 FIGURE_FILE = "ioc.png"
 BEST_DIR = "best"  # OUT/best/optimum.npz: the best round's optimum
+DEMOS_DIR = "demos"  # OUT/demos/optimum.npz: the last refreshed demonstrations
 
 
 #: the config key of each of the paper's costs' weights; a registered cost's is extra.<name>
@@ -171,6 +181,9 @@ def main(argv=None) -> int:
     ap.add_argument("--alternatives", default=None, metavar="DIR,DIR",
                     help="with --least-loss: other runs' states whose optima are "
                          "alternatives too")
+    ap.add_argument("--refresh", type=int, default=0, metavar="N",
+                    help="search the human saccades again under each round's weights, N "
+                         "evaluations per saccade (default 0: the demonstrations stay fixed)")
     ap.add_argument("--nthread", type=int, default=None)
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
@@ -186,11 +199,12 @@ def main(argv=None) -> int:
     )
     from bench.human_saccade import selected
 
-    if args.rounds < 1 or args.seed < 0 or not (np.isfinite(args.prox) and args.prox >= 0) \
+    if args.rounds < 1 or args.seed < 0 or args.refresh < 0 \
+            or not (np.isfinite(args.prox) and args.prox >= 0) \
             or not (np.isfinite(args.trust) and args.trust > 1) \
             or not (np.isfinite(args.margin) and args.margin >= 0):
-        print("error: --rounds must be >= 1, --seed >= 0, --prox and --margin numbers >= 0 "
-              "and --trust a factor > 1", file=sys.stderr)
+        print("error: --rounds must be >= 1, --seed and --refresh >= 0, --prox and --margin "
+              "numbers >= 0 and --trust a factor > 1", file=sys.stderr)
         return 2
     for flag, d in (("--demos", args.demos), ("--against", args.against)):
         if d is not None and not (d / OPTIMA_FILE).is_file():
@@ -199,6 +213,7 @@ def main(argv=None) -> int:
     try:
         env_cfg, fc = compose_fit([f"reward={args.preset}", *args.overrides])
         search = fc.search(args.budget)
+        refresh = fc.search(args.refresh) if args.refresh else None
         betas = parse_betas(args.betas, env_cfg.weights.beta)
     except (ValueError, HydraException) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -247,14 +262,24 @@ def main(argv=None) -> int:
     c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
     scale = np.abs(res_h.reward[use])  # each demonstration's cost under the reference
     state = load_state(args.out)
+    if state is not None and "demo_actions" in state and \
+            list(state["names"]) == list(fs.names):  # a refreshing run: its last ones
+        demos = state["demo_actions"][-1]
+        if not args.least_loss:
+            use, c_demo, scale = demonstrations(env_cfg, args.nthread, fs, demos, costs,
+                                                args.any_demos)
     if args.least_loss:
-        return least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas,
-                          argv)
+        return least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas, argv)
     if state is not None and (list(state["names"]) != list(fs.names)
                               or list(state["cost_names"]) != costs):
         print(f"error: --out {args.out}: its state is of another figure set or reward",
               file=sys.stderr)
         return 2
+    if state is not None and int(state.get("refresh", 0)) != args.refresh:
+        print(f"error: --out {args.out}: its rounds ran with --refresh "
+              f"{int(state.get('refresh', 0))}; resume it with the same", file=sys.stderr)
+        return 2
+    human = np.isin(np.arange(len(fs)), use)
     print(f"demonstrations: all {len(fs)} (--any-demos)" if args.any_demos else
           f"{len(use)} of {len(fs)} demonstrations are human"
           + ("" if len(use) == len(fs) else
@@ -263,7 +288,8 @@ def main(argv=None) -> int:
     rows = [round_row(state, r, use) for r in range(done)]
     if done:
         print(f"resuming {args.out}: {done} rounds done")
-    with tqdm(total=max(args.rounds - done, 0) * len(fs) * args.budget, desc="ioc",
+    with tqdm(total=max(args.rounds - done, 0) * len(fs) * (args.budget + args.refresh),
+              desc="ioc",
               unit="eval", unit_scale=True, file=sys.stdout, dynamic_ncols=True) as bar:
         for r in range(done, args.rounds):
             w, beta = ((w_ref, env_cfg.weights.beta) if r == 0 else
@@ -281,7 +307,10 @@ def main(argv=None) -> int:
                                         on_evaluations=bar.update)
                     act = np.stack([o.action for o in found])
                 res = fs.step(task, act)
-                r_demo = fs.step(task, demos).reward
+                if refresh is not None:  # the human saccades this weighting prefers
+                    demos = refreshed(task, fs, refresh, demos, act, args.seed + r, bar)
+                res_d = fs.step(task, demos)
+                r_demo = res_d.reward
                 score = (fit.result_score(task, fs, res)["human_likeness"]
                          if len(fs) == len(full) else {"score": float("nan"), "terms": {}})
             finally:
@@ -291,9 +320,17 @@ def main(argv=None) -> int:
                    "distance": human_saccade.distance(res, fs.quat0, fs.goal_deg, thr),
                    "reward": res.reward, "demo_reward": r_demo, "score": score["score"],
                    "term_values": np.array(list(score["terms"].values()), dtype=float)}
+            if refresh is not None:
+                new |= {"demo_actions": demos,
+                        "demo_distance": human_saccade.distance(res_d, fs.quat0, fs.goal_deg,
+                                                                thr)}
+                use, c_demo, scale = demonstrations(env_cfg, args.nthread, fs, demos, costs,
+                                                    args.any_demos)
+                new["demo_use"] = np.isin(np.arange(len(fs)), use)
             if state is None:
                 state = {"names": np.array(fs.names), "cost_names": np.array(costs),
-                         "term_names": np.array(list(score["terms"]))}
+                         "term_names": np.array(list(score["terms"])),
+                         "refresh": np.array(args.refresh)}
             for k, v in new.items():
                 state[k] = np.concatenate([state[k], [v]]) if k in state else np.array([v])
             b_next, sol = min(programmes(
@@ -315,9 +352,11 @@ def main(argv=None) -> int:
            "margin": args.margin,
            "bounds": {weight_key(c): b for c, b in zip(costs, bounds.tolist(), strict=True)
                       if c != ioc.FIXED},
-           "demonstrations": [fs.names[i] for i in use], "rounds": rows[:args.rounds],
-           "best_round": best}
+           "refresh": args.refresh, "demonstrations": [fs.names[i] for i in use],
+           "rounds": rows[:args.rounds], "best_round": best}
     write_json(args.out / RESULT_FILE, jsonable(doc), indent=1)
+    if refresh is not None:
+        write_actions(args.out / DEMOS_DIR, fs.names, demos, state["demo_reward"][-1])
     best_dir = write_actions(args.out / BEST_DIR, fs.names, state["actions"][best],
                              state["reward"][best]).parent
     png = figure(rows[:args.rounds], args.out / FIGURE_FILE)
@@ -332,7 +371,41 @@ def main(argv=None) -> int:
     return 0
 
 
-def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas,
+def refreshed(task, fs, search, demos, act, seed: int, bar=None) -> np.ndarray:
+    """``--refresh``: the human saccades ``task``'s weighting prefers. CMA-ES on
+    ``R - penalty * distance`` (:class:`eyesim.human_saccade.HumanSaccadeTask`) from the better
+    of ``demos`` and the round's optimum ``act``; then per saccade the one of ``demos`` and
+    what it found that is nearer the human bands, and of two human ones the higher reward:
+    a demonstration never moves away from the bands, and a human one never gets worse under
+    this weighting."""
+    htask = human_saccade.HumanSaccadeTask(task)
+    x0 = fit.warm_start(htask, fs, np.stack([demos, act]))
+    found = fit.optimum(htask, fs, search, x0=x0, seed=seed,
+                        on_evaluations=None if bar is None else bar.update)
+    cand = np.stack([demos, np.stack([o.action for o in found])])
+    res = [fs.step(task, a) for a in cand]
+    dist = np.stack([human_saccade.distance(x, fs.quat0, fs.goal_deg, htask.threshold_deg_s)
+                     for x in res])
+    rew = np.stack([x.reward for x in res])
+    best = np.lexsort((-rew, dist), axis=0)[0]  # the smaller distance, then the higher reward
+    return cand[best, np.arange(len(fs))]
+
+
+def demonstrations(env_cfg, nthread, fs, demos, costs, every: bool = False):
+    """(the human ones' indices (``every``: all), their costs (H, K) and their cost under the
+    reference reward ``env_cfg``) of the actions ``demos``: what the programme holds them
+    to."""
+    task = SaccadeTask(replace(env_cfg, nthread=nthread))
+    try:
+        res = fs.step(task, demos)
+    finally:
+        task.rollout.close()
+    use = np.flatnonzero(every | (human_saccade.distance(
+        res, fs.quat0, fs.goal_deg, env_cfg.weights.duration_threshold_deg_s) == 0))
+    return use, ioc.cost_matrix(res.costs, costs)[use], np.abs(res.reward[use])
+
+
+def least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas,
                argv=None) -> int:
     """``--least-loss``: every round's optimum in ``state`` simulated again under this reward
     (its costs may be others than the rounds': the noise cost added, say), then the programme
@@ -355,6 +428,9 @@ def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas
         alts = [ioc.cost_matrix(fs.step(task, a).costs, costs) for a in actions]
     finally:
         task.rollout.close()
+    thr = env_cfg.weights.duration_threshold_deg_s
+    human = human_saccade.distance(res_h, fs.quat0, fs.goal_deg, thr) == 0
+    use = np.arange(len(fs)) if args.any_demos else np.flatnonzero(human)
     c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
     scale = np.abs(res_h.reward[use])
     beta0 = env_cfg.weights.beta
@@ -382,14 +458,17 @@ def least_loss(args, env_cfg, fs, demos, state, costs, use, w_ref, bounds, betas
 
 
 def round_row(state: dict, r: int, use) -> dict:
-    """Round ``r`` of ``state`` as ``ioc.json`` holds it (``use``: the demonstrations)."""
+    """Round ``r`` of ``state`` as ``ioc.json`` holds it (``use``: the demonstrations; a
+    refreshing run's are the human ones of the round's refreshed set)."""
+    if "demo_use" in state:
+        use = np.flatnonzero(state["demo_use"][r])
     pr = ioc.price(state["demo_reward"][r][use], state["reward"][r][use])
     w = {weight_key(str(c)): float(x) for c, x in zip(state["cost_names"], state["weights"][r],
                                                       strict=True)}
     return {"round": r, "weights": {**w, "beta": float(state["beta"][r])},
             "score": float(state["score"][r]),
             "n_human": int(np.sum(state["distance"][r] == 0)),
-            "n": int(state["distance"].shape[1]),
+            "n": int(state["distance"].shape[1]), "n_demos": len(use),
             "price_median": float(np.median(pr)), "price_max": float(np.max(pr)),
             "objective": float(state["objective"][r]),
             "terms": {str(k): float(v) for k, v in
@@ -399,7 +478,8 @@ def round_row(state: dict, r: int, use) -> dict:
 def line(row: dict) -> str:
     w = row["weights"]
     return (f"round {row['round']}: S {row['score']:.2f}, human {row['n_human']}/{row['n']}, "
-            f"demo price median {row['price_median']:.1%} max {row['price_max']:.1%}; "
+            f"{row['n_demos']} demos, price median {row['price_median']:.1%} "
+            f"max {row['price_max']:.1%}; "
             + " ".join(f"{k} {v:.3g}" for k, v in w.items()) + "; terms: "
             + (", ".join(f"{k} {v:.2f}" for k, v in row["terms"].items()) or "none"))
 

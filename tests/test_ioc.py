@@ -199,6 +199,66 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
         assert np.all(again["reward"][r] >= again["demo_reward"][r] - 1e-12)
 
 
+@pytest.mark.slow  # 15 s: three rounds of two saccades with their human saccades searched
+def test_cli_refresh_keeps_the_better_demonstration_and_resumes(small, tmp_path, capsys):
+    """--refresh: each round's demonstrations are no farther from the human bands than the
+    last round's and, where both are human, no worse under the round's weights; the next
+    weights are the programme's answer for the refreshed demonstrations; a resume keeps the
+    rounds and their demonstrations, and refuses another --refresh."""
+    from dataclasses import replace
+
+    from agents.fit import CONF_DIR, compose_fit, load_optima
+    from bench import ioc as bench_ioc
+    from eyesim import human_saccade, ioc
+    from eyesim.env import SaccadeTask
+
+    out = tmp_path / "out"
+    argv = ["--demos", str(small["demos"]), "--out", str(out), "--only",
+            ",".join(map(str, small["idx"])), "--any-demos", "--budget", "24",
+            "--refresh", "24", "--nthread", "1", "--betas", "1,2.905"]
+    assert bench_ioc.main([*argv, "--rounds", "2"]) == 0
+    first = bench_ioc.load_state(out)
+    assert bench_ioc.main([*argv, "--rounds", "3"]) == 0
+    assert "resuming" in capsys.readouterr().out
+    st = bench_ioc.load_state(out)
+    for k in ("demo_actions", "weights", "next_weights"):
+        np.testing.assert_array_equal(st[k][:2], first[k][:2])
+    np.testing.assert_array_equal(load_optima(out / bench_ioc.DEMOS_DIR, small["sub"].names),
+                                  st["demo_actions"][-1])
+    env_cfg, _ = compose_fit(["reward=human"])
+    sub, costs = small["sub"], list(st["cost_names"])
+    thr = env_cfg.weights.duration_threshold_deg_s
+    before = small["act"]
+    for r in range(3):
+        task = SaccadeTask(replace(env_cfg, nthread=1, weights=bench_ioc.with_weights(
+            env_cfg.weights, costs, st["weights"][r], st["beta"][r])))
+        try:
+            old, now = sub.step(task, before), sub.step(task, st["demo_actions"][r])
+        finally:
+            task.rollout.close()
+        d_old, d_now = (human_saccade.distance(x, sub.quat0, sub.goal_deg, thr)
+                        for x in (old, now))
+        np.testing.assert_array_equal(d_now, st["demo_distance"][r])
+        assert np.all(d_now <= d_old)
+        both = (d_now == 0) & (d_old == 0)
+        assert np.all(now.reward[both] >= old.reward[both])
+        before = st["demo_actions"][r]
+    # the last round's programme held the refreshed demonstrations (all: --any-demos)
+    use, c_demo, scale = bench_ioc.demonstrations(env_cfg, 1, sub, st["demo_actions"][-1],
+                                                  costs, every=True)
+    b, sol = min(bench_ioc.programmes(
+        c_demo, env_cfg.weights.beta, use, st["costs"], st["beta"], st["distance"], costs,
+        [1.0, 2.905], st["weights"][0], scale, bench_ioc.fit_bounds(CONF_DIR, costs),
+        previous=st["weights"][-1], prox=0.05, trust=3.0, margin=0.0),
+        key=lambda f: f[1].objective)  # round 0's weights are the reference
+    assert b == st["next_beta"][-1]
+    np.testing.assert_allclose(sol.weights, st["next_weights"][-1], rtol=1e-9)
+    assert sol.weights[costs.index(ioc.FIXED)] == st["weights"][0][costs.index(ioc.FIXED)]
+    argv[argv.index("--refresh") + 1] = "0"
+    assert bench_ioc.main([*argv, "--rounds", "4"]) == 2
+    assert "--refresh 24" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--rounds", "0"], "--rounds"),
     (["--trust", "0.5"], "--trust"),
