@@ -444,6 +444,8 @@ def least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas,
                                 margin=args.margin):
         found.append({"beta": beta, "objective": sol.objective,
                       "mean_loss": float(np.mean(sol.loss)),
+                      "loss": {fs.names[i]: float(x) for i, x in zip(use, sol.loss,
+                                                                     strict=True)},
                       "weights": {weight_key(c): float(x)
                                   for c, x in zip(costs, sol.weights, strict=True)}})
         print(f"  beta {beta:g}: {sol.objective:.3f} (mean {np.mean(sol.loss):.1%}, "

@@ -193,6 +193,9 @@ def test_cli_rounds_follow_the_programme_and_resume(small, tmp_path, capsys):
     least = json.loads((out / "least_loss.json").read_text())
     assert len(least["betas"]) == 2 and least["rounds"] == 3
     assert min(b["objective"] for b in least["betas"]) <= again["objective"][-1] + 1e-9
+    for b in least["betas"]:  # no proximal term: the objective is the demonstrations' losses
+        assert list(b["loss"]) == small["sub"].names
+        assert sum(b["loss"].values()) == pytest.approx(b["objective"], rel=1e-9, abs=1e-12)
     # every round's optimum is no worse than the demonstrations under that round's weights
     # (they are among its warm-start candidates; round 0 searched from them)
     for r in range(3):
