@@ -487,15 +487,16 @@ def line(row: dict) -> str:
 
 
 def figure(rows: list[dict], path: Path) -> Path:
-    """Two panels over the rounds: S of the optimum and how many of its saccades are human;
-    each free weight relative to round 0's (log scale)."""
+    """Three panels over the rounds: S of the optimum and how many of its saccades are human;
+    the demonstrations' price against it (median and max); each free weight relative to round
+    0's (log scale)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    fig = Figure(figsize=(14, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.subplots(1, 2)
+    ax = fig.subplots(1, 3)
     r = [row["round"] for row in rows]
     ax[0].plot(r, [row["score"] for row in rows], "o-", color="k", label="S of the optimum")
     ax[0].axhline(3.0, color="tab:green", ls=":", lw=1, label="issue 24's target S <= 3")
@@ -504,13 +505,19 @@ def figure(rows: list[dict], path: Path) -> Path:
     twin.plot(r, [row["n_human"] for row in rows], "s--", color="tab:blue", ms=4)
     twin.set_ylabel("human saccades in it", color="tab:blue")
     ax[0].legend(fontsize=8)
+    for key, style, label in (("price_median", "o-", "median"), ("price_max", "s--", "max")):
+        ax[1].plot(r, [100 * max(row[key], 1e-4) for row in rows], style, color="tab:red",
+                   ms=4, label=label)
+    ax[1].set(xlabel="round", ylabel="reward below the optimum's (%)", yscale="log",
+              title="the demonstrations' price")
+    ax[1].legend(fontsize=8)
     keys = [k for k in rows[0]["weights"] if k != LAMBDA[ioc.FIXED]]
     for k in keys:
-        ax[1].plot(r, [row["weights"][k] / rows[0]["weights"][k] if rows[0]["weights"][k]
+        ax[2].plot(r, [row["weights"][k] / rows[0]["weights"][k] if rows[0]["weights"][k]
                        else np.nan for row in rows], "o-", ms=3, label=k)
-    ax[1].set(xlabel="round", ylabel="weight / round 0's", yscale="log",
+    ax[2].set(xlabel="round", ylabel="weight / round 0's", yscale="log",
               title="the weights (lambda_a fixed)")
-    ax[1].legend(fontsize=8)
+    ax[2].legend(fontsize=8)
     for a in ax:
         a.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.savefig(path, dpi=110)
