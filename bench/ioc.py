@@ -57,8 +57,8 @@ DEMOS_DIR = "demos"  # OUT/demos/optimum.npz: the last refreshed demonstrations
 #: the config key of each of the paper's costs' weights; a registered cost's is extra.<name>
 LAMBDA = dict(zip(COST_NAMES, ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o"),
                   strict=True))
-#: the files whose sweeper params bound the weights (make fit's, and the noise fit's extra)
-BOUND_FILES = ("fit.yaml", "fit_noise.yaml")
+#: the files whose sweeper params bound the weights (make fit's, and the noise fits' extra)
+BOUND_FILES = ("fit.yaml", "fit_noise.yaml", "fit_relative_noise.yaml")
 
 
 def weight_key(cost: str) -> str:

@@ -305,7 +305,8 @@ class SaccadeTask:
         traj = self.rollout.simulate(u, quat0, omega0)
         rotvec = np.empty(traj.quat.shape[:-1] + (3,))
         noisy = (noise.saccade_variance(self, traj, params, quat0, omega0, u0_deg)
-                 if noise.NAME in self.reward.weights else None)  # (N,) deg^2
+                 if any(c in self.reward.weights for c in noise.COSTS)
+                 else None)  # (N,) deg^2
 
         w = self.config.weights
 

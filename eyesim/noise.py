@@ -57,6 +57,13 @@ from eyesim import metrics, rotations
 
 #: the name of the cost (:data:`eyesim.reward.COSTS`)
 NAME = "endpoint_variance"
+#: the same variance relative to the squared intended amplitude (``eyesim.reward``)
+RELATIVE_NAME = "relative_endpoint_variance"
+#: the costs that need the noisy copies simulated
+COSTS = (NAME, RELATIVE_NAME)
+#: the smallest amplitude the relative cost divides by (deg): a saccade to where the eye is
+#: already has no scale of its own
+MIN_AMPLITUDE_DEG = 1.0
 #: noisy copies simulated per rollout call, at most (memory: the rollout stores every state)
 MAX_ROWS = 512
 #: the estimators of the variance (``noise_method``)

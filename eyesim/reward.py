@@ -14,7 +14,8 @@ overshoot  |r|^max / |r|^f - 1 (eye displacement), eq. 12         1
 ========== ===================================================== ============
 
 Beside them (``RewardWeights.extra``): ``endpoint_variance``, the variance (deg^2) of the final
-gaze when the commands carry motor noise (:mod:`eyesim.noise`, keys ``noise_*``).
+gaze when the commands carry motor noise (:mod:`eyesim.noise`, keys ``noise_*``), and
+``relative_endpoint_variance``, that variance over the squared intended amplitude.
 
 ``r`` here is the rotation vector (axis * angle) of the eye, ``r^f`` its final sample.
 The reward is ``R = -sum_i lambda_i C_i`` (eq. 7 with R_i = -C_i).
@@ -27,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from eyesim import metrics, noise, pulse
+from eyesim import metrics, noise, pulse, rotations
 from eyesim.trajectory import Trajectory
 
 #: The paper's five costs (eq. 7), in the order of :meth:`RewardWeights.as_array`.
@@ -240,6 +241,27 @@ def _endpoint_variance(ctx: SaccadeContext) -> np.ndarray:
         raise ValueError(f"the {noise.NAME} cost needs the noisy copies of each saccade, which "
                          "SaccadeTask simulates when the reward has that term")
     return np.asarray(ctx.endpoint_variance)
+
+
+def relative_variance_cost(variance_deg2, rotvec_start: np.ndarray, goal: np.ndarray,
+                           min_amplitude_deg: float = noise.MIN_AMPLITUDE_DEG) -> np.ndarray:
+    """The endpoint variance (deg^2) over the squared intended amplitude (start gaze to goal,
+    deg, at least ``min_amplitude_deg``): the squared coefficient of variation of the
+    endpoint, 1. Human endpoint scatter grows in proportion to the amplitude (van Opstal &
+    van Gisbergen 1989, Vision Res 29: 1183-1196), so a tolerance for it does too: the same
+    SD costs a small saccade more than a large one, where ``endpoint_variance`` charges both
+    alike (Harris & Wolpert's 1998 fixed tolerance). ``rotvec_start`` (N, 3) rad, ``goal``
+    (N, 2) rad."""
+    a = np.degrees(np.linalg.norm(np.asarray(goal) - np.asarray(rotvec_start)[..., 1:3],
+                                  axis=-1))
+    return np.asarray(variance_deg2) / np.maximum(a, min_amplitude_deg) ** 2
+
+
+@register_cost(noise.RELATIVE_NAME)
+def _relative_endpoint_variance(ctx: SaccadeContext) -> np.ndarray:
+    """:func:`relative_variance_cost` of the noisy copies' endpoint variance."""
+    start = rotations.quat_to_rotvec(ctx.trajectory.quat[:, 0])
+    return relative_variance_cost(_endpoint_variance(ctx), start, ctx.goal)
 
 
 def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:

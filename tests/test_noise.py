@@ -171,3 +171,37 @@ def test_bench_bad_argument_exits_2(argv, capsys):
     from bench import noise_optimum
     assert noise_optimum.main(argv) == 2
     assert "must be >=" in capsys.readouterr().err
+
+
+def test_relative_cost_is_the_variance_over_the_squared_amplitude():
+    """relative_endpoint_variance: the same variance, divided by the squared intended amplitude
+    (start to goal, deg; at least noise.MIN_AMPLITUDE_DEG), in the same computation."""
+    w = reward.RewardWeights(extra={noise.NAME: 1.0, noise.RELATIVE_NAME: 1.0},
+                             noise_method="static")
+    task = SaccadeTask(SaccadeConfig(weights=w, nthread=1))
+    n = len(PARAMS["B"])
+    res = task.run(PARAMS, np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)),
+                   np.tile(task.primary_deg, (n, 1)), GOALS)
+    amp = np.linalg.norm(GOALS, axis=1)  # deg, from primary: the start is 0
+    assert np.all(amp > noise.MIN_AMPLITUDE_DEG)
+    v = res.costs[noise.NAME]
+    assert np.all(v > 0)
+    np.testing.assert_allclose(res.costs[noise.RELATIVE_NAME], v / amp ** 2, rtol=1e-12)
+    # a saccade to where the eye is divides by the floor, not by 0
+    got = reward.relative_variance_cost(np.array([0.5, 0.5]), np.zeros((2, 3)),
+                                        np.radians([[0.0, 0.0], [0.0, 20.0]]))
+    np.testing.assert_allclose(got, [0.5 / noise.MIN_AMPLITUDE_DEG ** 2, 0.5 / 400.0])
+
+
+def test_relative_noise_fit_composes_and_bounds_its_weight():
+    """conf/fit_relative_noise.yaml composes, and bench.ioc reads its weight's bounds."""
+    from agents.fit import CONF_DIR
+    from bench.ioc import fit_bounds
+
+    b = fit_bounds(CONF_DIR, ["accuracy", noise.RELATIVE_NAME])
+    assert np.isnan(b[0]).all() and b[1].tolist() == [0.1, 1000.0]
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR.resolve()), version_base=None):
+        cfg = compose("fit_relative_noise")
+    assert cfg.reward.extra[noise.RELATIVE_NAME] == 0.1
