@@ -636,7 +636,7 @@ def write_preset(path: Path, row: dict, doc: dict) -> Path:
     if extra:
         lines.append("  extra:")
         lines += [f"    {k}: {_yaml_value(v)}" for k, v in extra.items()]
-    if noise.NAME in extra:  # the noise the fitted optimum was found under
+    if any(c in extra for c in noise.COSTS):  # the noise the fitted optimum was found under
         lines += [f"  {key}: {_yaml_value(w[key])}   # docs/noise.md" for key in NOISE_KEYS]
     lines += ["env:", f"  pulse: {row['pulse']}   # pulse shape (eq. 3) of the fitted optimum"]
     for section in dict.fromkeys(k.split(".")[0] for k in FITTED_LEARNER):

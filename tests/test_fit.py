@@ -269,15 +269,16 @@ def test_preset_round_trips(tmp_path):
                          ["reward"]) == w
 
 
-def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path):
-    """A fitted weight of endpoint_variance is written with the noise it was fitted under
+@pytest.mark.parametrize("cost", ["endpoint_variance", "relative_endpoint_variance"])
+def test_preset_with_the_noise_cost_keeps_its_noise(tmp_path, cost):
+    """A fitted weight of a noise cost is written with the noise it was fitted under
     (levels, estimator), so the preset's optimum is the fit's."""
     from dataclasses import asdict
 
     from agents.fit import write_preset
     from eyesim.reward import RewardWeights
 
-    w = RewardWeights(lambda_d=0.4, extra={"endpoint_variance": 0.0585}, noise_method="static",
+    w = RewardWeights(lambda_d=0.4, extra={cost: 0.0585}, noise_method="static",
                       noise_constant_deg=0.5)
     row = {"trial": 3, "weights": asdict(w), "pulse": "gamma4",
            "full": {"score": 2.0, "terms": {}}, "search": {"score": 1.9}}
