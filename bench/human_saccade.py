@@ -125,12 +125,19 @@ def pooled(htask, saccades: SaccadeSet, dirs: list[Path], load_optima) -> np.nda
     if not found:
         print("error: --pool names no directory", file=sys.stderr)
         return None
-    res = [saccades.step(htask.task, a) for a in found]
+    return nearest(htask.task, saccades, found, htask.threshold_deg_s)
+
+
+def nearest(task, saccades: SaccadeSet, candidates, threshold_deg_s: float) -> np.ndarray:
+    """Per saccade, the action of ``candidates`` (C, N, A) with the smallest human distance,
+    then the higher reward under ``task``: (N, A)."""
+    cand = np.asarray(candidates, dtype=float)
+    res = [saccades.step(task, a) for a in cand]
     dist = np.stack([human_saccade.distance(r, saccades.quat0, saccades.goal_deg,
-                                            htask.threshold_deg_s) for r in res])
+                                            threshold_deg_s) for r in res])
     rew = np.stack([r.reward for r in res])
     best = np.lexsort((-rew, dist), axis=0)[0]  # smallest distance, then the higher reward
-    return np.stack([found[j][i] for i, j in enumerate(best)])
+    return cand[best, np.arange(len(saccades))]
 
 
 def weighted_costs(task: SaccadeTask, res) -> dict[str, np.ndarray]:

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.human_saccade import nearest, selected
 from eyesim import fit, human_saccade, ioc
 from eyesim.atomic import write_atomic
 from eyesim.env import SaccadeTask
@@ -197,7 +198,6 @@ def main(argv=None) -> int:
         load_optima,
         write_actions,
     )
-    from bench.human_saccade import selected
 
     if args.rounds < 1 or args.seed < 0 or args.refresh < 0 \
             or not (np.isfinite(args.prox) and args.prox >= 0) \
@@ -248,28 +248,20 @@ def main(argv=None) -> int:
                 return 2
             loaded[flag] = got[idx]
         demos, opt0 = loaded["--demos"], loaded.get("--against")
-        thr = env_cfg.weights.duration_threshold_deg_s
-        res_h = fs.step(task, demos)
+        state = load_state(args.out)
+        if state is not None and "demo_actions" in state and \
+                list(state["names"]) == list(fs.names):  # a refreshing run: its last ones
+            demos = state["demo_actions"][-1]
+        use, c_demo, scale = demonstrations(task, fs, demos, costs, args.any_demos)
     finally:
         task.rollout.close()
-    human = human_saccade.distance(res_h, fs.quat0, fs.goal_deg, thr) == 0
-    if args.any_demos:
-        human[:] = True
-    use = np.flatnonzero(human)
+    thr = env_cfg.weights.duration_threshold_deg_s
     if len(use) == 0:
         print(f"error: --demos {args.demos}: none of its saccades is human", file=sys.stderr)
         return 2
-    c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
-    scale = np.abs(res_h.reward[use])  # each demonstration's cost under the reference
-    state = load_state(args.out)
-    if state is not None and "demo_actions" in state and \
-            list(state["names"]) == list(fs.names):  # a refreshing run: its last ones
-        demos = state["demo_actions"][-1]
-        if not args.least_loss:
-            use, c_demo, scale = demonstrations(env_cfg, args.nthread, fs, demos, costs,
-                                                args.any_demos)
     if args.least_loss:
-        return least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas, argv)
+        return least_loss(args, env_cfg, fs, use, c_demo, scale, state, costs, w_ref, bounds,
+                          betas, argv)
     if state is not None and (list(state["names"]) != list(fs.names)
                               or list(state["cost_names"]) != costs):
         print(f"error: --out {args.out}: its state is of another figure set or reward",
@@ -324,8 +316,11 @@ def main(argv=None) -> int:
                 new |= {"demo_actions": demos,
                         "demo_distance": human_saccade.distance(res_d, fs.quat0, fs.goal_deg,
                                                                 thr)}
-                use, c_demo, scale = demonstrations(env_cfg, args.nthread, fs, demos, costs,
-                                                    args.any_demos)
+                ref = SaccadeTask(replace(env_cfg, nthread=args.nthread))
+                try:
+                    use, c_demo, scale = demonstrations(ref, fs, demos, costs, args.any_demos)
+                finally:
+                    ref.rollout.close()
                 new["demo_use"] = np.isin(np.arange(len(fs)), use)
             if state is None:
                 state = {"names": np.array(fs.names), "cost_names": np.array(costs),
@@ -382,30 +377,21 @@ def refreshed(task, fs, search, demos, act, seed: int, bar=None) -> np.ndarray:
     x0 = fit.warm_start(htask, fs, np.stack([demos, act]))
     found = fit.optimum(htask, fs, search, x0=x0, seed=seed,
                         on_evaluations=None if bar is None else bar.update)
-    cand = np.stack([demos, np.stack([o.action for o in found])])
-    res = [fs.step(task, a) for a in cand]
-    dist = np.stack([human_saccade.distance(x, fs.quat0, fs.goal_deg, htask.threshold_deg_s)
-                     for x in res])
-    rew = np.stack([x.reward for x in res])
-    best = np.lexsort((-rew, dist), axis=0)[0]  # the smaller distance, then the higher reward
-    return cand[best, np.arange(len(fs))]
+    return nearest(task, fs, [demos, np.stack([o.action for o in found])],
+                   htask.threshold_deg_s)
 
 
-def demonstrations(env_cfg, nthread, fs, demos, costs, every: bool = False):
-    """(the human ones' indices (``every``: all), their costs (H, K) and their cost under the
-    reference reward ``env_cfg``) of the actions ``demos``: what the programme holds them
+def demonstrations(task, fs, demos, costs, every: bool = False):
+    """(the human ones' indices (``every``: all), their costs (H, K) and their cost under
+    ``task``'s reward, the reference) of the actions ``demos``: what the programme holds them
     to."""
-    task = SaccadeTask(replace(env_cfg, nthread=nthread))
-    try:
-        res = fs.step(task, demos)
-    finally:
-        task.rollout.close()
+    res = fs.step(task, demos)
     use = np.flatnonzero(every | (human_saccade.distance(
-        res, fs.quat0, fs.goal_deg, env_cfg.weights.duration_threshold_deg_s) == 0))
+        res, fs.quat0, fs.goal_deg, task.config.weights.duration_threshold_deg_s) == 0))
     return use, ioc.cost_matrix(res.costs, costs)[use], np.abs(res.reward[use])
 
 
-def least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas,
+def least_loss(args, env_cfg, fs, use, c_demo, scale, state, costs, w_ref, bounds, betas,
                argv=None) -> int:
     """``--least-loss``: every round's optimum in ``state`` simulated again under this reward
     (its costs may be others than the rounds': the noise cost added, say), then the programme
@@ -424,15 +410,9 @@ def least_loss(args, env_cfg, fs, demos, state, costs, w_ref, bounds, betas,
     distance = np.concatenate([st["distance"] for st in states])
     task = SaccadeTask(replace(env_cfg, nthread=args.nthread))
     try:
-        res_h = fs.step(task, demos)
         alts = [ioc.cost_matrix(fs.step(task, a).costs, costs) for a in actions]
     finally:
         task.rollout.close()
-    thr = env_cfg.weights.duration_threshold_deg_s
-    human = human_saccade.distance(res_h, fs.quat0, fs.goal_deg, thr) == 0
-    use = np.arange(len(fs)) if args.any_demos else np.flatnonzero(human)
-    c_demo = ioc.cost_matrix(res_h.costs, costs)[use]
-    scale = np.abs(res_h.reward[use])
     beta0 = env_cfg.weights.beta
     print(f"\nthe least loss against the {len(alts)} rounds' non-human optima in "
           f"{', '.join(map(str, dirs))}, margin {args.margin:g}, "

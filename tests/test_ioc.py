@@ -247,8 +247,12 @@ def test_cli_refresh_keeps_the_better_demonstration_and_resumes(small, tmp_path,
         assert np.all(now.reward[both] >= old.reward[both])
         before = st["demo_actions"][r]
     # the last round's programme held the refreshed demonstrations (all: --any-demos)
-    use, c_demo, scale = bench_ioc.demonstrations(env_cfg, 1, sub, st["demo_actions"][-1],
-                                                  costs, every=True)
+    task = SaccadeTask(replace(env_cfg, nthread=1))
+    try:
+        use, c_demo, scale = bench_ioc.demonstrations(task, sub, st["demo_actions"][-1], costs,
+                                                      every=True)
+    finally:
+        task.rollout.close()
     b, sol = min(bench_ioc.programmes(
         c_demo, env_cfg.weights.beta, use, st["costs"], st["beta"], st["distance"], costs,
         [1.0, 2.905], st["weights"][0], scale, bench_ioc.fit_bounds(CONF_DIR, costs),
