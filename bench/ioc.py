@@ -59,7 +59,7 @@ DEMOS_DIR = "demos"  # OUT/demos/optimum.npz: the last refreshed demonstrations
 LAMBDA = dict(zip(COST_NAMES, ("lambda_a", "lambda_e", "lambda_d", "lambda_f", "lambda_o"),
                   strict=True))
 #: the files whose sweeper params bound the weights (make fit's, and the noise fits' extra)
-BOUND_FILES = ("fit.yaml", "fit_noise.yaml", "fit_relative_noise.yaml")
+BOUND_FILES = ("fit.yaml", "fit_noise.yaml", "fit_relative_noise.yaml", "fit_noise_sources.yaml")
 
 
 def weight_key(cost: str) -> str:

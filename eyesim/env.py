@@ -304,9 +304,14 @@ class SaccadeTask:
         self.rollout.map_rows(command, n)
         traj = self.rollout.simulate(u, quat0, omega0)
         rotvec = np.empty(traj.quat.shape[:-1] + (3,))
+        wanted = set(self.reward.weights)
         noisy = (noise.saccade_variance(self, traj, params, quat0, omega0, u0_deg)
-                 if any(c in self.reward.weights for c in noise.COSTS)
-                 else None)  # (N,) deg^2
+                 if wanted & {noise.NAME, noise.RELATIVE_NAME} else None)  # (N,) deg^2
+        whole = noise.MotorNoise.from_weights(self.config.weights)
+        parts = {src: noise.saccade_variance(self, traj, params, quat0, omega0, u0_deg,
+                                             noise.source_noise(whole, src))
+                 for src in noise.SOURCES
+                 if any(noise.SOURCE_COSTS[c][1] == src for c in wanted & set(noise.SOURCE_COSTS))}
 
         w = self.config.weights
 
@@ -326,7 +331,8 @@ class SaccadeTask:
                 metrics=met, shape=self.config.pulse, plant=self.plant, beta=w.beta,
                 overshoot=met["overshoot_pct"] / 100.0, primary_tension=self.primary_tension,
                 energy_scale=self.config.energy_scale, force_scale=self.config.force_scale,
-                endpoint_variance=None if noisy is None else noisy[rows]))
+                endpoint_variance=None if noisy is None else noisy[rows],
+                source_variance={src: v[rows] for src, v in parts.items()} or None))
             rotvec[rows] = part.rotvec
             return met, costs
 

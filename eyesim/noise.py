@@ -49,7 +49,7 @@ same alone or in any batch, and the cost is a deterministic function of the acti
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -59,8 +59,14 @@ from eyesim import metrics, rotations
 NAME = "endpoint_variance"
 #: the same variance relative to the squared intended amplitude (``eyesim.reward``)
 RELATIVE_NAME = "relative_endpoint_variance"
+#: the two noise sources of the module doc, each of which its own costs can weigh
+SOURCES = ("signal", "constant")
+#: the costs of one source alone (``<cost>_<source>``, e.g. ``relative_endpoint_variance_
+#: constant``): the variance the noise causes with the other source's level at 0
+SOURCE_COSTS = {f"{cost}_{src}": (cost, src) for cost in (NAME, RELATIVE_NAME)
+                for src in SOURCES}
 #: the costs that need the noisy copies simulated
-COSTS = (NAME, RELATIVE_NAME)
+COSTS = (NAME, RELATIVE_NAME, *SOURCE_COSTS)
 #: the smallest amplitude the relative cost divides by (deg): a saccade to where the eye is
 #: already has no scale of its own
 MIN_AMPLITUDE_DEG = 1.0
@@ -271,6 +277,19 @@ def static_variance(task, traj, params, quat0, omega0, u0_deg, noise: MotorNoise
                                    np.asarray(omega0)[bad], np.asarray(u0_deg)[bad], noise,
                                    delta_deg)
     return var
+
+
+def source_noise(noise: MotorNoise, source: str) -> MotorNoise:
+    """``noise`` with only ``source`` (:data:`SOURCES`) left: the other level set to 0, the
+    draws unchanged. The sources are independent, so their variances add up to the whole
+    noise's: exactly for "static", and for "linear" to within the effect on the gain of the
+    time its step is taken at (the mean time the offset accumulates, which depends on the
+    mix; 5e-4 relative where tested). Each part is its level squared times a function of the
+    saccade alone, so weights on the two parts fit both levels at once: a weight ``w`` on the
+    ``s``-part is the level ``s sqrt(w)`` at weight 1."""
+    if source not in SOURCES:
+        raise ValueError(f"noise source must be one of {list(SOURCES)}, got {source!r}")
+    return replace(noise, **{"constant_deg" if source == "signal" else "signal_fraction": 0.0})
 
 
 def saccade_variance(task, traj, params, quat0, omega0, u0_deg,

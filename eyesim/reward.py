@@ -15,7 +15,10 @@ overshoot  |r|^max / |r|^f - 1 (eye displacement), eq. 12         1
 
 Beside them (``RewardWeights.extra``): ``endpoint_variance``, the variance (deg^2) of the final
 gaze when the commands carry motor noise (:mod:`eyesim.noise`, keys ``noise_*``), and
-``relative_endpoint_variance``, that variance over the squared intended amplitude.
+``relative_endpoint_variance``, that variance over the squared intended amplitude; and each of
+them for one noise source alone (``endpoint_variance_signal``, ``..._constant``,
+``relative_endpoint_variance_signal``, ``..._constant``), whose two weights fit the noise's two
+levels (:func:`eyesim.noise.source_noise`).
 
 ``r`` here is the rotation vector (axis * angle) of the eye, ``r^f`` its final sample.
 The reward is ``R = -sum_i lambda_i C_i`` (eq. 7 with R_i = -C_i).
@@ -177,6 +180,9 @@ class SaccadeContext:
     #: the variance (N,) deg^2 of the final gaze under motor noise, ``endpoint_variance``
     #: (:func:`eyesim.noise.saccade_variance`; None: not simulated)
     endpoint_variance: np.ndarray | None = None
+    #: the same variance caused by each noise source alone, by source name
+    #: (:data:`eyesim.noise.SOURCES`; None: not simulated)
+    source_variance: Mapping[str, np.ndarray] | None = None
 
 
 #: Every cost by name: a function of a :class:`SaccadeContext` returning (N,). A new cost is
@@ -262,6 +268,24 @@ def _relative_endpoint_variance(ctx: SaccadeContext) -> np.ndarray:
     """:func:`relative_variance_cost` of the noisy copies' endpoint variance."""
     start = rotations.quat_to_rotvec(ctx.trajectory.quat[:, 0])
     return relative_variance_cost(_endpoint_variance(ctx), start, ctx.goal)
+
+
+def _source_cost(cost: str, source: str):
+    def fn(ctx: SaccadeContext) -> np.ndarray:
+        if ctx.source_variance is None or source not in ctx.source_variance:
+            raise ValueError(f"the {cost}_{source} cost needs the variance of the {source} "
+                             "noise alone, which SaccadeTask simulates when the reward has it")
+        var = np.asarray(ctx.source_variance[source])
+        if cost == noise.NAME:
+            return var
+        return relative_variance_cost(var, rotations.quat_to_rotvec(ctx.trajectory.quat[:, 0]),
+                                      ctx.goal)
+    fn.__doc__ = f"``{cost}`` of the {source} noise alone (:func:`eyesim.noise.source_noise`)."
+    return fn
+
+
+for _name, (_cost, _source) in noise.SOURCE_COSTS.items():
+    register_cost(_name)(_source_cost(_cost, _source))
 
 
 def tension_change_cost(tension_final: np.ndarray, tension_primary: np.ndarray) -> np.ndarray:

@@ -205,3 +205,58 @@ def test_relative_noise_fit_composes_and_bounds_its_weight():
     with initialize_config_dir(config_dir=str(CONF_DIR.resolve()), version_base=None):
         cfg = compose("fit_relative_noise")
     assert cfg.reward.extra[noise.RELATIVE_NAME] == 0.1
+
+
+@pytest.mark.parametrize("method", ["static", "linear"])
+def test_the_two_sources_add_up_to_the_whole_noise(method):
+    """endpoint_variance_signal + endpoint_variance_constant == endpoint_variance for the
+    closed-form estimators (independent sources: their variances add), each part is its level
+    squared times the same function of the saccade (so a weight on it is a level), and the
+    relative parts are the parts over A^2. "static": same process, same gains, so the
+    tolerance is the summation order's round-off; "linear" steps each motor at the mean time
+    its offset accumulates, which depends on the mix of the sources, so its parts add up only
+    to within that time's effect on the gain (measured 5e-4 here; 2e-3 allowed)."""
+    names = [noise.NAME, *noise.SOURCE_COSTS]
+    def run(**levels):
+        w = reward.RewardWeights(extra={c: 1.0 for c in names}, noise_method=method, **levels)
+        task = SaccadeTask(SaccadeConfig(weights=w, nthread=1))
+        n = len(PARAMS["B"])
+        return task.run(PARAMS, np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)),
+                        np.tile(task.primary_deg, (n, 1)), GOALS).costs
+    c = run()
+    s, k = c[f"{noise.NAME}_signal"], c[f"{noise.NAME}_constant"]
+    assert np.all(s > 0) and np.all(k > 0)
+    np.testing.assert_allclose(s + k, c[noise.NAME], rtol=1e-12 if method == "static" else 2e-3)
+    amp = np.linalg.norm(GOALS, axis=1)
+    for src in noise.SOURCES:
+        np.testing.assert_allclose(c[f"{noise.RELATIVE_NAME}_{src}"],
+                                   c[f"{noise.NAME}_{src}"] / amp ** 2, rtol=1e-12)
+    # doubling one level quadruples its part and leaves the other's
+    d = run(noise_signal_fraction=2 * noise.MotorNoise.signal_fraction)
+    np.testing.assert_allclose(d[f"{noise.NAME}_signal"], 4 * s, rtol=1e-12)
+    np.testing.assert_allclose(d[f"{noise.NAME}_constant"], k, rtol=1e-12)
+
+
+def test_a_source_cost_without_its_variance_is_an_error():
+    ctx = reward.SaccadeContext(trajectory=None, goal=np.zeros((1, 2)), u0_deg=None, B=None,
+                                D_deg=None, k=None, t_d=None, t_energy=None, metrics={})
+    with pytest.raises(ValueError, match="constant noise alone"):
+        reward.COSTS[f"{noise.RELATIVE_NAME}_constant"](ctx)
+    with pytest.raises(ValueError, match="must be one of"):
+        noise.source_noise(noise.MotorNoise(), "thermal")
+
+
+def test_noise_sources_fit_composes_and_bounds_its_weights():
+    from hydra import compose, initialize_config_dir
+
+    from agents.fit import CONF_DIR
+    from bench.ioc import fit_bounds
+
+    costs = list(noise.SOURCE_COSTS)  # the absolute two, then the relative two
+    assert fit_bounds(CONF_DIR, costs).tolist() == [[1e-4, 10.0]] * 2 + [[0.001, 1000.0]] * 2
+    with initialize_config_dir(config_dir=str(CONF_DIR.resolve()), version_base=None):
+        cfg = compose("fit_noise_sources", return_hydra_config=True)
+    # trial 0 and the composed reward: every part at its bound's floor
+    assert [cfg.reward.extra[c] for c in costs] == [1e-4, 1e-4, 0.001, 0.001]
+    base = cfg.hydra.sweeper.baseline
+    assert [base[f"reward.extra.{c}"] for c in costs] == [1e-4, 1e-4, 0.001, 0.001]
