@@ -489,3 +489,25 @@ def test_report_says_when_the_optima_are_of_r_sigma():
     assert "R_sigma" not in report(doc(None))
     text = report(doc({"sigma": 0.0067, "copies": 8, "seed": 0}))
     assert "R_sigma" in text and "SD 0.0067 (8 antithetic draws" in text
+
+
+def test_the_shipped_noise_preset_composes_with_its_two_noise_parts():
+    """conf/reward/human_sdn.yaml (written by hand from docs/ioc.md's confirmation): the learner
+    settings of reward=human, the narrow burst, and a reward whose noise costs are the
+    signal-dependent parts alone, under the static estimate."""
+    from hydra import compose, initialize_config_dir
+
+    from agents.config import CONF_DIR, build_configs
+    from agents.fit import FITTED_LEARNER
+    from eyesim import noise
+    from eyesim.reward import Reward
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["reward=human_sdn"])
+    for key, (value, _) in FITTED_LEARNER.items():
+        assert OmegaConf.select(cfg, key) == value, key
+    env_cfg, _, _ = build_configs(cfg)
+    assert env_cfg.pulse == "gamma8" and env_cfg.weights.noise_method == "static"
+    costs = Reward.from_weights(env_cfg.weights).weights
+    assert {c for c in costs if c in noise.COSTS} == {
+        f"{noise.NAME}_signal", f"{noise.RELATIVE_NAME}_signal"}
