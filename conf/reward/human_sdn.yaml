@@ -13,9 +13,9 @@
 # 0.03, cross_coupling 0.12, transient_torsion_deg 1.06. The same way, reward=human with
 # env.pulse=gamma8 scores 3.79 (one search).
 # Reproduce: python -m bench.optimum_budget --preset human_sdn --budget 4000 --seeds 0
-# Learned (make train ARGS="reward=human_sdn", seeds 0-2, commit caa95b9): gap to that optimum
-# 0.070 / 0.008 / 0.029 on the figure set, 0.174 / 0.052 / 0.126 on bench.learning's yardstick;
-# the policies score S 4.76-9.76 (docs/ioc.md, "Learning it").
+# Learned (make train ARGS="reward=human_sdn", seeds 0-2, commit caa95b9): gap to the optimum
+# of one cold search (S 2.54) 0.070 / 0.008 / 0.029 on the figure set, 0.174 / 0.052 / 0.126
+# on bench.learning's yardstick; the policies score S 4.76-9.76 (docs/ioc.md, "Learning it").
 reward:
   lambda_a: 100.0   # accuracy, per rad^2
   lambda_e: 1.0e-08   # energy, per deg^2/s (the floor of make fit's box)
